@@ -1,0 +1,288 @@
+"""The pin-hole camera of the SoyBot and the line features of a ground line.
+
+Conventions are those of ``shared/MATH.md``:
+
+* robot frame: x forward, y left, z up, origin at the drive-axle midpoint on the ground;
+* camera frame: z the optical axis, x image-right (the robot's -y), y image-down; the
+  camera sits ``t_x`` ahead of the axle at height ``t_z`` and is tilted down by ``psi``;
+* image frame F_v: pixels with the origin at the image centre, x_v right, y_v down;
+* P is the crossing of the row line with the image border nearest the robot: the bottom
+  row if the line crosses it inside the image (row primitive), else the lowest crossing
+  of a side column (column primitive);
+* theta_v is the angle from image-up (-y_v) to the line's direction pointing from P into
+  the image, positive when the far end leans right, in (-pi, pi], in PIXEL coordinates.
+
+The paper's Eq. (2) (selection matrix S), Eq. (3) (projection) and Eq. (5) (the
+adjoint A_cr and T_cr = A_cr S) are implemented here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Border = Literal["bottom", "left", "right", "none"]
+
+#: Selection matrix S of Eq. (2): V_r = S u, u = (v, omega).
+SELECTION_S: NDArray[np.float64] = np.array(
+    [[1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 1.0]]
+)
+
+
+def skew(t: ArrayLike) -> NDArray[np.float64]:
+    """The skew-symmetric matrix [t]x with [t]x a = t x a."""
+    x, y, z = np.asarray(t, dtype=float)
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+@dataclass(frozen=True)
+class LineFeatures:
+    """Line features s = (x_v, y_v, theta_v) of the row line, with the border P lies on.
+
+    ``valid`` is False when the line does not cross the visible image; the numbers are
+    then meaningless (zeros).
+    """
+
+    x_v: float
+    y_v: float
+    theta_v: float
+    border: Border
+    valid: bool
+
+    @property
+    def primitive(self) -> str:
+        """``"row"`` when P is on the bottom row, ``"column"`` on a side column."""
+        return "row" if self.border == "bottom" else "column"
+
+    def as_observation(self) -> NDArray[np.float32]:
+        """The env's feature vector (x_v, y_v, theta_v, valid) as float32."""
+        if not self.valid:
+            return np.zeros(4, dtype=np.float32)
+        return np.array([self.x_v, self.y_v, self.theta_v, 1.0], dtype=np.float32)
+
+
+INVALID = LineFeatures(0.0, 0.0, 0.0, "none", False)
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """The robot-mounted pin-hole camera; defaults are the paper's camera (Sec. VI).
+
+    Attributes:
+        f: focal length in mm.
+        alpha_x, alpha_y: scale factors in px/mm, so f_x = f alpha_x (Eq. 3).
+        x_v0, y_v0: principal point in F_v (px from the image centre).
+        W, H: image size in px.
+        t_x: camera offset ahead of the drive axle (m).
+        t_z: camera height above the ground (m).
+        psi: downward tilt (rad).
+    """
+
+    f: float = 8.0
+    alpha_x: float = 69.4
+    alpha_y: float = 52.1
+    x_v0: float = 0.0
+    y_v0: float = 0.0
+    W: int = 640
+    H: int = 480
+    t_x: float = 0.16
+    t_z: float = 1.4
+    psi: float = float(np.pi / 4)
+
+    def __post_init__(self) -> None:
+        for name in ("f", "alpha_x", "alpha_y", "t_z"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"CameraModel.{name} must be finite and > 0, got {value!r}")
+        if not (0.0 < self.psi < np.pi / 2):
+            raise ValueError(f"CameraModel.psi must lie in (0, pi/2), got {self.psi!r}")
+        if self.W <= 0 or self.H <= 0:
+            raise ValueError(f"CameraModel image size must be positive, got {self.W}x{self.H}")
+
+    # ------------------------------------------------------------------ intrinsics
+    @property
+    def fx(self) -> float:
+        """Focal length in x pixels, f alpha_x."""
+        return self.f * self.alpha_x
+
+    @property
+    def fy(self) -> float:
+        """Focal length in y pixels, f alpha_y."""
+        return self.f * self.alpha_y
+
+    @property
+    def K(self) -> NDArray[np.float64]:
+        """OpenCV intrinsic matrix, in pixel coordinates with the origin at the top-left."""
+        return np.array(
+            [
+                [self.fx, 0.0, self.W / 2 + self.x_v0],
+                [0.0, self.fy, self.H / 2 + self.y_v0],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+
+    def with_resolution(self, W: int, H: int) -> CameraModel:
+        """The same camera (same fields of view) rendered at another resolution."""
+        sx, sy = W / self.W, H / self.H
+        return dataclasses.replace(
+            self,
+            W=int(W),
+            H=int(H),
+            alpha_x=self.alpha_x * sx,
+            alpha_y=self.alpha_y * sy,
+            x_v0=self.x_v0 * sx,
+            y_v0=self.y_v0 * sy,
+        )
+
+    # ------------------------------------------------------------------ extrinsics
+    @property
+    def R_cr(self) -> NDArray[np.float64]:
+        """Rotation taking robot-frame vectors to camera-frame vectors (rows: camera axes).
+
+        Equal to the paper's R_x(psi) R_y(pi/2) R_x(-pi/2) composition for the
+        conventions above (camera x = robot -y, camera z tilted down by psi).
+        """
+        s, c = np.sin(self.psi), np.cos(self.psi)
+        return np.array([[0.0, -1.0, 0.0], [-s, 0.0, -c], [c, 0.0, -s]])
+
+    @property
+    def t_cr(self) -> NDArray[np.float64]:
+        """Position of the camera optical centre in the robot frame (m)."""
+        return np.array([self.t_x, 0.0, self.t_z])
+
+    @property
+    def A_cr(self) -> NDArray[np.float64]:
+        """The 6x6 twist transform of Eq. (5): V_c = A_cr V_r (camera-frame twist)."""
+        R = self.R_cr
+        A = np.zeros((6, 6))
+        A[:3, :3] = R
+        A[3:, 3:] = R
+        # The camera centre c moves at v_r + w_r x c = v_r - [c]x w_r (robot frame).
+        A[:3, 3:] = -R @ skew(self.t_cr)
+        return A
+
+    @property
+    def T_cr(self) -> NDArray[np.float64]:
+        """T_cr = A_cr S (Eqs. 2, 5): camera twist per unit (v, omega), 6x2."""
+        return self.A_cr @ SELECTION_S
+
+    # ------------------------------------------------------------------ projection
+    def world_to_camera(self, points_world: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
+        """World points (N, 3) to camera-frame coordinates for robot pose (x, y, theta)."""
+        pts = np.atleast_2d(np.asarray(points_world, dtype=float))
+        x, y, th = (float(v) for v in pose)
+        c, s = np.cos(th), np.sin(th)
+        dx, dy, dz = pts[:, 0] - x, pts[:, 1] - y, pts[:, 2]
+        robot = np.stack([c * dx + s * dy, -s * dx + c * dy, dz], axis=1)
+        return (robot - self.t_cr) @ self.R_cr.T
+
+    def project(self, points_world: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
+        """Project world points to F_v pixels (origin at the centre), Eq. (3).
+
+        Points at or behind the camera plane give NaN.
+        """
+        pc = self.world_to_camera(points_world, pose)
+        z = pc[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(z > 1e-9, self.fx * pc[:, 0] / z + self.x_v0, np.nan)
+            v = np.where(z > 1e-9, self.fy * pc[:, 1] / z + self.y_v0, np.nan)
+        return np.stack([u, v], axis=1)
+
+    # ------------------------------------------------------------------ features
+    def line_features(
+        self, pose: ArrayLike, line_point: ArrayLike, line_direction: ArrayLike
+    ) -> LineFeatures:
+        """Features s = (x_v, y_v, theta_v) of the straight ground line through
+        ``line_point`` with ``line_direction`` (world frame, z ignored), seen from
+        ``pose``. Returns :data:`INVALID` when the line is not in view.
+        """
+        p0 = np.array([line_point[0], line_point[1], 0.0], dtype=float)
+        d = np.array([line_direction[0], line_direction[1], 0.0], dtype=float)
+        nd = np.linalg.norm(d)
+        if nd == 0 or not np.all(np.isfinite(p0)) or not np.isfinite(nd):
+            return INVALID
+        d /= nd
+        # Homogeneous normalized image line through the projections of p0 and the
+        # vanishing point of d: l = (R(p0 - c)) x (R d), both in camera coordinates.
+        pc0 = self.world_to_camera(p0[None], pose)[0]
+        x, y, th = (float(v) for v in pose)
+        c, s = np.cos(th), np.sin(th)
+        d_robot = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], 0.0])
+        dc = self.R_cr @ d_robot
+        return self._features_from_camera_line(pc0, dc)
+
+    def _features_from_camera_line(
+        self, pc0: NDArray[np.float64], dc: NDArray[np.float64]
+    ) -> LineFeatures:
+        """Features of the 3-D line pc0 + lambda dc (camera frame), its visible part."""
+        # Image line in F_v pixels: a u + b v + c = 0 from the plane through the centre.
+        n = np.cross(pc0, dc)  # normal of the plane containing the line and the centre
+        # A pixel (u, v) has ray ((u - x0)/fx, (v - y0)/fy, 1); on the plane iff n.ray = 0.
+        a, b = n[0] / self.fx, n[1] / self.fy
+        cst = n[2] - n[0] * self.x_v0 / self.fx - n[1] * self.y_v0 / self.fy
+        if abs(a) < 1e-15 and abs(b) < 1e-15:
+            return INVALID
+        hw, hh = self.W / 2.0, self.H / 2.0
+        crossings: list[tuple[Border | str, float, float]] = []
+        if abs(a) > 1e-15:  # horizontal borders y = +-hh
+            for border, yb in (("bottom", hh), ("top", -hh)):
+                xb = -(b * yb + cst) / a
+                if -hw <= xb <= hw:
+                    crossings.append((border, xb, yb))
+        if abs(b) > 1e-15:  # vertical borders x = +-hw
+            for border, xb in (("right", hw), ("left", -hw)):
+                yb = -(a * xb + cst) / b
+                if -hh <= yb <= hh:
+                    crossings.append((border, xb, yb))
+        # Keep crossings that image a point of the line in front of the camera.
+        visible = [cr for cr in crossings if self._in_front(pc0, dc, cr[1], cr[2])]
+        if len(visible) < 2:
+            return INVALID
+        bottom = [cr for cr in visible if cr[0] == "bottom"]
+        if bottom:
+            p = bottom[0]
+        else:
+            sides = [cr for cr in visible if cr[0] in ("left", "right")]
+            if not sides:
+                return INVALID
+            p = max(sides, key=lambda cr: cr[2])
+        others = [cr for cr in visible if (cr[1], cr[2]) != (p[1], p[2])]
+        if not others:
+            return INVALID
+        q = max(others, key=lambda cr: (cr[1] - p[1]) ** 2 + (cr[2] - p[2]) ** 2)
+        du, dv = q[1] - p[1], q[2] - p[2]
+        theta_v = float(np.arctan2(du, -dv))
+        if theta_v <= -np.pi:
+            theta_v += 2 * np.pi
+        return LineFeatures(float(p[1]), float(p[2]), theta_v, p[0], True)  # type: ignore[arg-type]
+
+    def _in_front(
+        self, pc0: NDArray[np.float64], dc: NDArray[np.float64], u: float, v: float
+    ) -> bool:
+        """Whether pixel (u, v) on the image line images a line point with z > 0."""
+        ray = np.array([(u - self.x_v0) / self.fx, (v - self.y_v0) / self.fy, 1.0])
+        # Closest point of the 3-D line to the ray: solve pc0 + l dc = k ray (least squares).
+        A = np.stack([dc, -ray], axis=1)
+        sol, *_ = np.linalg.lstsq(A, -pc0, rcond=None)
+        k = sol[1]
+        return bool(k > 1e-9)
+
+    # ------------------------------------------------------------------ uncertainty
+    def miscalibrated(self, p: float, rng: np.random.Generator) -> CameraModel:
+        """A copy with each of f, alpha_x, alpha_y, t_x, t_z, psi scaled by a factor
+        drawn uniformly in [1 - p, 1 + p] (p = 0.2 in the paper) from ``rng``."""
+        if not (0.0 <= p < 1.0):
+            raise ValueError(f"miscalibration p must lie in [0, 1), got {p!r}")
+        names = ("f", "alpha_x", "alpha_y", "t_x", "t_z", "psi")
+        factors = rng.uniform(1.0 - p, 1.0 + p, size=len(names))
+        changes = {n: float(getattr(self, n) * k) for n, k in zip(names, factors)}
+        changes["psi"] = float(np.clip(changes["psi"], 1e-3, np.pi / 2 - 1e-3))
+        return dataclasses.replace(self, **changes)
+
+    def depth_inverse(self, Y: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+        """1/Z of the ground point seen at normalized image ordinate Y (MATH.md)."""
+        return (np.sin(self.psi) + Y * np.cos(self.psi)) / self.t_z
