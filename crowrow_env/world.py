@@ -1,0 +1,293 @@
+"""The PyBullet physics world: terrain, robot, wheel control and crop-damage counting.
+
+Each :class:`World` owns its own ``p.connect(p.DIRECT)`` client (several may coexist;
+every call passes ``physicsClientId``). The physics client holds only the terrain and the
+robot: plants are visual-only and live in the renderer's client
+(:mod:`crowrow_env.render`); crop damage is counted geometrically.
+
+Physics rate: 200 Hz by default, an integer multiple of the 100 Hz control rate.
+
+Crop damage: every ``damage_every`` physics steps the ground contact points of the four
+wheels (drive wheels and castors, from the planar pose) are swept from their previous
+positions; a plant counts once when a swept segment passes within ``radius +
+wheel_width / 2`` of it. A cheap row-structure test rejects wheels far from every row
+(the normal case: wheels run mid-furrow), so the check costs a few microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left, bisect_right
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+from numpy.typing import NDArray
+
+from crowrow_env.camera import CameraModel
+from crowrow_env.field import Field
+from crowrow_env.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path
+
+WHEEL_JOINTS = (LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL)
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """Full measured state: base position (axle midpoint, ground level, m), roll-pitch-
+    yaw (rad), world linear (m/s) and angular (rad/s) velocity, wheel speeds (rad/s)."""
+
+    position: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    linear_velocity: tuple[float, float, float]
+    angular_velocity: tuple[float, float, float]
+    wheel_speeds: tuple[float, float]
+
+
+class World:
+    """Terrain + robot in a private PyBullet DIRECT client.
+
+    Args:
+        field: the generated field (terrain heightmap, plants).
+        robot_spec: robot geometry and limits.
+        physics_hz: physics rate (>= 200 Hz).
+        camera: the mounted camera (for :meth:`camera_pose_world`).
+        seed: reserved for physics randomisation; the world itself is deterministic.
+        damage_every: physics steps between crop-damage checks (swept, so exact).
+    """
+
+    def __init__(
+        self,
+        field: Field,
+        robot_spec: RobotSpec | None = None,
+        physics_hz: int = 200,
+        camera: CameraModel | None = None,
+        seed: int | None = None,
+        damage_every: int = 2,
+    ) -> None:
+        if physics_hz < 200:
+            raise ValueError(f"physics_hz must be >= 200, got {physics_hz!r}")
+        if damage_every < 1:
+            raise ValueError(f"damage_every must be >= 1, got {damage_every!r}")
+        self.field = field
+        self.spec = robot_spec or RobotSpec()
+        self.camera = camera or CameraModel()
+        self.physics_hz = int(physics_hz)
+        self.dt = 1.0 / self.physics_hz
+        self.seed = seed
+        self.damage_every = int(damage_every)
+        self._cid = cid = p.connect(p.DIRECT)
+        p.setGravity(0, 0, -9.81, physicsClientId=cid)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=10,
+                                    deterministicOverlappingPairs=1, physicsClientId=cid)
+        self.terrain_id = self._make_terrain()
+        self.robot_id = p.loadURDF(urdf_path(self.spec), [0, 0, 0],
+                                   flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+        rid = self.robot_id
+        for j in WHEEL_JOINTS:
+            p.changeDynamics(rid, j, lateralFriction=self.spec.wheel_friction,
+                             rollingFriction=0.0, spinningFriction=0.0, physicsClientId=cid)
+        for j in (3, 4):  # castors: frictionless balls
+            p.changeDynamics(rid, j, lateralFriction=0.0, rollingFriction=0.0,
+                             spinningFriction=0.0, physicsClientId=cid)
+        p.changeDynamics(self.terrain_id, -1, lateralFriction=1.0, physicsClientId=cid)
+        self._forces = [self.spec.torque_limit] * 2
+        self._wmax = self.spec.wheel_speed_limit
+        d2 = self.spec.track / 2
+        cx = self.spec.castor_x
+        self._contacts = ((0.0, d2), (0.0, -d2), (cx, d2), (cx, -d2))
+        self._setup_damage()
+        self._n_steps = 0
+        self.reset((0.0, 0.0, 0.0))
+
+    # ------------------------------------------------------------------ setup
+    def _make_terrain(self) -> int:
+        t = self.field.terrain
+        cid = self._cid
+        if t.flat:
+            shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+            return p.createMultiBody(0, shape, physicsClientId=cid)
+        nx, ny = t.shape
+        h = t.heights
+        data = h.T.reshape(-1).tolist()  # index i + j * nx, i along x
+        shape = p.createCollisionShape(
+            p.GEOM_HEIGHTFIELD, meshScale=[t.res, t.res, 1.0], heightfieldData=data,
+            numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid)
+        x0, x1, y0, y1 = t.extent
+        # Bullet centres a heightfield on its bounding box, heights included.
+        centre = [(x0 + x1) / 2, (y0 + y1) / 2, (float(h.min()) + float(h.max())) / 2]
+        return p.createMultiBody(0, shape, basePosition=centre, physicsClientId=cid)
+
+    def _setup_damage(self) -> None:
+        pl = self.field.plants
+        cfg = self.field.cfg
+        self.damaged = np.zeros(len(pl), dtype=bool)
+        self._n_damaged = 0
+        self._row_idx: list[NDArray[np.int64]] = []
+        self._row_s: list[list[float]] = []
+        for j in range(cfg.n_rows):
+            idx = np.flatnonzero(pl.row == j)
+            idx = idx[np.argsort(pl.s[idx], kind="stable")]
+            self._row_idx.append(idx)
+            self._row_s.append(pl.s[idx].tolist())
+        self._px, self._py, self._pr = pl.x.tolist(), pl.y.tolist(), pl.radius.tolist()
+        dev = np.abs(pl.lateral - self.field.row_offsets[pl.row]) if len(pl) else np.zeros(1)
+        half_w = self.spec.wheel_width / 2
+        self._reach_max = float(dev.max() + (pl.radius.max() if len(pl) else 0) + half_w)
+        self._half_w = half_w
+
+    # ------------------------------------------------------------------ control
+    def reset(self, pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+              settle_steps: int = 0) -> None:
+        """Place the robot at ``pose`` = (x, y, theta) on the terrain (roll and pitch
+        fitted to the terrain under the wheels), at rest; clear crop damage."""
+        x, y, th = (float(v) for v in pose)
+        c, s = math.cos(th), math.sin(th)
+        hs = [self.field.height_at(x + c * a - s * b, y + s * a + c * b)
+              for a, b in self._contacts]
+        z = 0.5 * (hs[0] + hs[1]) + 0.003
+        roll = math.atan2(hs[1] - hs[0], self.spec.track)
+        pitch = math.atan2(0.5 * (hs[2] + hs[3]) - z + 0.003, -self.spec.castor_x)
+        orn = p.getQuaternionFromEuler([roll, pitch, th])
+        cid, rid = self._cid, self.robot_id
+        p.resetBasePositionAndOrientation(rid, [x, y, z], orn, physicsClientId=cid)
+        p.resetBaseVelocity(rid, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+        for j in WHEEL_JOINTS:
+            p.resetJointState(rid, j, 0.0, 0.0, physicsClientId=cid)
+        self.apply_wheel_speeds(0.0, 0.0)
+        self.damaged[:] = False
+        self._n_damaged = 0
+        self._hints = [0, 0, 0, 0]
+        self._prev = self._contact_points(x, y, th)
+        for _ in range(settle_steps):
+            self.step()
+
+    def apply_wheel_speeds(self, omega_L: float, omega_R: float) -> None:
+        """Command wheel speeds (rad/s, clipped to the limit) in velocity control with the
+        torque limit; they hold until the next call."""
+        m = self._wmax
+        wl = m if omega_L > m else (-m if omega_L < -m else omega_L)
+        wr = m if omega_R > m else (-m if omega_R < -m else omega_R)
+        p.setJointMotorControlArray(self.robot_id, WHEEL_JOINTS, p.VELOCITY_CONTROL,
+                                    targetVelocities=(wl, wr), forces=self._forces,
+                                    physicsClientId=self._cid)
+
+    def step(self) -> None:
+        """One physics step (``1 / physics_hz`` s), with the periodic damage check."""
+        p.stepSimulation(physicsClientId=self._cid)
+        self._n_steps += 1
+        if self._n_steps % self.damage_every == 0:
+            self._check_damage()
+
+    # ------------------------------------------------------------------ state
+    def pose(self) -> tuple[float, float, float]:
+        """(x, y, theta) of the axle midpoint."""
+        pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
+        qx, qy, qz, qw = q
+        return pos[0], pos[1], math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+    def full_state(self) -> RobotState:
+        """The full measured state (see :class:`RobotState`)."""
+        cid, rid = self._cid, self.robot_id
+        pos, q = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
+        lin, ang = p.getBaseVelocity(rid, physicsClientId=cid)
+        js = p.getJointStates(rid, WHEEL_JOINTS, physicsClientId=cid)
+        rpy = p.getEulerFromQuaternion(q)
+        return RobotState(tuple(pos), tuple(rpy), tuple(lin), tuple(ang),  # type: ignore[arg-type]
+                          (js[0][1], js[1][1]))
+
+    def base_pose_3d(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(position (3,), rotation world-from-robot (3, 3)) of the base frame."""
+        pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
+        R = np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+        return np.array(pos), R
+
+    def tipped_over(self, limit: float = math.radians(45)) -> bool:
+        """Whether |roll| or |pitch| exceeds ``limit``."""
+        _, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
+        roll, pitch, _ = p.getEulerFromQuaternion(q)
+        return abs(roll) > limit or abs(pitch) > limit
+
+    def camera_pose_world(
+        self, camera: CameraModel | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(centre (3,), R_cw (3, 3)) of the camera from the full 3-D base pose; ``R_cw``
+        takes world vectors to camera-frame vectors (rows: camera axes in world)."""
+        cam = camera or self.camera
+        pos, R_wb = self.base_pose_3d()
+        return pos + R_wb @ cam.t_cr, cam.R_cr @ R_wb.T
+
+    # ------------------------------------------------------------------ damage
+    @property
+    def plants_damaged(self) -> int:
+        """Number of distinct plants run over since the last reset."""
+        return self._n_damaged
+
+    def _contact_points(self, x: float, y: float, th: float) -> list[tuple[float, float]]:
+        c, s = math.cos(th), math.sin(th)
+        return [(x + c * a - s * b, y + s * a + c * b) for a, b in self._contacts]
+
+    def _check_damage(self) -> None:
+        x, y, th = self.pose()
+        now = self._contact_points(x, y, th)
+        fld = self.field
+        spacing = fld.cfg.row_spacing
+        mid = fld.followed_row
+        nrows = fld.cfg.n_rows
+        straight = fld.cfg.shape == "straight" or (
+            fld.cfg.shape == "arc" and fld.cfg.curvature == 0.0)
+        for k in range(4):
+            bx, by = now[k]
+            ax, ay = self._prev[k]
+            travel = math.hypot(bx - ax, by - ay)
+            if straight:
+                ct, s = by, bx
+            else:
+                ct, _, s, self._hints[k] = fld.project(bx, by, self._hints[k])
+            j = int(round(ct / spacing))
+            j = min(max(j, -mid), nrows - 1 - mid)
+            if abs(ct - j * spacing) > self._reach_max + travel:
+                continue
+            self._hit_row(j + mid, ax, ay, bx, by, s, travel)
+        self._prev = now
+
+    def _hit_row(self, row: int, ax: float, ay: float, bx: float, by: float, s: float,
+                 travel: float) -> None:
+        """Mark plants of ``row`` within reach of the segment a-b (around arc length s)."""
+        ss = self._row_s[row]
+        w = self._reach_max + travel
+        lo, hi = bisect_left(ss, s - w - 0.1), bisect_right(ss, s + w + 0.1)
+        ex, ey = bx - ax, by - ay
+        L2 = ex * ex + ey * ey
+        idx = self._row_idx[row]
+        for m in range(lo, hi):
+            i = int(idx[m])
+            if self.damaged[i]:
+                continue
+            px, py = self._px[i], self._py[i]
+            t = 0.0 if L2 == 0 else min(max(((px - ax) * ex + (py - ay) * ey) / L2, 0.0), 1.0)
+            dx, dy = px - (ax + t * ex), py - (ay + t * ey)
+            r = self._pr[i] + self._half_w
+            if dx * dx + dy * dy <= r * r:
+                self.damaged[i] = True
+                self._n_damaged += 1
+
+    # ------------------------------------------------------------------ lifetime
+    @property
+    def client_id(self) -> int:
+        """The PyBullet physics client id."""
+        return self._cid
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        if self._cid >= 0:
+            try:
+                p.disconnect(physicsClientId=self._cid)
+            except p.error:
+                pass
+            self._cid = -1
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
