@@ -353,7 +353,9 @@ class Renderer:
         V[:3, :3] = R
         V[:3, 3] = -R @ c
         W, H = cam.W, cam.H
-        cx, cy = W / 2 + cam.x_v0, H / 2 + cam.y_v0
+        # TinyRenderer samples pixel (col j, row i) at (j, i + 1) of the continuous image;
+        # shift by half a pixel so that it samples at the pixel centre (j + 0.5, i + 0.5)
+        cx, cy = W / 2 + cam.x_v0 - 0.5, H / 2 + cam.y_v0 + 0.5
         n, f = self.near, self.far
         P = np.array([
             [2 * cam.fx / W, 0.0, 1 - 2 * cx / W, 0.0],
