@@ -243,11 +243,11 @@ class World:
                 ct, s = by, bx
             else:
                 ct, _, s, self._hints[k] = fld.project(bx, by, self._hints[k])
-            j = int(round(ct / spacing))
-            j = min(max(j, -mid), nrows - 1 - mid)
-            if abs(ct - j * spacing) > self._reach_max + travel:
-                continue
-            self._hit_row(j + mid, ax, ay, bx, by, s, travel)
+            reach = self._reach_max + travel
+            j0 = int(math.floor(ct / spacing))
+            for j in (j0, j0 + 1):  # the rows either side of the wheel
+                if -mid <= j < nrows - mid and abs(ct - j * spacing) <= reach:
+                    self._hit_row(j + mid, ax, ay, bx, by, s, travel)
         self._prev = now
 
     def _hit_row(self, row: int, ax: float, ay: float, bx: float, by: float, s: float,

@@ -1,0 +1,161 @@
+"""The PyBullet world: driving, crop damage, tip-over, camera pose, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from crowrow_env.camera import CameraModel
+from crowrow_env.field import FieldConfig, Plants, generate_field
+from crowrow_env.robot import RobotSpec, urdf_string
+from crowrow_env.world import World
+
+SPEC = RobotSpec()
+
+
+def _field_with(plants_xy, radius=0.05, rows=None):
+    f = generate_field(FieldConfig(n_rows=3, row_length=12.0), np.random.default_rng(0))
+    xy = np.asarray(plants_xy, dtype=float)
+    n = len(xy)
+    rows = np.full(n, f.followed_row) if rows is None else np.asarray(rows)
+    f.plants = Plants(xy[:, 0], xy[:, 1], np.zeros(n), np.full(n, radius), np.full(n, 0.3),
+                      rows, xy[:, 0].copy(), xy[:, 1].copy())
+    return f
+
+
+def _drive(w, wl, wr, steps):
+    for _ in range(steps):
+        w.apply_wheel_speeds(wl, wr)
+        w.step()
+
+
+def test_drive_straight():
+    w = World(_field_with([[50.0, 5.0]]))
+    _drive(w, 5.0, 5.0, 400)  # 2 s at r * 5 = 1 m/s
+    x, y, th = w.pose()
+    assert 1.7 < x < 2.05
+    assert abs(y) < 0.01 and abs(th) < 0.01
+    st = w.full_state()
+    assert st.wheel_speeds == pytest.approx((5.0, 5.0), abs=0.1)
+    assert st.linear_velocity[0] == pytest.approx(1.0, abs=0.03)
+    w.close()
+
+
+def test_turn_sign_and_rate():
+    w = World(_field_with([[50.0, 5.0]]))
+    wl, wr = 4.0, 6.0
+    _drive(w, wl, wr, 200)
+    th0 = w.pose()[2]
+    _drive(w, wl, wr, 200)
+    rate = (w.pose()[2] - th0) / 1.0
+    expected = SPEC.wheel_radius * (wr - wl) / SPEC.track  # MATH.md: omega = r(wR - wL)/d
+    assert rate > 0
+    assert rate == pytest.approx(expected, rel=0.05)
+    w.close()
+
+
+def test_wheel_speed_limit():
+    w = World(_field_with([[50.0, 5.0]]))
+    _drive(w, 100.0, 100.0, 400)
+    assert max(w.full_state().wheel_speeds) <= SPEC.wheel_speed_limit + 0.2
+    w.close()
+
+
+def test_damage_counted_once_under_a_wheel():
+    d2 = SPEC.track / 2
+    # plant 0 in the left wheel's track, plant 1 between the wheels, plant 2 in the
+    # right track but beyond where the robot stops
+    f = _field_with([[2.0, d2], [2.5, 0.0], [9.0, -d2]])
+    w = World(f)
+    _drive(w, 5.0, 5.0, 800)  # ~3.8 m: drive wheels and castors both pass plant 0
+    assert w.pose()[0] > 3.5
+    assert w.plants_damaged == 1
+    assert w.damaged.tolist() == [True, False, False]
+    _drive(w, 0.0, 0.0, 100)
+    assert w.plants_damaged == 1
+    w.reset((0.0, 0.0, 0.0))
+    assert w.plants_damaged == 0
+
+
+def test_damage_off_row_plant_and_castor():
+    # a plant filed under another row (far from its row) is still found; reached by the
+    # castor only when the robot starts past it
+    d2 = SPEC.track / 2
+    f = _field_with([[1.0, -d2]], rows=[0])
+    w = World(f)
+    w.reset((1.5, 0.0, 0.0))
+    _drive(w, 5.0, 5.0, 300)
+    assert w.plants_damaged == 1
+    w.close()
+
+
+def test_tipped_over():
+    w = World(_field_with([[50.0, 5.0]]))
+    assert not w.tipped_over()
+    q = p.getQuaternionFromEuler([math.radians(60), 0.0, 0.3])
+    p.resetBasePositionAndOrientation(w.robot_id, [0, 0, 0.6], q, physicsClientId=w.client_id)
+    assert w.tipped_over()
+    _drive(w, 0.0, 0.0, 200)
+    assert w.tipped_over()  # it fell on its side
+    w.close()
+
+
+def test_camera_pose_level():
+    cam = CameraModel()
+    w = World(_field_with([[50.0, 5.0]]), camera=cam)
+    pose = (1.0, -0.5, 0.7)
+    w.reset(pose)
+    centre, R_cw = w.camera_pose_world()
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    R_wr = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    want_c = np.array([pose[0], pose[1], 0.0]) + R_wr @ cam.t_cr
+    np.testing.assert_allclose(centre, want_c, atol=5e-3)
+    np.testing.assert_allclose(R_cw, cam.R_cr @ R_wr.T, atol=1e-9)
+    assert w.pose() == pytest.approx(pose, abs=1e-9)
+    w.close()
+
+
+def test_rough_terrain_reset_and_drive():
+    f = generate_field(FieldConfig(row_length=20.0, terrain_roughness=0.04),
+                       np.random.default_rng(3))
+    w = World(f)
+    w.reset((2.0, 0.0, 0.0))
+    _drive(w, 0.0, 0.0, 100)
+    x, y, z = w.full_state().position
+    assert abs(z - f.height_at(x, y)) < 0.02  # the axle point rests on the ground
+    _drive(w, 5.0, 5.0, 400)
+    assert w.pose()[0] > 3.5 and not w.tipped_over()
+    w.close()
+
+
+def test_determinism_and_isolation():
+    f = generate_field(FieldConfig(row_length=20.0, terrain_roughness=0.03),
+                       np.random.default_rng(1))
+    a, b = World(f), World(f)
+    poses_a, poses_b = [], []
+    for k in range(200):
+        wl, wr = 5.0 + math.sin(k / 20), 5.0 - math.sin(k / 20)
+        a.apply_wheel_speeds(wl, wr)
+        b.apply_wheel_speeds(wl, wr)
+        a.step()
+        b.step()
+        poses_a.append(a.pose())
+        poses_b.append(b.pose())
+    assert poses_a == poses_b
+    assert a.client_id != b.client_id
+    a.close()
+    b.close()
+
+
+def test_validation_and_asset():
+    f = _field_with([[50.0, 5.0]])
+    with pytest.raises(ValueError, match="physics_hz"):
+        World(f, physics_hz=100)
+    with pytest.raises(ValueError, match="RobotSpec.track"):
+        RobotSpec(track=1.2)
+    from crowrow_env.robot import ASSETS
+
+    assert (ASSETS / "soybot.urdf").read_text() == urdf_string(RobotSpec())
