@@ -1,0 +1,388 @@
+"""Camera perception: the followed crop row's line features (x_v, y_v, theta_v) from RGB.
+
+Pipeline (per frame), see :class:`RowDetector`:
+
+1. downsample to a working width (``work_width``, INTER_AREA) and segment vegetation
+   with Excess Green + guarded Otsu + morphology (:mod:`crowrow_env.segmentation`);
+2. candidate points: the midpoint of every run of plant pixels on sampled scanlines
+   (one point per plant/row crossing of a scanline, works for separate blobs and for
+   merged rows alike), optionally mapped from the plants' height down to their ground
+   base through the camera's ground/plane homology (``plant_height``);
+3. region of interest: a band around the previously detected line whose half-width is
+   a fixed ground width (``track_halfwidth_m``), i.e. a trapezoid narrowing with depth;
+   when there is no track (first frame, after ``max_lost`` misses) a Hough transform
+   (cv2.HoughLinesPointSet) over all points proposes lines and the one whose ground line
+   passes nearest the robot (the followed row) seeds the band;
+4. RANSAC (depth-aware inlier tolerance, the seeding line as one hypothesis), then
+   least-squares refinement of the inliers (cv2.fitLine, Huber);
+5. confidence = scanline coverage of the visible line x inlier weight fraction;
+   ``valid`` needs enough inliers, extent along the line and confidence;
+6. features with the border logic of :class:`crowrow_env.camera.CameraModel`.
+
+Pixel convention: F_v as in MATH.md, pixel column ``i`` has its centre at
+``u = i + 0.5 - W/2`` (row ``j`` at ``v = j + 0.5 - H/2``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from crowrow_env.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.segmentation import Segmenter
+
+Line = tuple[NDArray[np.float64], NDArray[np.float64]]  # (point, unit direction), F_v px
+
+
+def _crossings(p: NDArray, d: NDArray, hw: float, hh: float) -> list[tuple[str, float, float]]:
+    """Crossings of the image line p + t d with the borders of [-hw, hw] x [-hh, hh]."""
+    a, b = -d[1], d[0]
+    c = -(a * p[0] + b * p[1])
+    out: list[tuple[str, float, float]] = []
+    if abs(a) > 1e-12:
+        for border, yb in (("bottom", hh), ("top", -hh)):
+            xb = -(b * yb + c) / a
+            if -hw <= xb <= hw:
+                out.append((border, xb, yb))
+    if abs(b) > 1e-12:
+        for border, xb in (("right", hw), ("left", -hw)):
+            yb = -(a * xb + c) / b
+            if -hh <= yb <= hh:
+                out.append((border, xb, yb))
+    return out
+
+
+def features_from_image_line(
+    point: NDArray[np.float64], direction: NDArray[np.float64], W: int, H: int
+) -> LineFeatures:
+    """Features (x_v, y_v, theta_v) of an image line (F_v px), with CameraModel's border
+    logic: P on the bottom row if crossed inside the image, else the lowest side-column
+    crossing; theta_v = atan2(du, -dv) of the direction from P to the farthest other
+    crossing, in (-pi, pi]."""
+    p, d = np.asarray(point, float), np.asarray(direction, float)
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(d))) or np.hypot(*d) < 1e-12:
+        return INVALID
+    vis = _crossings(p, d / np.hypot(*d), W / 2.0, H / 2.0)
+    if len(vis) < 2:
+        return INVALID
+    bottom = [cr for cr in vis if cr[0] == "bottom"]
+    if bottom:
+        P = bottom[0]
+    else:
+        sides = [cr for cr in vis if cr[0] in ("left", "right")]
+        if not sides:
+            return INVALID
+        P = max(sides, key=lambda cr: cr[2])
+    others = [cr for cr in vis if (cr[1], cr[2]) != (P[1], P[2])]
+    if not others:
+        return INVALID
+    q = max(others, key=lambda cr: (cr[1] - P[1]) ** 2 + (cr[2] - P[2]) ** 2)
+    theta = float(np.arctan2(q[1] - P[1], -(q[2] - P[2])))
+    if theta <= -np.pi:
+        theta += 2 * np.pi
+    return LineFeatures(float(P[1]), float(P[2]), theta, P[0], True)  # type: ignore[arg-type]
+
+
+@dataclass
+class DetectionDebug:
+    """What the last :meth:`RowDetector.detect` saw, for drawing and diagnostics (F_v px)."""
+
+    mode: str = "none"  # "search" (Hough seeded) or "track" (RoI around the last line)
+    roi: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    points: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    inliers: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    line: Line | None = None
+    confidence: float = 0.0
+    coverage: float = 0.0
+    inlier_fraction: float = 0.0
+    mask: NDArray[np.uint8] | None = None  # working-resolution vegetation mask
+
+
+@dataclass
+class RowDetector:
+    """Stateful detector of the followed row; one per episode, :meth:`reset` between.
+
+    Attributes:
+        camera: the (nominal) camera; rescaled to each image's size.
+        segmenter: vegetation segmentation.
+        work_width: images wider than this are downsampled by an integer factor.
+        scan_rows: at most this many scanlines are sampled.
+        plant_height: effective height (m) of the plant pixels above their ground base
+            (about half the plant height; 0.15 suits
+            the default field's 0.3 m plants); run midpoints are mapped down to the
+            ground with it, removing the outward bias of off-centre rows (0 disables).
+        track_halfwidth_m: ground half-width of the tracking RoI band (neighbours are
+            one row spacing, 0.75 m, away).
+        max_search_offset_m: farthest the seeding Hough line's ground line may pass from
+            the robot (cross-track), else nothing is detected.
+        inlier_tol_m, min_tol_px: RANSAC tolerance, a ground width (m) and a floor (px).
+        min_confidence, min_inliers, min_extent: validity gates (extent along the line
+            as a fraction of the image height).
+        max_lost: consecutive misses before the RoI widens back to a search.
+    """
+
+    camera: CameraModel = field(default_factory=CameraModel)
+    segmenter: Segmenter = field(default_factory=Segmenter)
+    work_width: int = 320
+    scan_rows: int = 120
+    plant_height: float = 0.15
+    track_halfwidth_m: float = 0.3
+    max_search_offset_m: float = 0.5
+    inlier_tol_m: float = 0.06
+    min_tol_px: float = 1.0
+    ransac_iters: int = 48
+    min_confidence: float = 0.35
+    min_inliers: int = 6
+    min_extent: float = 0.25
+    max_lost: int = 3
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self._cams: dict[tuple[int, int], CameraModel] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the track (new episode)."""
+        self._line: Line | None = None
+        self._lost = 0
+        self._rng = np.random.default_rng(self.seed)
+        self.debug = DetectionDebug()
+
+    # ------------------------------------------------------------------ geometry
+    def _cam(self, W: int, H: int) -> CameraModel:
+        cam = self._cams.get((W, H))
+        if cam is None:
+            cam = self.camera if (self.camera.W, self.camera.H) == (W, H) else (
+                self.camera.with_resolution(W, H))
+            self._cams[(W, H)] = cam
+        return cam
+
+    @staticmethod
+    def _px_per_m(cam: CameraModel, v: NDArray) -> NDArray:
+        """Pixels per metre of lateral ground width at image ordinate v (F_v px)."""
+        inv_z = (np.sin(cam.psi) + (v - cam.y_v0) / cam.fy * np.cos(cam.psi)) / cam.t_z
+        return cam.fx * np.maximum(inv_z, 1e-3)
+
+    @staticmethod
+    def _to_plane(cam: CameraModel, uv: NDArray, z: float) -> NDArray:
+        """Robot-frame points at height z seen at pixels uv (N, 2); NaN above horizon."""
+        rays = np.stack(
+            [(uv[:, 0] - cam.x_v0) / cam.fx, (uv[:, 1] - cam.y_v0) / cam.fy,
+             np.ones(len(uv))], axis=1) @ cam.R_cr  # camera ray -> robot frame (R^T r)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = (z - cam.t_z) / rays[:, 2]
+        lam = np.where(lam > 0, lam, np.nan)
+        return cam.t_cr[None] + lam[:, None] * rays
+
+    def _height_correct(self, cam: CameraModel, uv: NDArray) -> NDArray:
+        """Map pixels of points at ``plant_height`` to the pixels of their ground base."""
+        if self.plant_height <= 0 or len(uv) == 0:
+            return uv
+        pts = self._to_plane(cam, uv, self.plant_height)
+        pts[:, 2] = 0.0
+        pc = (pts - cam.t_cr[None]) @ cam.R_cr.T
+        out = np.stack([cam.fx * pc[:, 0] / pc[:, 2] + cam.x_v0,
+                        cam.fy * pc[:, 1] / pc[:, 2] + cam.y_v0], axis=1)
+        return np.where(np.isfinite(out), out, uv)
+
+    def _cross_track(self, cam: CameraModel, p: NDArray, d: NDArray) -> NDArray:
+        """Distances (m) from the robot origin to the ground lines imaged as p + t d (K)."""
+        g = self._to_plane(cam, np.vstack([p, p + 50.0 * d]), 0.0)[:, :2]
+        g0, e = g[: len(p)], g[len(p):] - g[: len(p)]
+        n = np.hypot(e[:, 0], e[:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            off = np.abs(e[:, 0] * g0[:, 1] - e[:, 1] * g0[:, 0]) / n
+        return np.where(np.isfinite(off) & (n > 1e-9), off, np.inf)
+
+    def _roi_polygon(self, cam: CameraModel, line: Line, half_m: float) -> NDArray:
+        p, d = line
+        cr = _crossings(p, d, cam.W / 2 + 1, cam.H / 2 + 1)
+        if len(cr) < 2:
+            return np.zeros((0, 2))
+        a, b = np.array(cr[0][1:]), np.array(cr[-1][1:])
+        n = np.array([-d[1], d[0]])
+        wa, wb = (self._px_per_m(cam, np.array([a[1], b[1]])) * half_m)
+        return np.array([a + wa * n, b + wb * n, b - wb * n, a - wa * n])
+
+    # ------------------------------------------------------------------ stages
+    def _points(self, rgb: NDArray[np.uint8], cam: CameraModel) -> tuple[NDArray, NDArray]:
+        """Run midpoints (F_v px, N x 2) and their weights (metric width, capped at 1)."""
+        H, W = rgb.shape[:2]
+        f = max(1, W // self.work_width)
+        work = rgb if f == 1 else cv2.resize(
+            rgb, (max(1, W // f), max(1, H // f)), interpolation=cv2.INTER_AREA)
+        mask = self.segmenter.segment(work)
+        self.debug.mask = mask
+        Hw, Ww = mask.shape
+        sx, sy = W / Ww, H / Hw
+        step = max(1, Hw // self.scan_rows)
+        self._scale, self._row_pitch = sx, step * sy
+        rows = np.arange(step // 2, Hw, step)
+        m = np.zeros((len(rows), Ww + 2), np.int8)
+        m[:, 1:-1] = mask[rows]
+        dm = np.diff(m, axis=1)
+        rs, cs = np.nonzero(dm == 1)
+        _, ce = np.nonzero(dm == -1)
+        u = (cs + ce) * 0.5 * sx - W / 2.0
+        v = (rows[rs] + 0.5) * sy - H / 2.0
+        width = (ce - cs) * sx
+        ppm = self._px_per_m(cam, v)
+        keep = width <= 0.6 * ppm + 2 * sx  # wider runs are merged clutter, not one row
+        uv = np.stack([u, v], axis=1)[keep]
+        w = np.minimum(width[keep] / (0.1 * ppm[keep]), 1.0)
+        return self._height_correct(cam, uv), w
+
+    def _hough_seed(self, cam: CameraModel, uv: NDArray, scale: float) -> Line | None:
+        """The Hough line (over all points) whose ground line passes nearest the robot."""
+        if len(uv) < self.min_inliers:
+            return None
+        pts = (uv / scale).astype(np.float32).reshape(-1, 1, 2)
+        diag = float(np.hypot(cam.W, cam.H) / scale)
+        thr = max(self.min_inliers - 1, int(0.1 * self.scan_rows))
+        rho_step = max(1.0, cam.W / scale / 80.0)
+        lines = cv2.HoughLinesPointSet(pts, 12, thr, -diag, diag, rho_step,
+                                       0.0, np.pi, np.pi / 180)
+        if lines is None or len(lines) == 0:
+            return None
+        lines = lines.reshape(-1, 3)
+        lines = lines[lines[:, 0] >= 0.4 * lines[0, 0]]
+        n = np.stack([np.cos(lines[:, 2]), np.sin(lines[:, 2])], axis=1)
+        p, d = lines[:, 1:2] * n * scale, np.stack([-n[:, 1], n[:, 0]], axis=1)
+        off = self._cross_track(cam, p, d)
+        k = int(np.argmin(off))
+        return (p[k], d[k]) if off[k] < self.max_search_offset_m else None
+
+    def _ransac(self, uv: NDArray, w: NDArray, tol: NDArray, prior: Line | None) -> NDArray:
+        """Inlier mask of the best line among RANSAC samples and ``prior``."""
+        N = len(uv)
+        i = self._rng.integers(0, N, self.ransac_iters)
+        j = self._rng.integers(0, N, self.ransac_iters)
+        ok = i != j
+        p0, d = uv[i[ok]], uv[j[ok]] - uv[i[ok]]
+        if prior is not None:
+            p0, d = np.vstack([prior[0][None], p0]), np.vstack([prior[1][None], d])
+        nrm = np.hypot(d[:, 0], d[:, 1])
+        good = nrm > 1e-9
+        p0, d = p0[good], d[good] / nrm[good, None]
+        if len(p0) == 0:
+            return np.zeros(N, bool)
+        n = np.stack([-d[:, 1], d[:, 0]], axis=1)
+        dist = np.abs((uv[None] - p0[:, None]) @ n[:, :, None])[..., 0]
+        inl = dist <= tol[None]
+        return inl[int(np.argmax(inl @ w))]
+
+    # ------------------------------------------------------------------ main entry
+    def detect(self, rgb: NDArray[np.uint8]) -> LineFeatures:
+        """Features of the followed row in an HxWx3 uint8 RGB image (``valid=False`` when
+        no row is found). Raises ValueError only for a wrong type, dtype or shape."""
+        if not isinstance(rgb, np.ndarray):
+            raise ValueError(f"detect expects a numpy array, got {type(rgb).__name__}")
+        if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] not in (3, 4):
+            raise ValueError(f"detect expects an HxWx3 uint8 image, got {rgb.dtype} "
+                             f"array of shape {rgb.shape}")
+        self.debug = DetectionDebug()
+        H, W = rgb.shape[:2]
+        if H < 2 or W < 2:
+            return self._miss()
+        cam = self._cam(W, H)
+        uv, w = self._points(np.ascontiguousarray(rgb[..., :3]), cam)
+        self.debug.points = uv
+        prior, mode = self._line, "track"
+        if prior is None:
+            mode = "search"
+            prior = self._hough_seed(cam, uv, self._scale)
+        self.debug.mode = mode
+        if prior is None:
+            return self._miss()
+        self.debug.roi = self._roi_polygon(cam, prior, self.track_halfwidth_m)
+        ppm = self._px_per_m(cam, uv[:, 1])
+        n_prior = np.array([-prior[1][1], prior[1][0]])
+        in_roi = np.abs((uv - prior[0]) @ n_prior) <= self.track_halfwidth_m * ppm
+        uv_r, w_r = uv[in_roi], w[in_roi]
+        if len(uv_r) < self.min_inliers:
+            return self._miss()
+        tol = np.maximum(self.inlier_tol_m * ppm[in_roi], self.min_tol_px * W / 320.0)
+        inl = self._ransac(uv_r, w_r, tol, prior)
+        line: Line | None = None
+        for _ in range(2):  # least-squares refinement, then re-select inliers
+            if np.count_nonzero(inl) < self.min_inliers:
+                return self._miss()
+            fit = cv2.fitLine(uv_r[inl].astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01)
+            d = fit[:2, 0].astype(float)
+            line = (fit[2:, 0].astype(float), d / np.hypot(*d))
+            nn = np.array([-line[1][1], line[1][0]])
+            inl = np.abs((uv_r - line[0]) @ nn) <= tol
+        assert line is not None
+        self.debug.line, self.debug.inliers = line, uv_r[inl]
+        feats = features_from_image_line(line[0], line[1], W, H)
+        if not feats.valid or np.count_nonzero(inl) < self.min_inliers:
+            return self._miss()
+        # confidence: scanline coverage of the visible segment x inlier fraction
+        t = (uv_r[inl] - line[0]) @ line[1]
+        extent = float(t.max() - t.min())
+        seg = _crossings(line[0], line[1], W / 2.0, H / 2.0)
+        span_v = abs(seg[0][2] - seg[-1][2]) if len(seg) >= 2 else 0.0
+        n_rows = len(np.unique(np.round(uv_r[inl, 1], 3)))
+        coverage = min(1.0, n_rows / max(1.0, span_v / self._row_pitch))
+        frac = float(w_r[inl].sum() / max(w_r.sum(), 1e-9))
+        conf = coverage * frac
+        self.debug.coverage, self.debug.inlier_fraction = coverage, frac
+        self.debug.confidence = float(conf)
+        if conf < self.min_confidence or extent < self.min_extent * H:
+            return self._miss()
+        self._line, self._lost = line, 0
+        return feats
+
+    def _miss(self) -> LineFeatures:
+        self._lost += 1
+        if self._lost > self.max_lost:
+            self._line = None
+        return INVALID
+
+
+def _to_cv(pts: NDArray, W: int, H: int) -> NDArray[np.int32]:
+    """F_v px -> cv2 drawing coordinates (4 fractional bits)."""
+    q = np.asarray(pts, float).reshape(-1, 2) + np.array([W / 2 - 0.5, H / 2 - 0.5])
+    return np.round(q * 16).astype(np.int32)
+
+
+def _draw_features(img: NDArray, f: LineFeatures, colour: tuple, th: int) -> None:
+    H, W = img.shape[:2]
+    if not f.valid:
+        return
+    p = np.array([f.x_v, f.y_v])
+    d = np.array([np.sin(f.theta_v), -np.cos(f.theta_v)])
+    a, b = _to_cv(np.stack([p, p + 2 * (W + H) * d]), W, H)
+    cv2.line(img, tuple(int(c) for c in a), tuple(int(c) for c in b), colour, th,
+             cv2.LINE_AA, shift=4)
+    cv2.circle(img, tuple(int(c) for c in a), 16 * (3 * th + 2), colour, -1, cv2.LINE_AA,
+               shift=4)
+
+
+def draw_overlay(
+    rgb: NDArray[np.uint8],
+    features_measured: LineFeatures,
+    features_true: LineFeatures | None = None,
+    roi: NDArray[np.float64] | None = None,
+    inliers: NDArray[np.float64] | None = None,
+    thickness: int | None = None,
+) -> NDArray[np.uint8]:
+    """A copy of ``rgb`` with the RoI (yellow), RANSAC inliers (magenta), the measured
+    line and P (red) and, if given, the true line and P (cyan). Inputs are in F_v px."""
+    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3:
+        raise ValueError("draw_overlay expects an HxWx3 uint8 image")
+    img = np.ascontiguousarray(rgb[..., :3]).copy()
+    H, W = img.shape[:2]
+    th = thickness if thickness is not None else max(1, int(round(W / 320)))
+    if roi is not None and len(roi) >= 3:
+        cv2.polylines(img, [_to_cv(roi, W, H)], True, (255, 220, 0), th, cv2.LINE_AA, shift=4)
+    if inliers is not None:
+        for q in _to_cv(inliers, W, H):
+            cv2.circle(img, (int(q[0]), int(q[1])), 16 * th, (255, 0, 255), -1, shift=4)
+    if features_true is not None:
+        _draw_features(img, features_true, (0, 255, 255), th)
+    _draw_features(img, features_measured, (255, 0, 0), th)
+    return img

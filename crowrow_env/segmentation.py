@@ -1,0 +1,85 @@
+"""Vegetation segmentation: Excess Green on chromatic coordinates + guarded Otsu.
+
+ExG = 2g - r - b with r = R/(R+G+B), g = G/(R+G+B), b = B/(R+G+B), i.e. 3g - 1, which is
+invariant to the light's intensity. Otsu's threshold separates plants from soil; since
+Otsu splits any histogram, a frame with no vegetation is recognised by a threshold
+floor (``min_threshold``) and a minimum separation of the two classes' means
+(``min_separation``). Morphological opening removes speckle, closing fills leaves.
+ExG is symmetric in R and B, so RGB and BGR images give the same mask.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class Segmenter:
+    """ExG + Otsu vegetation segmenter.
+
+    Attributes:
+        min_threshold: ExG floor for the threshold (soil is about -0.1..0.05, plants
+            0.25..0.7).
+        min_separation: minimum difference of the plant and soil class mean ExG; below
+            it the frame is taken to have no vegetation (empty mask).
+        min_intensity: R+G+B is floored at this value in the ExG denominator, so the
+            chromaticity of very dark (noise-dominated) pixels is damped towards 0.
+        min_fraction: an image with fewer plant pixels than this fraction has none.
+        min_mean: an image whose mean grey level is below this is too dark to see
+            anything (sensor noise only): empty mask.
+        open_px, close_px: morphology kernel sizes at a 320 px wide image; they scale
+            with the width (rounded down to odd; below 3 disables).
+    """
+
+    min_threshold: float = 0.15
+    min_separation: float = 0.15
+    min_intensity: float = 90.0
+    min_fraction: float = 2e-4
+    min_mean: float = 15.0
+    open_px: float = 3.0
+    close_px: float = 3.0
+
+    def excess_green(self, rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
+        """The ExG image (float32, in [-1, 2]) of an HxWx3 uint8 image."""
+        f = rgb.astype(np.float32)
+        R, G, B = f[..., 0], f[..., 1], f[..., 2]
+        s = R + G + B
+        return (2.0 * G - R - B) / np.maximum(s, self.min_intensity)
+
+    def threshold(self, exg: NDArray[np.float32]) -> tuple[float, bool]:
+        """Otsu threshold of ``exg`` and whether the image holds vegetation."""
+        q = np.clip((exg + 1.0) * 85.0, 0, 255).astype(np.uint8)
+        t_q, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        t = max(float(t_q) / 85.0 - 1.0, self.min_threshold)
+        fg = exg > t
+        n_fg = int(np.count_nonzero(fg))
+        if n_fg < max(1, self.min_fraction * exg.size) or n_fg == exg.size:
+            return t, False
+        sep = float(exg[fg].mean()) - float(exg[~fg].mean())
+        return t, sep >= self.min_separation
+
+    def segment(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """Binary vegetation mask (uint8, 1 = plant) of an HxWx3 uint8 image."""
+        if rgb.size == 0:
+            return np.zeros(rgb.shape[:2], np.uint8)
+        if float(rgb.mean()) < self.min_mean:
+            return np.zeros(rgb.shape[:2], np.uint8)
+        exg = self.excess_green(rgb)
+        if min(exg.shape) >= 100:  # average out sensor noise (3x3) before thresholding
+            exg = cv2.blur(exg, (3, 3))
+        t, has_plants = self.threshold(exg)
+        if not has_plants:
+            return np.zeros(exg.shape, np.uint8)
+        mask = (exg > t).astype(np.uint8)
+        scale = rgb.shape[1] / 320.0
+        for size, op in ((self.open_px, cv2.MORPH_OPEN), (self.close_px, cv2.MORPH_CLOSE)):
+            k = int(round(size * scale))
+            k -= 1 - k % 2  # odd sizes only: even kernels shift the mask by half a pixel
+            if k >= 3 and min(mask.shape) >= k:
+                kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+                mask = cv2.morphologyEx(mask, op, kernel)
+        return mask

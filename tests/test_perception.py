@@ -1,0 +1,197 @@
+"""Tests of crowrow_env.perception on synthetic frames (tests/synthetic.py) and, when the
+PyBullet renderer is available, on rendered frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from crowrow_env.camera import CameraModel
+from crowrow_env.perception import RowDetector, draw_overlay, features_from_image_line
+from crowrow_env.segmentation import Segmenter
+from tests.synthetic import FieldSpec, random_pose, random_spec, render_synthetic
+
+#: Effective plant height of the synthetic sphere plants (measured best, see bench).
+SYN_H = 0.04
+
+
+def _errors(W: int, H: int, n: int, seed: int) -> tuple[np.ndarray, float]:
+    cam = CameraModel().with_resolution(W, H)
+    rng = np.random.default_rng(seed)
+    errs, hits, total = [], 0, 0
+    for _ in range(n):
+        pose = random_pose(rng)
+        img, truth = render_synthetic(cam, pose, rng)
+        f = RowDetector(camera=cam, plant_height=SYN_H).detect(img)
+        if not truth.valid:
+            continue
+        total += 1
+        if f.valid:
+            hits += 1
+            errs.append([abs(f.x_v - truth.x_v), abs(f.y_v - truth.y_v),
+                         abs(f.theta_v - truth.theta_v)])
+    return np.array(errs), hits / max(total, 1)
+
+
+@pytest.mark.parametrize(("W", "H", "med_px", "p95_px"), [(640, 480, 3.0, 9.0),
+                                                          (160, 120, 1.0, 2.5),
+                                                          (84, 84, 0.75, 1.5)])
+def test_accuracy_random_poses(W: int, H: int, med_px: float, p95_px: float) -> None:
+    e, rate = _errors(W, H, 80, seed=11)
+    assert rate >= 0.98
+    med, p95 = np.median(e, 0), np.percentile(e, 95, 0)
+    assert med[0] <= med_px and p95[0] <= p95_px
+    assert np.all(e[:, 1] < 1e-6)  # P on the bottom row for these poses
+    assert med[2] <= 0.02 and p95[2] <= 0.04
+
+
+def test_tracking_sequence_keeps_the_row() -> None:
+    cam = CameraModel().with_resolution(160, 120)
+    rng = np.random.default_rng(3)
+    spec = random_spec(rng)
+    det = RowDetector(camera=cam, plant_height=SYN_H)
+    x, y, th = 0.0, 0.2, -0.1
+    modes = []
+    for _ in range(30):
+        img, truth = render_synthetic(cam, (x, y, th), rng, spec)
+        f = det.detect(img)
+        modes.append(det.debug.mode)
+        assert f.valid and abs(f.x_v - truth.x_v) < 3.0
+        x, y, th = x + 0.05, y - 0.006, th + 0.003
+    assert modes[0] == "search" and set(modes[1:]) == {"track"}
+
+
+def test_centred_vertical_row_convention() -> None:
+    cam = CameraModel()
+    rng = np.random.default_rng(0)
+    spec = FieldSpec(lateral_jitter=0.0, weeds_per_m2=0.0)
+    img, truth = render_synthetic(cam, (0.0, 0.0, 0.0), rng, spec)
+    f = RowDetector(camera=cam, plant_height=SYN_H).detect(img)
+    assert truth.x_v == pytest.approx(0.0, abs=1e-9) and truth.theta_v == pytest.approx(0.0)
+    assert f.valid and f.border == "bottom"
+    assert abs(f.x_v) < 2.0 and f.y_v == pytest.approx(cam.H / 2) and abs(f.theta_v) < 0.01
+
+
+@pytest.mark.parametrize("brightness", [0.05, 0.3, 1.0, 1.8, 4.0])
+def test_soil_only_is_invalid(brightness: float) -> None:
+    rng = np.random.default_rng(int(brightness * 10))
+    for W, H in ((640, 480), (160, 120), (84, 84)):
+        cam = CameraModel().with_resolution(W, H)
+        for soil in range(6):
+            spec = random_spec(rng, followed_row=False, neighbour_rows=(), weeds_per_m2=0.0,
+                               brightness=brightness)
+            spec.soil_rgb = tuple(float(c) for c in np.array(
+                [[120, 90, 65], [150, 112, 82], [100, 82, 70], [160, 135, 105],
+                 [140, 85, 60], [90, 80, 75]][soil]))
+            img, _ = render_synthetic(cam, random_pose(rng), rng, spec)
+            # dark frames are sensor-noise dominated: isolated speckle may survive (and
+            # at 84x84 there is no blur / morphology to remove it)
+            if W >= 160:
+                assert Segmenter().segment(img).mean() < (0.005 if brightness >= 1.0 else 0.05)
+            assert not RowDetector(camera=cam).detect(img).valid
+
+
+def test_no_lock_on_neighbour_while_tracking() -> None:
+    cam = CameraModel().with_resolution(320, 240)
+    rng = np.random.default_rng(5)
+    for trial in range(6):
+        spec = random_spec(rng, weeds_per_m2=0.5)
+        pose = random_pose(rng, cross=0.2, heading=0.2)
+        det = RowDetector(camera=cam, plant_height=SYN_H)
+        img, _ = render_synthetic(cam, pose, rng, spec)
+        assert det.detect(img).valid
+        spec.followed_row = False  # the followed row vanishes: neighbours + weeds only
+        for _ in range(2):
+            img, _ = render_synthetic(cam, pose, rng, spec)
+            assert not det.detect(img).valid, trial
+            assert det.debug.mode == "track"
+
+
+def test_gap_and_end_of_row_are_invalid() -> None:
+    cam = CameraModel().with_resolution(160, 120)
+    rng = np.random.default_rng(8)
+    spec = random_spec(rng, neighbour_rows=(), weeds_per_m2=0.2, gaps=[(0.0, 20.0)])
+    assert not RowDetector(camera=cam).detect(render_synthetic(cam, (10, 0, 0), rng, spec)[0]).valid
+    spec = random_spec(rng, row_end=10.2)  # only a few plants before the end
+    assert not RowDetector(camera=cam).detect(render_synthetic(cam, (10, 0, 0), rng, spec)[0]).valid
+
+
+def test_features_from_image_line_match_camera_model() -> None:
+    rng = np.random.default_rng(2)
+    cam = CameraModel()
+    for _ in range(200):
+        pose = (0.0, float(rng.uniform(-1, 1)), float(rng.uniform(-1.2, 1.2)))
+        truth = cam.line_features(pose, (0.0, 0.0), (1.0, 0.0))
+        if not truth.valid:
+            continue
+        far = cam.project(np.array([[pose[0] + 20.0 * np.cos(pose[2]), 0.0, 0.0]]), pose)[0]
+        p = np.array([truth.x_v, truth.y_v])
+        d = np.array([np.sin(truth.theta_v), -np.cos(truth.theta_v)])
+        f = features_from_image_line(p + 37.0 * d, -d, cam.W, cam.H)
+        assert f.valid and f.border == truth.border
+        assert f.x_v == pytest.approx(truth.x_v, abs=1e-6)
+        assert f.y_v == pytest.approx(truth.y_v, abs=1e-6)
+        assert f.theta_v == pytest.approx(truth.theta_v, abs=1e-9)
+        assert np.all(np.isfinite(far))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(1, 90), st.integers(1, 90), st.integers(0, 2**31 - 1), st.booleans())
+def test_detect_never_raises(H: int, W: int, seed: int, blobs: bool) -> None:
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
+    if blobs:
+        img[:] = rng.integers(0, 256, 3, dtype=np.uint8)
+        for _ in range(int(rng.integers(1, 30))):
+            y, x = int(rng.integers(0, H)), int(rng.integers(0, W))
+            r = int(rng.integers(1, 6))
+            img[max(0, y - r):y + r, max(0, x - r):x + r] = rng.integers(0, 256, 3)
+    det = RowDetector()
+    for _ in range(3):
+        f = det.detect(img)
+        assert f.valid in (True, False)
+        assert np.all(np.isfinite(f.as_observation()))
+
+
+@pytest.mark.parametrize("bad", [np.zeros((10, 10, 3), np.float32), np.zeros((10, 10), np.uint8),
+                                 np.zeros((10, 10, 2), np.uint8), [[1, 2, 3]]])
+def test_bad_inputs_raise_value_error(bad: object) -> None:
+    with pytest.raises(ValueError):
+        RowDetector().detect(bad)  # type: ignore[arg-type]
+
+
+def test_draw_overlay() -> None:
+    cam = CameraModel().with_resolution(160, 120)
+    rng = np.random.default_rng(1)
+    img, truth = render_synthetic(cam, (0.0, 0.1, 0.1), rng)
+    det = RowDetector(camera=cam, plant_height=SYN_H)
+    f = det.detect(img)
+    out = draw_overlay(img, f, truth, det.debug.roi, det.debug.inliers)
+    assert out.shape == img.shape and out.dtype == np.uint8 and np.any(out != img)
+    assert np.array_equal(img, render_synthetic(cam, (0.0, 0.1, 0.1),
+                                                np.random.default_rng(1))[0])
+
+
+def test_rendered_frames() -> None:
+    render = pytest.importorskip("crowrow_env.render")
+    field_mod = pytest.importorskip("crowrow_env.field")
+    cam = CameraModel().with_resolution(160, 120)
+    rng = np.random.default_rng(0)
+    fld = field_mod.generate_field(field_mod.FieldConfig(weed_density=0.3), rng)
+    r = render.Renderer(fld, cam)
+    try:
+        y0 = float(fld.row_line((0.0, 0.0, 0.0))[0][1])
+        errs = []
+        for _ in range(15):
+            pose = (float(rng.uniform(5, 80)), y0 + float(rng.uniform(-0.3, 0.3)),
+                    float(rng.uniform(-0.3, 0.3)))
+            truth = cam.line_features(pose, *fld.row_line(pose))
+            f = RowDetector(camera=cam, plant_height=0.15).detect(r.render_pose(pose))
+            assert f.valid
+            errs.append([abs(f.x_v - truth.x_v), abs(f.theta_v - truth.theta_v)])
+        med = np.median(np.array(errs), 0)
+        assert med[0] < 2.0 and med[1] < 0.03
+    finally:
+        r.close()
