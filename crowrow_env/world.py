@@ -52,7 +52,8 @@ class World:
         physics_hz: physics rate (>= 200 Hz).
         camera: the mounted camera (for :meth:`camera_pose_world`).
         seed: reserved for physics randomisation; the world itself is deterministic.
-        damage_every: physics steps between crop-damage checks (swept, so exact).
+        damage_every: physics steps between crop-damage checks (swept segments, so
+            exact at any rate); default ``physics_hz // 50`` (every 20 ms).
     """
 
     def __init__(
@@ -62,10 +63,12 @@ class World:
         physics_hz: int = 200,
         camera: CameraModel | None = None,
         seed: int | None = None,
-        damage_every: int = 2,
+        damage_every: int | None = None,
     ) -> None:
         if physics_hz < 200:
             raise ValueError(f"physics_hz must be >= 200, got {physics_hz!r}")
+        if damage_every is None:
+            damage_every = max(1, int(physics_hz) // 50)
         if damage_every < 1:
             raise ValueError(f"damage_every must be >= 1, got {damage_every!r}")
         self.field = field
@@ -134,6 +137,9 @@ class World:
         half_w = self.spec.wheel_width / 2
         self._reach_max = float(dev.max() + (pl.radius.max() if len(pl) else 0) + half_w)
         self._half_w = half_w
+        self._spacing, self._mid, self._nrows = cfg.row_spacing, self.field.followed_row, (
+            cfg.n_rows)
+        self._straight = cfg.shape == "straight" or (cfg.shape == "arc" and cfg.curvature == 0)
 
     # ------------------------------------------------------------------ control
     def reset(self, pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -158,6 +164,7 @@ class World:
         self._n_damaged = 0
         self._hints = [0, 0, 0, 0]
         self._prev = self._contact_points(x, y, th)
+        self._furrow: list[int | None] = [None, None, None, None]
         for _ in range(settle_steps):
             self.step()
 
@@ -227,27 +234,39 @@ class World:
         return [(x + c * a - s * b, y + s * a + c * b) for a, b in self._contacts]
 
     def _check_damage(self) -> None:
-        x, y, th = self.pose()
-        now = self._contact_points(x, y, th)
+        pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
+        qx, qy, qz, qw = q
+        th = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        c, s = math.cos(th), math.sin(th)
+        x, y = pos[0], pos[1]
         fld = self.field
-        spacing = fld.cfg.row_spacing
-        mid = fld.followed_row
-        nrows = fld.cfg.n_rows
-        straight = fld.cfg.shape == "straight" or (
-            fld.cfg.shape == "arc" and fld.cfg.curvature == 0.0)
-        for k in range(4):
-            bx, by = now[k]
-            ax, ay = self._prev[k]
-            travel = math.hypot(bx - ax, by - ay)
+        spacing, mid, nrows = self._spacing, self._mid, self._nrows
+        straight = self._straight
+        prev = self._prev
+        now = []
+        for k, (a, b) in enumerate(self._contacts):
+            bx, by = x + c * a - s * b, y + s * a + c * b
+            now.append((bx, by))
             if straight:
-                ct, s = by, bx
+                ct, s_ = by, bx
             else:
-                ct, _, s, self._hints[k] = fld.project(bx, by, self._hints[k])
+                ct, _, s_, self._hints[k] = fld.project(bx, by, self._hints[k])
+            j0 = math.floor(ct / spacing)
+            r0 = ct - j0 * spacing  # in [0, spacing): distance to row j0, to j0 + 1
+            reach = self._reach_max
+            # mid-furrow now and at the last check, in the same furrow: the swept
+            # segment cannot have come near a row (the normal case)
+            safe = j0 if (r0 > reach and spacing - r0 > reach) else None
+            was = self._furrow[k]
+            self._furrow[k] = safe
+            if safe is not None and safe == was:
+                continue
+            ax, ay = prev[k]
+            travel = math.hypot(bx - ax, by - ay)
             reach = self._reach_max + travel
-            j0 = int(math.floor(ct / spacing))
             for j in (j0, j0 + 1):  # the rows either side of the wheel
                 if -mid <= j < nrows - mid and abs(ct - j * spacing) <= reach:
-                    self._hit_row(j + mid, ax, ay, bx, by, s, travel)
+                    self._hit_row(j + mid, ax, ay, bx, by, s_, travel)
         self._prev = now
 
     def _hit_row(self, row: int, ax: float, ay: float, bx: float, by: float, s: float,

@@ -159,3 +159,15 @@ def test_validation_and_asset():
     from crowrow_env.robot import ASSETS
 
     assert (ASSETS / "soybot.urdf").read_text() == urdf_string(RobotSpec())
+
+
+def test_damage_when_crossing_rows():
+    d2 = SPEC.track / 2
+    f = _field_with([[2.0 + d2, 0.0], [2.0, 0.0]])
+    w = World(f)
+    w.reset((2.0, -1.0, math.pi / 2))  # across the rows, +y
+    _drive(w, 10.0, 10.0, 300)
+    assert w.pose()[1] > 1.0
+    # the right wheel and right castor run over plant 0; plant 1 passes between wheels
+    assert w.damaged.tolist() == [True, False]
+    w.close()
