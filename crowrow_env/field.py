@@ -174,6 +174,8 @@ class Field:
     weeds: Plants
     terrain: Terrain
     _hint: int = field(default=0, repr=False)
+    _lx: list[float] | None = field(default=None, repr=False)
+    _ly: list[float] | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ basics
     @property
@@ -233,22 +235,30 @@ class Field:
         if self.cfg.shape != "sinusoid":
             ct, head, s = self.track((x, y))
             return ct, head, s, hint
-        line = self.centerlines[self.followed_row]
-        n = line.shape[0]
-        lo, hi = max(hint - 12, 0), min(hint + 13, n - 1)
-        seg = line[lo:hi + 1]
-        d2 = (seg[:, 0] - x) ** 2 + (seg[:, 1] - y) ** 2
-        i = int(np.argmin(d2)) + lo
-        if (i == lo and lo > 0) or (i == hi and hi < n - 1):  # left the window: global
-            d2 = (line[:, 0] - x) ** 2 + (line[:, 1] - y) ** 2
-            i = int(np.argmin(d2))
+        if self._lx is None:
+            line = self.centerlines[self.followed_row]
+            self._lx, self._ly = line[:, 0].tolist(), line[:, 1].tolist()
+            self._s_list = self.s_samples.tolist()
+        lx, ly = self._lx, self._ly
+        n = len(lx)
+        i = min(max(hint, 0), n - 1)
+        d = (lx[i] - x) ** 2 + (ly[i] - y) ** 2
+        if d > 1.0:  # more than 1 m from the hint: global search
+            line = self.centerlines[self.followed_row]
+            i = int(np.argmin((line[:, 0] - x) ** 2 + (line[:, 1] - y) ** 2))
+        else:  # walk downhill along the polyline
+            while i + 1 < n and (lx[i + 1] - x) ** 2 + (ly[i + 1] - y) ** 2 < d:
+                i += 1
+                d = (lx[i] - x) ** 2 + (ly[i] - y) ** 2
+            while i > 0 and (lx[i - 1] - x) ** 2 + (ly[i - 1] - y) ** 2 < d:
+                i -= 1
+                d = (lx[i] - x) ** 2 + (ly[i] - y) ** 2
         # best of the two segments around sample i
         best = None
         for a in (i - 1, i):
             if a < 0 or a >= n - 1:
                 continue
-            ax, ay = line[a]
-            bx, by = line[a + 1]
+            ax, ay, bx, by = lx[a], ly[a], lx[a + 1], ly[a + 1]
             ex, ey = bx - ax, by - ay
             L2 = ex * ex + ey * ey
             t = ((x - ax) * ex + (y - ay) * ey) / L2
@@ -259,7 +269,7 @@ class Field:
             if best is None or d < best[0]:
                 L = math.sqrt(L2)
                 cross = (ex * (y - ay) - ey * (x - ax)) / L
-                best = (d, cross, math.atan2(ey, ex), float(self.s_samples[a]) + t * L)
+                best = (d, cross, math.atan2(ey, ex), self._s_list[a] + t * L)
         assert best is not None
         return float(best[1]), float(best[2]), float(best[3]), i
 
