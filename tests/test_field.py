@@ -151,3 +151,19 @@ def test_row_line_arc_direction_and_fit():
     # past the end of the row: falls back to the tangent
     pt, d = f.row_line((40.0, 0.0, 0.0))
     assert np.isfinite(pt).all() and abs(np.linalg.norm(d) - 1) < 1e-9
+
+
+def test_track_sinusoid_against_brute_force():
+    f = generate_field(FieldConfig(shape="sinusoid"), np.random.default_rng(0))
+    line = f.centerlines[f.followed_row]
+    A, E = line[:-1], line[1:] - line[:-1]
+    rng = np.random.default_rng(1)
+    q = np.array([5.0, 0.0])
+    for k in range(400):  # alternate jumps (global search) and small moves (local walk)
+        q = np.array([rng.uniform(1, 99), rng.uniform(-1.5, 1.5)]) if k % 2 else (
+            q + rng.normal(0, 0.3, 2))
+        ct, _, s = f.track(q)
+        t = np.clip(((q - A) * E).sum(1) / (E * E).sum(1), 0, 1)
+        d = np.hypot(*(A + t[:, None] * E - q).T).min()
+        if 0 < s < f.row_length:
+            assert abs(ct) == pytest.approx(d, abs=1e-5)
