@@ -9,7 +9,7 @@ dominates omega through J_omega^+. ``sigma_scale`` rescales the components first
 
 Gains. The bound K must exceed the disturbance eta of Eq. (15) (the appendix's
 condition K >= ||eta||), which under 20% miscalibration is dominated by the error of
-the feed-forward J_v v_d in the column primitive: K_c = (150 px/s, 0.1 rad/s). On the
+the feed-forward J_v v_d in the column primitive: K_c = (250 px/s, 0.1 rad/s). On the
 row, eta is small and K_r = (5 px/s, 0.01 rad/s) keeps the chattering through the
 actuator lag small; a boundary layer of 2 (in units of sigma) smooths sgn.
 Gamma_r = 0.2/s, Gamma_c = 0.5/s as for rIBVS. Feed-forward on, as for rIBVS.
@@ -39,7 +39,7 @@ class UVC(FeatureController):
         self,
         *args: object,
         K_row: float | tuple[float, float] = (5.0, 0.01),
-        K_column: float | tuple[float, float] = (150.0, 0.1),
+        K_column: float | tuple[float, float] = (250.0, 0.1),
         Gamma_row: float | tuple[float, float] = 0.2,
         Gamma_column: float | tuple[float, float] = 0.5,
         sigma_scale: tuple[float, float] = (1.0, 1.0),

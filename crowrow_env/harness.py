@@ -44,7 +44,7 @@ class HarnessConfig:
     noise_rad: float = 0.0
     start_pose: tuple[float, float, float] = (0.0, 1.0, 0.0)
     wheel_radius: float = 0.2
-    track: float = 1.0
+    track: float = 0.75
     wheel_speed_max: float = 20.0
 
 

@@ -71,7 +71,7 @@ class KinematicRobot:
     """
 
     wheel_radius: float = 0.2
-    track: float = 1.0
+    track: float = 0.75
     wheel_speed_max: float = 20.0
     lag: float = 0.0
     dt: float = 0.01
