@@ -19,6 +19,7 @@ adjoint A_cr and T_cr = A_cr S) are implemented here.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -200,76 +201,87 @@ class CameraModel:
         ``line_point`` with ``line_direction`` (world frame, z ignored), seen from
         ``pose``. Returns :data:`INVALID` when the line is not in view.
         """
-        p0 = np.array([line_point[0], line_point[1], 0.0], dtype=float)
-        d = np.array([line_direction[0], line_direction[1], 0.0], dtype=float)
-        nd = np.linalg.norm(d)
-        if nd == 0 or not np.all(np.isfinite(p0)) or not np.isfinite(nd):
-            return INVALID
-        d /= nd
-        # Homogeneous normalized image line through the projections of p0 and the
-        # vanishing point of d: l = (R(p0 - c)) x (R d), both in camera coordinates.
-        pc0 = self.world_to_camera(p0[None], pose)[0]
         x, y, th = (float(v) for v in pose)
-        c, s = np.cos(th), np.sin(th)
-        d_robot = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], 0.0])
-        dc = self.R_cr @ d_robot
+        px, py = float(line_point[0]), float(line_point[1])
+        dx, dy = float(line_direction[0]), float(line_direction[1])
+        nd = math.hypot(dx, dy)
+        if not (nd > 0 and math.isfinite(nd) and math.isfinite(px) and math.isfinite(py)):
+            return INVALID
+        c, s = math.cos(th), math.sin(th)
+        # the point and the direction in the robot frame, then in the camera frame
+        rx, ry = c * (px - x) + s * (py - y) - self.t_x, -s * (px - x) + c * (py - y)
+        rz = -self.t_z
+        ux, uy = (c * dx + s * dy) / nd, (-s * dx + c * dy) / nd
+        sp, cp = math.sin(self.psi), math.cos(self.psi)
+        pc0 = (-ry, -sp * rx - cp * rz, cp * rx - sp * rz)
+        dc = (-uy, -sp * ux, cp * ux)
         return self._features_from_camera_line(pc0, dc)
 
-    def _features_from_camera_line(
-        self, pc0: NDArray[np.float64], dc: NDArray[np.float64]
+    def line_features_3d(
+        self, centre: ArrayLike, R_cw: ArrayLike, line_point: ArrayLike,
+        line_direction: ArrayLike,
     ) -> LineFeatures:
-        """Features of the 3-D line pc0 + lambda dc (camera frame), its visible part."""
-        # Image line in F_v pixels: a u + b v + c = 0 from the plane through the centre.
-        n = np.cross(pc0, dc)  # normal of the plane containing the line and the centre
-        # A pixel (u, v) has ray ((u - x0)/fx, (v - y0)/fy, 1); on the plane iff n.ray = 0.
-        a, b = n[0] / self.fx, n[1] / self.fy
-        cst = n[2] - n[0] * self.x_v0 / self.fx - n[1] * self.y_v0 / self.fy
+        """Features of the 3-D line through ``line_point`` along ``line_direction``
+        (world frame) for a camera at ``centre`` with rotation ``R_cw`` (world -> camera,
+        rows are the camera axes): the camera's full 3-D pose, e.g. tilted by rough
+        terrain, instead of the flat robot pose of :meth:`line_features`."""
+        R = np.asarray(R_cw, dtype=float)
+        pc0 = R @ (np.asarray(line_point, dtype=float) - np.asarray(centre, dtype=float))
+        dc = R @ np.asarray(line_direction, dtype=float)
+        return self._features_from_camera_line(tuple(pc0.tolist()), tuple(dc.tolist()))
+
+    def _features_from_camera_line(
+        self, pc0: tuple[float, float, float], dc: tuple[float, float, float]
+    ) -> LineFeatures:
+        """Features of the visible part of the 3-D line pc0 + l dc (camera frame)."""
+        p0x, p0y, p0z = pc0
+        dx, dy, dz = dc
+        # normal of the plane through the centre and the line: n = pc0 x dc
+        nx, ny, nz = p0y * dz - p0z * dy, p0z * dx - p0x * dz, p0x * dy - p0y * dx
+        # pixel (u, v) lies on the image line iff a u + b v + k = 0
+        fx, fy, x0, y0 = self.fx, self.fy, self.x_v0, self.y_v0
+        a, b = nx / fx, ny / fy
+        k = nz - nx * x0 / fx - ny * y0 / fy
         if abs(a) < 1e-15 and abs(b) < 1e-15:
             return INVALID
         hw, hh = self.W / 2.0, self.H / 2.0
-        crossings: list[tuple[Border | str, float, float]] = []
+        crossings: list[tuple[str, float, float]] = []
         if abs(a) > 1e-15:  # horizontal borders y = +-hh
             for border, yb in (("bottom", hh), ("top", -hh)):
-                xb = -(b * yb + cst) / a
+                xb = -(b * yb + k) / a
                 if -hw <= xb <= hw:
                     crossings.append((border, xb, yb))
         if abs(b) > 1e-15:  # vertical borders x = +-hw
             for border, xb in (("right", hw), ("left", -hw)):
-                yb = -(a * xb + cst) / b
+                yb = -(a * xb + k) / b
                 if -hh <= yb <= hh:
                     crossings.append((border, xb, yb))
-        # Keep crossings that image a point of the line in front of the camera.
-        visible = [cr for cr in crossings if self._in_front(pc0, dc, cr[1], cr[2])]
+        # keep the crossings whose ray meets the line in front of the camera:
+        # pc0 + l dc = q ray  =>  q = (pc0 x dc).(ray x dc) / |ray x dc|^2 > 0
+        visible = []
+        for cr in crossings:
+            rx_, ry_ = (cr[1] - x0) / fx, (cr[2] - y0) / fy
+            cx, cy, cz = ry_ * dz - dy, dx - rx_ * dz, rx_ * dy - ry_ * dx
+            if nx * cx + ny * cy + nz * cz > 1e-12 * (cx * cx + cy * cy + cz * cz):
+                visible.append(cr)
         if len(visible) < 2:
             return INVALID
         bottom = [cr for cr in visible if cr[0] == "bottom"]
         if bottom:
-            p = bottom[0]
+            P = bottom[0]
         else:
             sides = [cr for cr in visible if cr[0] in ("left", "right")]
             if not sides:
                 return INVALID
-            p = max(sides, key=lambda cr: cr[2])
-        others = [cr for cr in visible if (cr[1], cr[2]) != (p[1], p[2])]
+            P = max(sides, key=lambda cr: cr[2])
+        others = [cr for cr in visible if (cr[1], cr[2]) != (P[1], P[2])]
         if not others:
             return INVALID
-        q = max(others, key=lambda cr: (cr[1] - p[1]) ** 2 + (cr[2] - p[2]) ** 2)
-        du, dv = q[1] - p[1], q[2] - p[2]
-        theta_v = float(np.arctan2(du, -dv))
-        if theta_v <= -np.pi:
-            theta_v += 2 * np.pi
-        return LineFeatures(float(p[1]), float(p[2]), theta_v, p[0], True)  # type: ignore[arg-type]
-
-    def _in_front(
-        self, pc0: NDArray[np.float64], dc: NDArray[np.float64], u: float, v: float
-    ) -> bool:
-        """Whether pixel (u, v) on the image line images a line point with z > 0."""
-        ray = np.array([(u - self.x_v0) / self.fx, (v - self.y_v0) / self.fy, 1.0])
-        # Closest point of the 3-D line to the ray: solve pc0 + l dc = k ray (least squares).
-        A = np.stack([dc, -ray], axis=1)
-        sol, *_ = np.linalg.lstsq(A, -pc0, rcond=None)
-        k = sol[1]
-        return bool(k > 1e-9)
+        Q = max(others, key=lambda cr: (cr[1] - P[1]) ** 2 + (cr[2] - P[2]) ** 2)
+        theta_v = math.atan2(Q[1] - P[1], -(Q[2] - P[2]))
+        if theta_v <= -math.pi:
+            theta_v += 2 * math.pi
+        return LineFeatures(P[1], P[2], theta_v, P[0], True)  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ uncertainty
     def miscalibrated(self, p: float, rng: np.random.Generator) -> CameraModel:
