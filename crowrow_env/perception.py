@@ -25,6 +25,7 @@ Pixel convention: F_v as in MATH.md, pixel column ``i`` has its centre at
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -150,6 +151,15 @@ class RowDetector:
         self._lost = 0
         self._rng = np.random.default_rng(self.seed)
         self.debug = DetectionDebug()
+
+    def seed_track(self, features: LineFeatures) -> None:
+        """Start tracking around a known line (assumption A2: the RoI of the row to be
+        followed is given at the start), e.g. the operator's initial row; ``features``
+        are in this image's F_v pixels. Invalid features leave the detector searching."""
+        if features.valid:
+            d = np.array([math.sin(features.theta_v), -math.cos(features.theta_v)])
+            self._line = (np.array([features.x_v, features.y_v]), d)
+            self._lost = 0
 
     # ------------------------------------------------------------------ geometry
     def _cam(self, W: int, H: int) -> CameraModel:

@@ -62,7 +62,7 @@ class RobotSpec:
     mass: float = 120.0
     com_x: float = -0.55
     com_z: float = 0.8
-    torque_limit: float = 30.0
+    torque_limit: float = 100.0
     wheel_speed_limit: float = 15.0
     wheel_friction: float = 1.0
 

@@ -1,0 +1,387 @@
+"""``CropRowEnv``: the row-crop following task as a Gymnasium environment.
+
+One control step is h = 1 / control_hz (0.01 s). Camera frames are taken at
+``camera_hz`` (30 Hz) with sample-and-hold; between frames the observation repeats.
+
+Arguments (all keyword; ``scenario`` fills the rest):
+
+* ``scenario``: a name in ``configs/scenarios`` or a YAML path (default ``"nominal"``);
+  ``scenario_overrides``: a nested mapping merged over it before validation.
+* ``obs_type``: ``"features"`` (Box float32 (x_v, y_v, theta_v, valid), in pixels of the
+  640x480 camera and radians), ``"rgb"`` (uint8 HxWx3 camera image) or ``"dict"``
+  (both, keys ``"features"`` and ``"rgb"``).
+* ``feature_source``: ``"geometry"`` (the exact projection of the true row line by the
+  true camera at its actual 3-D pose, plus the scenario's noise) or ``"perception"``
+  (:class:`~crowrow_env.perception.RowDetector` on the rendered image).
+* ``action_type``: ``"omega"`` ([omega] rad/s, v = v_d), ``"unicycle"`` ([v, omega]) or
+  ``"wheels"`` ([omega_L, omega_R] rad/s). Actions outside the Box are clipped to it
+  (``info["action_clipped"]`` says so); a NaN or infinite action raises ValueError.
+* ``dynamics``: ``"pybullet"`` (default) or ``"kinematic"``.
+* ``image_size``: (W, H) of the rgb observation and of the perception input
+  (default (160, 120) for ``obs_type`` rgb/dict, (640, 480) for perception only).
+* ``split``: None (the reset seed is the field seed), ``"train"`` or ``"test"`` (the
+  seed is mapped into the scenario's disjoint ``seeds.train`` / ``seeds.test`` range).
+* ``omega_max`` (1.5 rad/s), ``v_max`` (3.0 m/s): action bounds.
+* ``reward_weights``: a :class:`~crowrow_env.rewards.RewardWeights`.
+* ``render_mode``: ``"rgb_array"`` or None.
+
+The nominal camera handed to controllers (miscalibrated by the scenario's
+``miscalibration``) is ``env.unwrapped.nominal_camera`` and, as a dict,
+``info["nominal_camera"]`` at reset; ``env.unwrapped.camera`` is the true one.
+
+Episode end: ``terminated`` when the robot leaves the row corridor (|cross-track| >
+row_spacing / 2 after having been inside it, or, while still reaching it, beyond its
+start offset plus row_spacing / 2) or tips over; ``truncated`` at the scenario's
+duration or ``end_margin`` metres before the end of the row. ``info["is_success"]``
+(at the end) is true when the episode was not terminated, the row was reached, and the
+RMS cross-track error over the last 10 s is below 0.1 m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from crowrow_env.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.dynamics import KinematicDynamics, PyBulletDynamics
+from crowrow_env.field import Field, generate_field
+from crowrow_env.harness import wrap_angle
+from crowrow_env.kinematics import unicycle_to_wheels, wheels_to_unicycle
+from crowrow_env.rewards import RewardWeights, reward_terms
+from crowrow_env.robot import RobotSpec
+from crowrow_env.scenario import Scenario, load_scenario
+from crowrow_env.sensing import SampleAndHold, noisy_features
+
+OBS_TYPES = ("features", "rgb", "dict")
+FEATURE_SOURCES = ("geometry", "perception")
+ACTION_TYPES = ("omega", "unicycle", "wheels")
+DYNAMICS = ("pybullet", "kinematic")
+SPLITS = (None, "train", "test")
+
+
+def _rescale(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
+    """``f`` in an image scaled by (sx, sy): P scales, theta_v follows the pixel aspect."""
+    if not f.valid:
+        return f
+    th = math.atan2(math.sin(f.theta_v) * sx, math.cos(f.theta_v) * sy)
+    return LineFeatures(f.x_v * sx, f.y_v * sy, th, f.border, True)
+
+
+def _choice(name: str, value: Any, allowed: tuple) -> Any:
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not one of {list(allowed)}")
+    return value
+
+
+class CropRowEnv(gym.Env):
+    """Follow the middle crop row with a monocular camera (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
+
+    def __init__(
+        self,
+        scenario: str | Scenario | dict[str, Any] = "nominal",
+        scenario_overrides: dict[str, Any] | None = None,
+        obs_type: str = "features",
+        feature_source: str = "geometry",
+        action_type: str = "omega",
+        dynamics: str = "pybullet",
+        image_size: tuple[int, int] | None = None,
+        split: str | None = None,
+        omega_max: float = 1.5,
+        v_max: float = 3.0,
+        reward_weights: RewardWeights | None = None,
+        robot: RobotSpec | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self.scenario = load_scenario(scenario, scenario_overrides)
+        self.obs_type = _choice("obs_type", obs_type, OBS_TYPES)
+        self.feature_source = _choice("feature_source", feature_source, FEATURE_SOURCES)
+        self.action_type = _choice("action_type", action_type, ACTION_TYPES)
+        self.dynamics_name = _choice("dynamics", dynamics, DYNAMICS)
+        self.split = _choice("split", split, SPLITS)
+        self.render_mode = _choice("render_mode", render_mode, (None, "rgb_array"))
+        self.spec_robot = robot or RobotSpec(track=self.scenario.field.row_spacing)
+        self.weights = reward_weights or RewardWeights()
+        sc = self.scenario
+        self.dt = sc.control_dt
+        self.metadata = {**self.metadata, "render_fps": int(sc.rates.control_hz)}
+        self.camera = CameraModel()  # the true camera (features are in its 640x480 pixels)
+        self.nominal_camera = self.camera
+        if image_size is None:
+            image_size = (160, 120) if obs_type != "features" else (640, 480)
+        W, H = (int(v) for v in image_size)
+        if W < 8 or H < 8:
+            raise ValueError(f"image_size must be at least 8x8, got {image_size!r}")
+        self.image_size = (W, H)
+        self.omega_max, self.v_max = float(omega_max), float(v_max)
+        wmax = self.spec_robot.wheel_speed_limit
+        if action_type == "omega":
+            self.action_space = spaces.Box(-self.omega_max, self.omega_max, (1,), np.float32)
+        elif action_type == "unicycle":
+            self.action_space = spaces.Box(np.array([0.0, -self.omega_max], np.float32),
+                                           np.array([self.v_max, self.omega_max], np.float32))
+        else:
+            self.action_space = spaces.Box(-wmax, wmax, (2,), np.float32)
+        cam = self.camera
+        big = 4.0 * max(cam.W, cam.H)
+        feat_space = spaces.Box(np.array([-big, -big, -math.pi, 0.0], np.float32),
+                                np.array([big, big, math.pi, 1.0], np.float32))
+        rgb_space = spaces.Box(0, 255, (H, W, 3), np.uint8)
+        self.observation_space = {"features": feat_space, "rgb": rgb_space,
+                                  "dict": spaces.Dict({"features": feat_space,
+                                                       "rgb": rgb_space})}[obs_type]
+        self._needs_image = obs_type != "features" or feature_source == "perception"
+        self.field: Field | None = None
+        self._dyn: KinematicDynamics | PyBulletDynamics | None = None
+        self._renderer: Any = None
+        self._detector: Any = None
+        self._clock = SampleAndHold(sc.rates.camera_hz, self.dt)
+        self._image = np.zeros((H, W, 3), np.uint8)
+
+    # ------------------------------------------------------------------ reset
+    def field_seed(self, seed: int) -> int:
+        """The field seed used for reset ``seed`` under this env's ``split``."""
+        if self.split is None:
+            return int(seed)
+        lo, hi = getattr(self.scenario.seeds, self.split)
+        return lo + int(seed) % (hi - lo + 1)
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        if seed is not None:
+            seed = self.field_seed(seed)
+        super().reset(seed=seed)
+        rng = self.np_random
+        sc = self.scenario
+        self.close_world()
+        self.field = generate_field(sc.field, rng)
+        lo, hi = sc.lag
+        self.lag = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+        self.nominal_camera = (self.camera.miscalibrated(sc.miscalibration, rng)
+                               if sc.miscalibration > 0 else self.camera)
+        st = sc.start
+        pose = (st.x, st.y + rng.uniform(-st.jitter_y, st.jitter_y),
+                st.theta + rng.uniform(-st.jitter_theta, st.jitter_theta))
+        spec = self.spec_robot
+        w0 = unicycle_to_wheels(sc.v_d, 0.0, spec.wheel_radius, spec.track)
+        if self.dynamics_name == "pybullet":
+            self._dyn = PyBulletDynamics(self.field, spec, sc.rates.physics_hz,
+                                         sc.rates.control_hz, self.lag)
+        else:
+            self._dyn = KinematicDynamics(self.field, spec, sc.rates.control_hz, self.lag)
+        self._dyn.reset(pose, w0)
+        self._noise_rng = np.random.default_rng(rng.integers(2**63))
+        if self._needs_image or self.render_mode is not None:
+            self._make_renderer(rng)
+        if self.feature_source == "perception":
+            self._make_detector()
+        self._clock.reset()
+        self.t = 0.0
+        self.distance = 0.0
+        self._omega_prev = 0.0
+        self._damage_prev = 0
+        self._reached = False
+        ct0, _, self._s = self.field.track(pose[:2])
+        self._ct_start = abs(ct0)
+        self._ct_history: list[float] = []
+        self._trajectory: list[tuple[float, float]] = [pose[:2]]
+        self._true, self._meas = INVALID, INVALID
+        self._frame(pose)
+        info = self._info(pose, ct0, 0.0, 0.0, 0.0, sc.v_d, 0.0, w0)
+        info["nominal_camera"] = dataclasses.asdict(self.nominal_camera)
+        info["lag"] = self.lag
+        return self._obs(), info
+
+    def _make_renderer(self, rng: np.random.Generator) -> None:
+        from crowrow_env.render import Appearance, Renderer
+
+        app = Appearance()
+        ar = self.scenario.appearance
+        if ar.randomize:
+            def jit(rgb: tuple[int, int, int], f: float) -> tuple[int, int, int]:
+                k = rng.uniform(1 - f, 1 + f, 3)
+                return tuple(int(np.clip(c * kk, 0, 255)) for c, kk in zip(rgb, k))
+
+            app = dataclasses.replace(
+                app, soil_rgb=jit(app.soil_rgb, ar.soil), plant_rgb=jit(app.plant_rgb, ar.plant),
+                brightness=float(rng.uniform(1 - ar.brightness, 1 + ar.brightness)),
+                texture_seed=int(rng.integers(1 << 30)))
+        W, H = self.image_size
+        self._renderer = Renderer(self.field, self.camera.with_resolution(W, H), app)
+
+    def _make_detector(self) -> None:
+        from crowrow_env.perception import RowDetector
+
+        W, H = self.image_size
+        self._detector = RowDetector(camera=self.nominal_camera.with_resolution(W, H),
+                                     plant_height=0.5 * self.scenario.field.plant_height)
+
+    # ------------------------------------------------------------------ sensing
+    def _row_line(self, pose: tuple[float, float, float]) -> tuple[NDArray, NDArray]:
+        assert self.field is not None
+        p, d = self.field.row_line(pose, t_x=self.camera.t_x)
+        return np.array([p[0], p[1], 0.0]), np.array([d[0], d[1], 0.0])
+
+    def _frame(self, pose: tuple[float, float, float]) -> None:
+        """Take a camera frame: true features, the image if needed, measured features."""
+        assert self._dyn is not None
+        centre, R_cw = self._dyn.camera_pose(self.camera)
+        p0, d = self._row_line(pose)
+        self._true = self.camera.line_features_3d(centre, R_cw, p0, d)
+        if self._needs_image:
+            self._image = self._renderer.render(centre, R_cw)
+        if self.feature_source == "perception":
+            if self.t == 0.0:  # A2: the RoI starts on the row to be followed
+                self._detector.seed_track(self._to_image(self._true))
+            self._meas = self._perceive(self._image)
+        else:
+            sc = self.scenario
+            self._meas = noisy_features(self._true, self.camera, sc.noise.px, sc.noise.rad,
+                                        self._noise_rng)
+
+    def _perceive(self, image: NDArray[np.uint8]) -> LineFeatures:
+        """Detected features, converted from image pixels to the 640x480 feature frame."""
+        W, H = self.image_size
+        return _rescale(self._detector.detect(image), self.camera.W / W, self.camera.H / H)
+
+    def _to_image(self, f: LineFeatures) -> LineFeatures:
+        """Features in the 640x480 feature frame, converted to image pixels."""
+        W, H = self.image_size
+        return _rescale(f, W / self.camera.W, H / self.camera.H)
+
+    def _obs(self) -> Any:
+        feats = self._meas.as_observation()
+        if self.obs_type == "features":
+            return feats
+        if self.obs_type == "rgb":
+            return self._image.copy()
+        return {"features": feats, "rgb": self._image.copy()}
+
+    # ------------------------------------------------------------------ step
+    def _wheel_commands(self, action: Any) -> tuple[float, float, bool]:
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape} for "
+                             f"action_type={self.action_type!r}, got {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        clipped = np.clip(a, self.action_space.low, self.action_space.high)
+        was_clipped = bool(np.any(clipped != a))
+        spec = self.spec_robot
+        if self.action_type == "omega":
+            wl, wr = unicycle_to_wheels(self.scenario.v_d, clipped[0], spec.wheel_radius,
+                                        spec.track)
+        elif self.action_type == "unicycle":
+            wl, wr = unicycle_to_wheels(clipped[0], clipped[1], spec.wheel_radius, spec.track)
+        else:
+            wl, wr = float(clipped[0]), float(clipped[1])
+        return wl, wr, was_clipped
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self._dyn is None or self.field is None:
+            raise RuntimeError("call reset() before step()")
+        wl_cmd, wr_cmd, was_clipped = self._wheel_commands(action)
+        dyn, sc, spec = self._dyn, self.scenario, self.spec_robot
+        dyn.step(wl_cmd, wr_cmd)
+        self.t += self.dt
+        pose = dyn.pose()
+        wheels = dyn.wheel_speeds()
+        v, omega = wheels_to_unicycle(wheels[0], wheels[1], spec.wheel_radius, spec.track)
+        ct, row_heading, s = self.field.track(pose[:2])
+        ds, self._s = s - self._s, s
+        self.distance += abs(v) * self.dt
+        heading_error = wrap_angle(pose[2] - row_heading)
+        if self._clock.due(self.t):
+            self._frame(pose)
+        half = 0.5 * sc.field.row_spacing
+        self._reached = self._reached or abs(ct) <= half
+        limit = half if self._reached else self._ct_start + half
+        tipped = dyn.tipped_over()
+        terminated = abs(ct) > limit or tipped
+        truncated = (not terminated) and (
+            self.t >= sc.duration - 1e-9 or s >= self.field.row_length - sc.end_margin)
+        damaged = dyn.plants_damaged
+        m = self._meas
+        e_x = m.x_v / (0.5 * self.camera.W) if m.valid else 1.0
+        e_th = m.theta_v if m.valid else 1.0
+        terms = reward_terms(
+            self.weights, h=self.dt, v_d=sc.v_d, ds=ds, e_x_norm=e_x, e_theta=e_th,
+            ct_norm=ct / half, heading_error=heading_error, omega_norm=omega / self.omega_max,
+            d_omega_norm=(omega - self._omega_prev) / self.omega_max,
+            new_damage=damaged - self._damage_prev, failed=terminated)
+        self._omega_prev, self._damage_prev = omega, damaged
+        self._ct_history.append(ct)
+        if len(self._trajectory) == 0 or self.t % 0.1 < self.dt:
+            self._trajectory.append(pose[:2])
+        info = self._info(pose, ct, heading_error, s, self.distance, v, omega, wheels)
+        info.update(reward_terms=terms, action_clipped=was_clipped, tipped_over=tipped,
+                    wheel_commands=(wl_cmd, wr_cmd))
+        if terminated or truncated:
+            n_last = int(round(10.0 / self.dt))
+            tail = np.asarray(self._ct_history[-n_last:])
+            info["is_success"] = bool(not terminated and self._reached
+                                      and float(np.sqrt(np.mean(tail * tail))) < 0.1)
+        return self._obs(), float(sum(terms.values())), terminated, truncated, info
+
+    def _info(self, pose: tuple[float, float, float], ct: float, heading_error: float,
+              s: float, distance: float, v: float, omega: float,
+              wheels: tuple[float, float]) -> dict[str, Any]:
+        return {
+            "t": self.t,
+            "pose": pose,
+            "cross_track_error": float(ct),
+            "heading_error": float(heading_error),
+            "features_true": self._true.as_observation(),
+            "features_measured": self._meas.as_observation(),
+            "primitive": self._meas.primitive if self._meas.valid else self._true.primitive,
+            "wheel_speeds": (float(wheels[0]), float(wheels[1])),
+            "v": float(v),
+            "omega": float(omega),
+            "plants_damaged": int(self._dyn.plants_damaged) if self._dyn else 0,
+            "distance": float(distance),
+            "arc_length": float(s),
+        }
+
+    # ------------------------------------------------------------------ render
+    def render(self) -> NDArray[np.uint8] | None:
+        """The camera view (measured line red, true line cyan, RoI yellow) beside a
+        top-down view of the field around the robot and its trajectory."""
+        if self.render_mode != "rgb_array" or self._dyn is None or self.field is None:
+            return None
+        import cv2
+
+        from crowrow_env.perception import draw_overlay
+        from crowrow_env.render import top_down
+
+        W, H = self.image_size
+        img = self._image if self._needs_image else self._renderer.render(
+            *self._dyn.camera_pose(self.camera))
+        roi = getattr(getattr(self._detector, "debug", None), "roi", None)
+        cam_view = draw_overlay(img, self._to_image(self._meas), self._to_image(self._true),
+                                roi=roi)
+        cam_view = cv2.resize(cam_view, (480, int(round(480 * H / W))))
+        x, y, _ = self._dyn.pose()
+        win = (x - 4.0, x + 8.0, y - 3.0, y + 3.0)
+        top = top_down(self.field, np.asarray(self._trajectory), 240, 480, window=win,
+                       damaged=getattr(self._dyn, "damaged", None))
+        h = max(cam_view.shape[0], top.shape[0])
+        canvas = np.zeros((h, cam_view.shape[1] + top.shape[1], 3), np.uint8)
+        canvas[:cam_view.shape[0], :cam_view.shape[1]] = cam_view
+        canvas[:top.shape[0], cam_view.shape[1]:] = top
+        return canvas
+
+    def close_world(self) -> None:
+        for obj in (self._dyn, self._renderer):
+            if obj is not None:
+                obj.close()
+        self._dyn = self._renderer = None
+
+    def close(self) -> None:
+        self.close_world()
