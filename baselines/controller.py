@@ -101,6 +101,14 @@ class FeatureController:
         self._memories: list[Memory] = []
         self.last_mode: Mode | None = None
 
+    @classmethod
+    def from_env(cls, env: object, **kwargs: object) -> FeatureController:
+        """Build for a :class:`~crowrow_env.env.CropRowEnv` (after its reset): with its
+        NOMINAL camera, control period and v_d, which ``kwargs`` may override."""
+        base = {"camera": env.nominal_camera, "dt": env.dt,  # type: ignore[attr-defined]
+                "v_d": env.scenario.v_d}  # type: ignore[attr-defined]
+        return cls(**{**base, **kwargs})  # type: ignore[arg-type]
+
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
         """Forget all per-env memory (integrators, primitive, last omega)."""

@@ -1,0 +1,7 @@
+"""``python -m crowrow_env ...`` is the ``crowrow`` command."""
+
+import sys
+
+from crowrow_env.cli import main
+
+sys.exit(main())

@@ -1,0 +1,149 @@
+"""The evaluation harness: any ``PolicyPredictor``, analytic or learned, on the same
+scenarios, seeds and metrics.
+
+Policies are named by import-style spec strings ``"package.module:Name"`` resolved at
+run time, so the harness knows no policy by name. The resolved object is either
+
+* a class or object with ``from_env(env, **kwargs)`` (e.g. the baselines, which build
+  themselves with the env's NOMINAL camera, control period and v_d), or
+* a callable ``factory(env, **kwargs)``,
+
+returning an object with SB3's ``predict(obs, state, episode_start, deterministic)``.
+The policy is built anew after every reset, because each episode draws its own
+miscalibrated nominal camera.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from crowrow_env.metrics import episode_metrics
+from crowrow_env.trace import TraceRecorder
+
+#: Two-sided 95% Student-t quantiles for 1..30 degrees of freedom.
+_T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
+        2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074,
+        2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def resolve(spec: str) -> Any:
+    """The object named by ``"package.module:Name"`` (``Name`` may be dotted)."""
+    if not isinstance(spec, str) or ":" not in spec:
+        raise ValueError(f"policy spec must look like 'package.module:Name', got {spec!r}")
+    module_name, _, attr = spec.partition(":")
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"policy spec {spec!r}: cannot import {module_name!r}: {exc}") from exc
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"policy spec {spec!r}: {module_name!r} has no {attr!r}")
+        obj = getattr(obj, part)
+    return obj
+
+
+def make_policy(policy: str | Any, env: gym.Env, **kwargs: Any) -> Any:
+    """Build the policy for ``env`` (after its reset) from a spec, class or factory."""
+    obj = resolve(policy) if isinstance(policy, str) else policy
+    if hasattr(obj, "from_env"):
+        return obj.from_env(env.unwrapped, **kwargs)
+    if hasattr(obj, "predict") and not isinstance(obj, type):
+        return obj  # an already built policy
+    if callable(obj):
+        return obj(env.unwrapped, **kwargs)
+    raise ValueError(f"{policy!r} is neither a policy class with from_env nor a factory")
+
+
+@dataclass
+class EpisodeResult:
+    """One evaluated episode: its seed, metrics, trace and the run's end state."""
+
+    seed: int
+    metrics: dict[str, float]
+    trace: dict[str, NDArray] = field(repr=False)
+    terminated: bool = False
+    steps: int = 0
+
+
+def run_episode(env: gym.Env, policy: str | Any, seed: int,
+                policy_kwargs: dict[str, Any] | None = None,
+                max_steps: int | None = None) -> EpisodeResult:
+    """Reset ``env`` with ``seed``, build the policy, run to the end; metrics of the run."""
+    obs, info = env.reset(seed=int(seed))
+    pol = make_policy(policy, env, **(policy_kwargs or {}))
+    recorder = TraceRecorder()
+    start = np.array([True])
+    terminated = truncated = False
+    steps = 0
+    while not (terminated or truncated):
+        action, _ = pol.predict(obs, None, start, True)
+        start = np.array([False])
+        action = np.asarray(action, dtype=np.float32).reshape(env.action_space.shape)
+        obs, _, terminated, truncated, info = env.step(action)
+        recorder.add(info["t"], info["pose"], info)
+        steps += 1
+        if max_steps is not None and steps >= max_steps:
+            break
+    trace = recorder.arrays()
+    trace["is_success"] = np.array([float(info.get("is_success", False))])
+    H = env.unwrapped.camera.H
+    m = episode_metrics(trace, H)
+    m["terminated"] = float(terminated)
+    m["duration"] = float(trace["t"][-1]) if len(trace.get("t", [])) else 0.0
+    return EpisodeResult(int(seed), m, trace, bool(terminated), steps)
+
+
+def evaluate(policy: str | Any, env_id: str = "crowrow_env:CropRow-v0",
+             seeds: Iterable[int] = (0,), env_kwargs: dict[str, Any] | None = None,
+             policy_kwargs: dict[str, Any] | None = None,
+             progress: Callable[[], None] | None = None) -> list[EpisodeResult]:
+    """Evaluate ``policy`` on ``env_id`` for each seed (one env, reset per seed)."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        out = []
+        for s in seeds:
+            out.append(run_episode(env, policy, s, policy_kwargs))
+            if progress is not None:
+                progress()
+        return out
+    finally:
+        env.close()
+
+
+def test_seeds(scenario: Any, n: int) -> list[int]:
+    """The first ``n`` seeds of the scenario's test range (never used in training)."""
+    lo, hi = scenario.seeds.test
+    if n > hi - lo + 1:
+        raise ValueError(f"only {hi - lo + 1} test seeds in {scenario.name!r}, asked {n}")
+    return list(range(lo, lo + n))
+
+
+def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
+    """Mean and the half-width of its two-sided 95% Student-t confidence interval
+    (NaN half-width for fewer than 2 finite values)."""
+    a = np.asarray([v for v in values if math.isfinite(v)], dtype=float)
+    if a.size == 0:
+        return float("nan"), float("nan")
+    if a.size == 1:
+        return float(a[0]), float("nan")
+    df = a.size - 1
+    t = _T95[df - 1] if df <= len(_T95) else 1.96
+    return float(a.mean()), float(t * a.std(ddof=1) / math.sqrt(a.size))
+
+
+def aggregate(results: Sequence[EpisodeResult]) -> dict[str, dict[str, float]]:
+    """Per metric: mean, 95% CI half-width and n over episodes."""
+    keys = results[0].metrics.keys() if results else []
+    out = {}
+    for k in keys:
+        m, ci = mean_ci95([r.metrics[k] for r in results])
+        out[k] = {"mean": m, "ci95": ci, "n": len(results)}
+    return out

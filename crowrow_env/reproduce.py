@@ -1,0 +1,194 @@
+"""``crowrow reproduce``: the paper's comparative study (Sec. VI, Table I, Figs. 6-8).
+
+Runs every controller spec on the ``paper`` scenario over the scenario's TEST seeds
+(field layout, miscalibration draw, noise and lag all follow from the seed), in
+parallel worker processes, and writes under ``--out`` (default ``results/paper/``):
+
+* ``table1.md`` and ``table1.json``: the Table I metrics (mean and 95% CI over seeds)
+  beside the paper's numbers, and the task metrics beyond the paper;
+* ``fig6.png``, ``fig7.png``, ``fig8.png``: the paper's figures for the first seed.
+
+``table1.json`` follows :data:`TABLE1_SCHEMA` (a JSON Schema, documented in the README).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from crowrow_env.evaluation import EpisodeResult, aggregate, evaluate, test_seeds
+from crowrow_env.scenario import load_scenario
+
+DEFAULT_POLICIES = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
+
+#: Table I of the paper (ROS-Gazebo, SoyBot, v_d = 1.5 m/s).
+PAPER_TABLE1 = {
+    "IBVS": {"rmse_x_v": 76.92, "rmse_y_v": 20.42, "rmse_theta_v": 0.321,
+             "mad_omega": 0.261, "mad_omega_wheels": 0.448},
+    "RIBVS": {"rmse_x_v": 35.06, "rmse_y_v": 19.14, "rmse_theta_v": 0.198,
+              "mad_omega": 0.0430, "mad_omega_wheels": 0.0737},
+    "UVC": {"rmse_x_v": 35.71, "rmse_y_v": 25.71, "rmse_theta_v": 0.214,
+            "mad_omega": 0.0533, "mad_omega_wheels": 0.0914},
+}
+TABLE1_ROWS = (("rmse_x_v", "RMSE x_v", "px"), ("rmse_y_v", "RMSE y_v", "px"),
+               ("rmse_theta_v", "RMSE θ_v", "rad"), ("mad_omega", "MAD ω", "rad/s"),
+               ("mad_omega_wheels", "MAD ω_L, ω_R", "rad/s"))
+TASK_ROWS = (("rms_cross_track", "RMS cross-track", "m"),
+             ("max_abs_cross_track", "max |cross-track|", "m"),
+             ("rms_heading_error", "RMS heading error", "rad"),
+             ("plants_damaged", "plants damaged", "count"),
+             ("detection_rate", "valid features", "fraction"),
+             ("is_success", "success", "fraction"))
+
+_STAT = {"type": "object", "required": ["mean", "ci95", "n"],
+         "properties": {"mean": {"type": ["number", "null"]},
+                        "ci95": {"type": ["number", "null"]}, "n": {"type": "integer"}}}
+#: JSON Schema of ``table1.json``.
+TABLE1_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "type": "object",
+    "required": ["schema", "scenario", "feature_source", "dynamics", "v_d", "duration",
+                 "seeds", "controllers", "paper", "elapsed_s"],
+    "properties": {
+        "schema": {"const": "crowrow.table1/1"},
+        "scenario": {"type": "string"},
+        "feature_source": {"enum": ["geometry", "perception"]},
+        "dynamics": {"enum": ["pybullet", "kinematic"]},
+        "v_d": {"type": "number"}, "duration": {"type": "number"},
+        "seeds": {"type": "array", "items": {"type": "integer"}},
+        "elapsed_s": {"type": "number"},
+        "controllers": {"type": "object", "additionalProperties": {
+            "type": "object", "required": ["spec", "metrics", "episodes"],
+            "properties": {
+                "spec": {"type": "string"},
+                "metrics": {"type": "object", "additionalProperties": _STAT},
+                "episodes": {"type": "array", "items": {
+                    "type": "object", "required": ["seed", "metrics"],
+                    "properties": {"seed": {"type": "integer"},
+                                   "metrics": {"type": "object", "additionalProperties": {
+                                       "type": ["number", "null"]}}}}}}}},
+        "paper": {"type": "object"},
+    },
+}
+
+
+def _name(spec: str) -> str:
+    return spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1]
+
+
+def _job(args: tuple[str, int, dict[str, Any], bool]) -> tuple[str, EpisodeResult]:
+    import crowrow_env  # noqa: F401  (registers the ids in a spawned worker)
+
+    spec, seed, env_kwargs, keep_trace = args
+    (res,) = evaluate(spec, seeds=[seed], env_kwargs=env_kwargs)
+    if not keep_trace:
+        res.trace = {}
+    return spec, res
+
+
+def _clean(x: float) -> float | None:
+    return None if x != x else float(x)  # NaN -> null
+
+
+def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "paper",
+              n_seeds: int = 5, duration: float | None = None,
+              feature_source: str = "perception", dynamics: str = "pybullet",
+              image_size: tuple[int, int] = (640, 480), v_d: float | None = None,
+              workers: int = 2, out: Path | None = Path("results/paper"),
+              progress: bool = True) -> dict[str, Any]:
+    """Run the study; write the table and figures under ``out`` (if not None)."""
+    overrides: dict[str, Any] = {}
+    if duration is not None:
+        overrides["duration"] = float(duration)
+    if v_d is not None:
+        overrides["v_d"] = float(v_d)
+    sc = load_scenario(scenario, overrides or None)
+    seeds = test_seeds(sc, n_seeds)
+    env_kwargs = {"scenario": scenario, "scenario_overrides": overrides or None,
+                  "feature_source": feature_source, "dynamics": dynamics,
+                  "image_size": image_size}
+    jobs = [(spec, s, env_kwargs, s == seeds[0]) for spec in policies for s in seeds]
+    t0 = time.perf_counter()
+    results: dict[str, list[EpisodeResult]] = {spec: [] for spec in policies}
+    bar = tqdm(total=len(jobs), desc=f"{scenario} study", disable=not progress)
+    if workers > 1:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            for spec, res in pool.map(_job, jobs):
+                results[spec].append(res)
+                bar.update()
+    else:
+        for job in jobs:
+            spec, res = _job(job)
+            results[spec].append(res)
+            bar.update()
+    bar.close()
+    elapsed = time.perf_counter() - t0
+    table = {
+        "schema": "crowrow.table1/1", "scenario": sc.name, "feature_source": feature_source,
+        "dynamics": dynamics, "v_d": sc.v_d, "duration": sc.duration, "seeds": seeds,
+        "elapsed_s": elapsed, "paper": PAPER_TABLE1,
+        "controllers": {
+            _name(spec): {
+                "spec": spec,
+                "metrics": {k: {"mean": _clean(v["mean"]), "ci95": _clean(v["ci95"]),
+                                "n": int(v["n"])} for k, v in aggregate(res).items()},
+                "episodes": [{"seed": r.seed, "metrics": {k: _clean(v) for k, v in
+                                                          r.metrics.items()}} for r in res],
+            } for spec, res in results.items()},
+    }
+    if out is not None:
+        write_outputs(table, {_name(s): r[0].trace for s, r in results.items()}, Path(out))
+    return table
+
+
+def _fmt(stat: dict[str, Any]) -> str:
+    m, ci = stat["mean"], stat["ci95"]
+    if m is None:
+        return "n/a"
+    digits = 2 if abs(m) >= 10 else 4
+    return f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
+
+
+def table_markdown(table: dict[str, Any]) -> str:
+    """Table I (ours beside the paper's) and the task metrics, as Markdown."""
+    names = list(table["controllers"])
+    lines = [f"# Table I reproduced: scenario `{table['scenario']}`, "
+             f"{table['feature_source']} features, {table['dynamics']} dynamics, "
+             f"v_d = {table['v_d']} m/s, {table['duration']} s, "
+             f"{len(table['seeds'])} seeds (mean ± 95% CI)", "",
+             "| metric | unit | " + " | ".join(f"{n} (ours) | {n} (paper)" for n in names)
+             + " |", "|---|---|" + "---|---|" * len(names)]
+    for key, label, unit in TABLE1_ROWS:
+        cells = []
+        for n in names:
+            paper = table["paper"].get(n, {}).get(key)
+            cells += [_fmt(table["controllers"][n]["metrics"][key]),
+                      "" if paper is None else f"{paper:g}"]
+        lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
+    lines += ["", "## Task metrics (against the true row)", "",
+              "| metric | unit | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for key, label, unit in TASK_ROWS:
+        cells = [_fmt(table["controllers"][n]["metrics"][key]) for n in names]
+        lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
+    lines += ["", f"Seeds: {table['seeds']}. Wall time: {table['elapsed_s']:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def write_outputs(table: dict[str, Any], traces: dict[str, dict[str, Any]], out: Path) -> None:
+    """Write table1.md, table1.json and fig6-8.png under ``out``."""
+    from crowrow_env.figures import fig6, fig7, fig8
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table1.json").write_text(json.dumps(table, indent=2), encoding="utf-8")
+    (out / "table1.md").write_text(table_markdown(table), encoding="utf-8")
+    traces = {k: v for k, v in traces.items() if v}
+    if traces:
+        fig6(traces, 480, out / "fig6.png")
+        fig7(traces, out / "fig7.png")
+        fig8(traces, out / "fig8.png")
