@@ -44,7 +44,12 @@ class RobotSpec:
         length, width, height: overall body size (1.9, 1.2, 2.0 m).
         front_overhang: body extent ahead of the axle.
         mass: total mass (kg).
-        com_x, com_z: chassis centre of mass (relative to the axle on the ground).
+        com_x, com_z: chassis centre of mass (relative to the axle on the ground); the
+            motors, gearboxes and batteries sit near the drive axle, so the centre of
+            mass is well ahead of the frame centre (-0.25 m): with it at the frame
+            centre (-0.55 m) the drive wheels carried 64% of the weight and the yaw
+            inertia about the axle was ~74 kg m^2, so yaw reversals were traction-limited
+            (~0.7 s for -1 -> +1 rad/s) and the servo loops limit-cycled.
         torque_limit: max wheel torque (N m) in velocity control.
         wheel_speed_limit: max |wheel speed| (rad/s).
         wheel_friction: wheel/ground lateral friction coefficient.
@@ -60,7 +65,7 @@ class RobotSpec:
     height: float = 2.0
     front_overhang: float = 0.35
     mass: float = 120.0
-    com_x: float = -0.55
+    com_x: float = -0.25
     com_z: float = 0.8
     torque_limit: float = 100.0
     wheel_speed_limit: float = 15.0

@@ -11,7 +11,7 @@
       <material name="dark"/></visual>
   </link>
   <link name="chassis">
-    <inertial><origin xyz="-0.55 0 0.8"/><mass value="93.6"/>
+    <inertial><origin xyz="-0.25 0 0.8"/><mass value="93.6"/>
       <inertia ixx="42.432" iyy="59.358" izz="39.39" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="-0.6 0 1.875" rpy="0 0 0"/><geometry><box size="1.9 1.2 0.25"/></geometry><material name="frame"/></visual><collision><origin xyz="-0.6 0 1.875" rpy="0 0 0"/><geometry><box size="1.9 1.2 0.25"/></geometry></collision><visual><origin xyz="-0.6 0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry><material name="frame"/></visual><collision><origin xyz="-0.6 0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry></collision><visual><origin xyz="-0.6 -0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry><material name="frame"/></visual><collision><origin xyz="-0.6 -0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry></collision><visual><origin xyz="0 0.375 0.5" rpy="0 0 0"/><geometry><box size="0.3 0.1 0.2"/></geometry><material name="dark"/></visual><visual><origin xyz="0 -0.375 0.5" rpy="0 0 0"/><geometry><box size="0.3 0.1 0.2"/></geometry><material name="dark"/></visual>
   </link>
@@ -29,7 +29,7 @@
   <joint name="left_wheel_joint" type="continuous">
     <parent link="axle"/><child link="left_wheel"/>
     <origin xyz="0 0.375 0.2"/><axis xyz="0 1 0"/>
-    <limit effort="30" velocity="15"/>
+    <limit effort="100" velocity="15"/>
   </joint>
   <link name="right_wheel">
     <inertial><origin xyz="0 0 0"/><mass value="7.2"/>
@@ -42,7 +42,7 @@
   <joint name="right_wheel_joint" type="continuous">
     <parent link="axle"/><child link="right_wheel"/>
     <origin xyz="0 -0.375 0.2"/><axis xyz="0 1 0"/>
-    <limit effort="30" velocity="15"/>
+    <limit effort="100" velocity="15"/>
   </joint>
   <link name="left_castor">
     <inertial><origin xyz="0 0 0"/><mass value="1.0"/>
