@@ -34,9 +34,11 @@ def _drive(w, wl, wr, steps):
 
 def test_drive_straight():
     w = World(_field_with([[50.0, 5.0]]))
-    _drive(w, 5.0, 5.0, 400)  # 2 s at r * 5 = 1 m/s
+    for k in range(1, 51):  # a 0.5 s ramp from standstill: no wheel-spin at the start
+        _drive(w, 0.1 * k, 0.1 * k, 2)
+    _drive(w, 5.0, 5.0, 300)  # then 1.5 s at r * 5 = 1 m/s
     x, y, th = w.pose()
-    assert 1.7 < x < 2.05
+    assert 1.5 < x < 1.85
     assert abs(y) < 0.01 and abs(th) < 0.01
     st = w.full_state()
     assert st.wheel_speeds == pytest.approx((5.0, 5.0), abs=0.1)

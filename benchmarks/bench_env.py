@@ -1,0 +1,77 @@
+"""Env throughput on one core: env steps/s for each configuration, and the ratio of a
+pybullet features step to the bare PyBullet physics steps it makes.
+
+    python benchmarks/bench_env.py --steps 3000 --repeats 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import cv2
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+
+import crowrow_env  # noqa: F401
+
+
+def steps_per_s(n: int, **kwargs: object) -> float:
+    env = gym.make("crowrow_env:CropRow-v0", **kwargs)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, np.float32)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset(seed=0)
+    dt = time.perf_counter() - t0
+    env.close()
+    return n / dt
+
+
+def bare_physics_steps_per_s(n: int) -> float:
+    env = gym.make("crowrow_env:CropRow-v0")
+    env.reset(seed=0)
+    world = env.unwrapped._dyn.world
+    sub = env.unwrapped._dyn.substeps
+    t0 = time.perf_counter()
+    for _ in range(n * sub):
+        p.stepSimulation(physicsClientId=world.client_id)
+    dt = time.perf_counter() - t0
+    env.close()
+    return n / dt  # env-step equivalents (substeps physics steps each)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    n = args.steps
+    cases = {
+        "bare PyBullet physics (2 substeps)": lambda: bare_physics_steps_per_s(n),
+        "features, geometry, pybullet": lambda: steps_per_s(n),
+        "features, geometry, kinematic": lambda: steps_per_s(n, dynamics="kinematic"),
+        "rgb 84x84, pybullet": lambda: steps_per_s(n // 4, obs_type="rgb",
+                                                   image_size=(84, 84)),
+        "rgb 160x120, pybullet": lambda: steps_per_s(n // 4, obs_type="rgb",
+                                                     image_size=(160, 120)),
+        "rgb 640x480, pybullet": lambda: steps_per_s(n // 20, obs_type="rgb",
+                                                     image_size=(640, 480)),
+        "features, perception 640x480, pybullet": lambda: steps_per_s(
+            n // 20, feature_source="perception", image_size=(640, 480)),
+    }
+    med = {}
+    for name, fn in cases.items():
+        med[name] = statistics.median(fn() for _ in range(args.repeats))
+        print(f"{name:42s} {med[name]:9.0f} steps/s", flush=True)
+    ratio = med["bare PyBullet physics (2 substeps)"] / med["features, geometry, pybullet"]
+    print(f"cost ratio features-pybullet step / bare physics: {ratio:.2f}")
+
+
+if __name__ == "__main__":
+    main()

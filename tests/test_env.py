@@ -1,0 +1,175 @@
+"""The Gymnasium env: registration, checkers, spaces, bad input, determinism, baselines."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import crowrow_env
+from crowrow_env.evaluation import make_policy, resolve, run_episode
+from crowrow_env.scenario import ScenarioError, available_scenarios, load_scenario
+
+SHORT = {"duration": 2.0}
+
+
+@pytest.mark.parametrize("env_id", sorted(crowrow_env.ENV_IDS))
+def test_checkers_pass_on_every_registered_id(env_id: str) -> None:
+    env = gym.make(f"crowrow_env:{env_id}", scenario_overrides=SHORT)
+    gym_check_env(env.unwrapped, skip_render_check=True)
+    sb3_check_env(env.unwrapped, warn=True)
+    env.close()
+
+
+def test_make_with_module_prefix_and_kwargs() -> None:
+    env = gym.make("crowrow_env:CropRow-v0", scenario="curved", dynamics="kinematic",
+                   action_type="wheels")
+    assert env.action_space.shape == (2,)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (4,) and obs.dtype == np.float32
+    assert "nominal_camera" in info
+    env.close()
+
+
+INFO_KEYS = ("cross_track_error", "heading_error", "features_true", "features_measured",
+             "primitive", "wheel_speeds", "v", "omega", "plants_damaged", "distance")
+
+
+def test_info_contract_and_is_success_at_end() -> None:
+    env = gym.make("crowrow_env:CropRow-v0", dynamics="kinematic", scenario_overrides=SHORT)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, r, term, trunc, info = env.step(np.array([0.0], np.float32))
+        for k in INFO_KEYS:
+            assert k in info, k
+        assert info["primitive"] in ("row", "column")
+        assert np.isclose(r, sum(info["reward_terms"].values()))
+        done = term or trunc
+    assert "is_success" in info and trunc and not term
+    env.close()
+
+
+@pytest.mark.parametrize("bad", [np.array([np.nan]), np.array([np.inf]), np.array([1.0, 2.0])])
+def test_bad_actions_raise_clear_errors(bad: np.ndarray) -> None:
+    env = gym.make("crowrow_env:CropRow-v0", dynamics="kinematic")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+    env.close()
+
+
+def test_out_of_bounds_action_is_clipped_and_reported() -> None:
+    env = gym.make("crowrow_env:CropRow-v0", dynamics="kinematic", omega_max=1.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([50.0], np.float32))
+    assert info["action_clipped"]
+    wl, wr = info["wheel_commands"]
+    assert np.isclose((wr - wl) * 0.2 / 0.75, 1.0)  # omega clipped to omega_max
+    env.close()
+
+
+def test_bad_env_arguments_name_the_allowed_values() -> None:
+    with pytest.raises(ValueError, match="obs_type"):
+        gym.make("crowrow_env:CropRow-v0", obs_type="lidar")
+    with pytest.raises(ScenarioError, match="available"):
+        gym.make("crowrow_env:CropRow-v0", scenario="moon")
+    with pytest.raises(ScenarioError, match="field.gap_probability"):
+        gym.make("crowrow_env:CropRow-v0", scenario_overrides={"field": {"gap_probability": 1}})
+
+
+def test_every_shipped_scenario_loads() -> None:
+    names = available_scenarios()
+    for required in ("paper", "nominal", "curved", "sparse", "rough", "weedy", "fast"):
+        assert required in names
+    paper = load_scenario("paper")
+    assert paper.v_d == 1.5 and paper.duration == 60.0 and paper.miscalibration == 0.2
+    assert paper.lag == (0.1, 0.5)
+    assert load_scenario("fast").v_d == 2.5
+
+
+def test_train_and_test_fields_come_from_disjoint_seeds() -> None:
+    tr = gym.make("crowrow_env:CropRow-v0", split="train", dynamics="kinematic").unwrapped
+    te = gym.make("crowrow_env:CropRow-v0", split="test", dynamics="kinematic").unwrapped
+    train = {tr.field_seed(s) for s in range(0, 10**6, 997)}
+    test = {te.field_seed(s) for s in range(0, 10**6, 997)}
+    assert not train & test
+
+
+def _rollout(dynamics: str, n: int = 500) -> list:
+    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics=dynamics)
+    obs, info = env.reset(seed=11)
+    out = [obs.tolist()]
+    pol = make_policy("baselines:RIBVS", env)
+    for _ in range(n):
+        a, _ = pol.predict(obs)
+        obs, r, term, trunc, info = env.step(a)
+        out.append([obs.tolist(), r, info["cross_track_error"], info["features_true"].tolist(),
+                    info["plants_damaged"]])
+        if term or trunc:
+            break
+    env.close()
+    return out
+
+
+@pytest.mark.parametrize("dynamics", ["kinematic", "pybullet"])
+def test_same_seed_same_rollout_also_across_processes(dynamics: str) -> None:
+    a = _rollout(dynamics)
+    assert a == _rollout(dynamics)
+    code = ("import json,sys; sys.path.insert(0, '.'); from tests.test_env import _rollout; "
+            f"print(json.dumps(_rollout({dynamics!r})))")
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True).stdout.strip().splitlines()[-1]
+    assert json.loads(json.dumps(a)) == json.loads(other)
+
+
+def test_policy_specs_resolve_and_bad_specs_fail_clearly() -> None:
+    from baselines import RIBVS
+
+    assert resolve("baselines:RIBVS") is RIBVS
+    with pytest.raises(ValueError, match="package.module:Name"):
+        resolve("RIBVS")
+    with pytest.raises(ValueError, match="has no"):
+        resolve("baselines:Nope")
+
+
+@pytest.mark.parametrize("spec", ["baselines:IBVS", "baselines:RIBVS", "baselines:UVC"])
+def test_baselines_follow_the_row_on_nominal(spec: str) -> None:
+    env = gym.make("crowrow_env:CropRow-v0", scenario="nominal", dynamics="kinematic",
+                   scenario_overrides={"duration": 30.0})
+    res = run_episode(env, spec, seed=5)
+    last = res.trace["t"] >= 20.0
+    assert not res.terminated and res.metrics["is_success"] == 1.0
+    assert np.max(np.abs(res.trace["cross_track_error"][last])) < 0.02
+    assert np.max(np.abs(res.trace["features_true"][last, 0])) < 5.0
+    env.close()
+
+
+@pytest.mark.parametrize("spec", ["baselines:RIBVS", "baselines:UVC"])
+def test_robust_baselines_follow_the_row_on_paper_kinematic(spec: str) -> None:
+    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="kinematic")
+    res = run_episode(env, spec, seed=1_000_000)
+    last = res.trace["t"] >= 40.0
+    assert res.trace["features_measured"][0, 0] == pytest.approx(320.0)  # P on a column
+    assert not res.terminated and res.metrics["is_success"] == 1.0
+    assert np.max(np.abs(res.trace["cross_track_error"][last])) < 0.05
+    assert np.max(np.abs(res.trace["features_true"][last, 0])) < 10.0
+    env.close()
+
+
+def test_rgb_and_dict_observations_and_render() -> None:
+    env = gym.make("crowrow_env:CropRow-v0", obs_type="dict", image_size=(84, 84),
+                   render_mode="rgb_array", scenario_overrides=SHORT)
+    obs, _ = env.reset(seed=0)
+    assert obs["rgb"].shape == (84, 84, 3) and obs["rgb"].dtype == np.uint8
+    assert obs["features"].shape == (4,)
+    frame = env.render()
+    assert frame is not None and frame.ndim == 3 and frame.shape[2] == 3
+    assert env.metadata["render_fps"] == 100
+    env.close()

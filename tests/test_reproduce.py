@@ -1,0 +1,54 @@
+"""A short run of ``crowrow reproduce`` writes a well-formed table, JSON and figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from crowrow_env.cli import main
+from crowrow_env.reproduce import PAPER_TABLE1, TABLE1_SCHEMA
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("paper")
+    rc = main(["reproduce", "--seeds", "2", "--duration", "2", "--workers", "2",
+               "--image-size", "160", "120", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    return out
+
+
+def test_short_reproduce_writes_all_outputs(short_run: Path) -> None:
+    for name in ("table1.md", "table1.json", "fig6.png", "fig7.png", "fig8.png"):
+        f = short_run / name
+        assert f.exists() and f.stat().st_size > 0, name
+    for name in ("fig6.png", "fig7.png", "fig8.png"):
+        assert (short_run / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_table1_json_matches_its_schema_and_content(short_run: Path) -> None:
+    table = json.loads((short_run / "table1.json").read_text())
+    jsonschema.validate(table, TABLE1_SCHEMA)
+    assert set(table["controllers"]) == {"IBVS", "RIBVS", "UVC"}
+    assert table["paper"] == PAPER_TABLE1
+    assert len(table["seeds"]) == 2 and table["seeds"][0] >= 1_000_000  # test range
+    for c in table["controllers"].values():
+        assert len(c["episodes"]) == 2
+        assert c["metrics"]["rmse_x_v"]["n"] == 2
+        assert c["metrics"]["rmse_x_v"]["mean"] > 0
+
+
+def test_schema_rejects_a_malformed_table(short_run: Path) -> None:
+    table = json.loads((short_run / "table1.json").read_text())
+    del table["controllers"]["RIBVS"]["metrics"]["rmse_x_v"]["ci95"]
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(table, TABLE1_SCHEMA)
+
+
+def test_markdown_table_has_ours_beside_the_papers(short_run: Path) -> None:
+    md = (short_run / "table1.md").read_text()
+    assert "| RMSE x_v | px |" in md and "76.92" in md and "RIBVS (paper)" in md
+    assert "plants damaged" in md
