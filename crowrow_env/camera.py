@@ -68,6 +68,49 @@ class LineFeatures:
 
 INVALID = LineFeatures(0.0, 0.0, 0.0, "none", False)
 
+Crossing = tuple[str, float, float]
+
+
+def border_crossings(a: float, b: float, k: float, hw: float, hh: float) -> list[Crossing]:
+    """Crossings (border, x_v, y_v) of the image line a x + b y + k = 0 (F_v px) with
+    the borders of [-hw, hw] x [-hh, hh]."""
+    out: list[Crossing] = []
+    if abs(a) > 1e-15:  # horizontal borders y = +-hh
+        for border, yb in (("bottom", hh), ("top", -hh)):
+            xb = -(b * yb + k) / a
+            if -hw <= xb <= hw:
+                out.append((border, xb, yb))
+    if abs(b) > 1e-15:  # vertical borders x = +-hw
+        for border, xb in (("right", hw), ("left", -hw)):
+            yb = -(a * xb + k) / b
+            if -hh <= yb <= hh:
+                out.append((border, xb, yb))
+    return out
+
+
+def features_from_crossings(visible: list[Crossing]) -> LineFeatures:
+    """P and theta_v (MATH.md) from the visible border crossings of the row line: P on
+    the bottom row if crossed, else the lowest side-column crossing; theta_v the angle
+    from image-up to the direction from P to the farthest other crossing."""
+    if len(visible) < 2:
+        return INVALID
+    bottom = [cr for cr in visible if cr[0] == "bottom"]
+    if bottom:
+        P = bottom[0]
+    else:
+        sides = [cr for cr in visible if cr[0] in ("left", "right")]
+        if not sides:
+            return INVALID
+        P = max(sides, key=lambda cr: cr[2])
+    others = [cr for cr in visible if (cr[1], cr[2]) != (P[1], P[2])]
+    if not others:
+        return INVALID
+    Q = max(others, key=lambda cr: (cr[1] - P[1]) ** 2 + (cr[2] - P[2]) ** 2)
+    theta_v = math.atan2(Q[1] - P[1], -(Q[2] - P[2]))
+    if theta_v <= -math.pi:
+        theta_v += 2 * math.pi
+    return LineFeatures(P[1], P[2], theta_v, P[0], True)  # type: ignore[arg-type]
+
 
 @dataclass(frozen=True)
 class CameraModel:
@@ -244,18 +287,7 @@ class CameraModel:
         k = nz - nx * x0 / fx - ny * y0 / fy
         if abs(a) < 1e-15 and abs(b) < 1e-15:
             return INVALID
-        hw, hh = self.W / 2.0, self.H / 2.0
-        crossings: list[tuple[str, float, float]] = []
-        if abs(a) > 1e-15:  # horizontal borders y = +-hh
-            for border, yb in (("bottom", hh), ("top", -hh)):
-                xb = -(b * yb + k) / a
-                if -hw <= xb <= hw:
-                    crossings.append((border, xb, yb))
-        if abs(b) > 1e-15:  # vertical borders x = +-hw
-            for border, xb in (("right", hw), ("left", -hw)):
-                yb = -(a * xb + k) / b
-                if -hh <= yb <= hh:
-                    crossings.append((border, xb, yb))
+        crossings = border_crossings(a, b, k, self.W / 2.0, self.H / 2.0)
         # keep the crossings whose ray meets the line in front of the camera:
         # pc0 + l dc = q ray  =>  q = (pc0 x dc).(ray x dc) / |ray x dc|^2 > 0
         visible = []
@@ -264,24 +296,7 @@ class CameraModel:
             cx, cy, cz = ry_ * dz - dy, dx - rx_ * dz, rx_ * dy - ry_ * dx
             if nx * cx + ny * cy + nz * cz > 1e-12 * (cx * cx + cy * cy + cz * cz):
                 visible.append(cr)
-        if len(visible) < 2:
-            return INVALID
-        bottom = [cr for cr in visible if cr[0] == "bottom"]
-        if bottom:
-            P = bottom[0]
-        else:
-            sides = [cr for cr in visible if cr[0] in ("left", "right")]
-            if not sides:
-                return INVALID
-            P = max(sides, key=lambda cr: cr[2])
-        others = [cr for cr in visible if (cr[1], cr[2]) != (P[1], P[2])]
-        if not others:
-            return INVALID
-        Q = max(others, key=lambda cr: (cr[1] - P[1]) ** 2 + (cr[2] - P[2]) ** 2)
-        theta_v = math.atan2(Q[1] - P[1], -(Q[2] - P[2]))
-        if theta_v <= -math.pi:
-            theta_v += 2 * math.pi
-        return LineFeatures(P[1], P[2], theta_v, P[0], True)  # type: ignore[arg-type]
+        return features_from_crossings(visible)
 
     # ------------------------------------------------------------------ uncertainty
     def miscalibrated(self, p: float, rng: np.random.Generator) -> CameraModel:

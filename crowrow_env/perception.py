@@ -32,7 +32,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.camera import (
+    INVALID,
+    CameraModel,
+    LineFeatures,
+    border_crossings,
+    features_from_crossings,
+)
 from crowrow_env.segmentation import Segmenter
 
 Line = tuple[NDArray[np.float64], NDArray[np.float64]]  # (point, unit direction), F_v px
@@ -41,50 +47,19 @@ Line = tuple[NDArray[np.float64], NDArray[np.float64]]  # (point, unit direction
 def _crossings(p: NDArray, d: NDArray, hw: float, hh: float) -> list[tuple[str, float, float]]:
     """Crossings of the image line p + t d with the borders of [-hw, hw] x [-hh, hh]."""
     a, b = -d[1], d[0]
-    c = -(a * p[0] + b * p[1])
-    out: list[tuple[str, float, float]] = []
-    if abs(a) > 1e-12:
-        for border, yb in (("bottom", hh), ("top", -hh)):
-            xb = -(b * yb + c) / a
-            if -hw <= xb <= hw:
-                out.append((border, xb, yb))
-    if abs(b) > 1e-12:
-        for border, xb in (("right", hw), ("left", -hw)):
-            yb = -(a * xb + c) / b
-            if -hh <= yb <= hh:
-                out.append((border, xb, yb))
-    return out
+    return border_crossings(a, b, -(a * p[0] + b * p[1]), hw, hh)
 
 
 def features_from_image_line(
     point: NDArray[np.float64], direction: NDArray[np.float64], W: int, H: int
 ) -> LineFeatures:
     """Features (x_v, y_v, theta_v) of an image line (F_v px), with CameraModel's border
-    logic: P on the bottom row if crossed inside the image, else the lowest side-column
-    crossing; theta_v = atan2(du, -dv) of the direction from P to the farthest other
-    crossing, in (-pi, pi]."""
+    logic (:func:`crowrow_env.camera.features_from_crossings`)."""
     p, d = np.asarray(point, float), np.asarray(direction, float)
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(d))) or np.hypot(*d) < 1e-12:
         return INVALID
-    vis = _crossings(p, d / np.hypot(*d), W / 2.0, H / 2.0)
-    if len(vis) < 2:
-        return INVALID
-    bottom = [cr for cr in vis if cr[0] == "bottom"]
-    if bottom:
-        P = bottom[0]
-    else:
-        sides = [cr for cr in vis if cr[0] in ("left", "right")]
-        if not sides:
-            return INVALID
-        P = max(sides, key=lambda cr: cr[2])
-    others = [cr for cr in vis if (cr[1], cr[2]) != (P[1], P[2])]
-    if not others:
-        return INVALID
-    q = max(others, key=lambda cr: (cr[1] - P[1]) ** 2 + (cr[2] - P[2]) ** 2)
-    theta = float(np.arctan2(q[1] - P[1], -(q[2] - P[2])))
-    if theta <= -np.pi:
-        theta += 2 * np.pi
-    return LineFeatures(float(P[1]), float(P[2]), theta, P[0], True)  # type: ignore[arg-type]
+    f = features_from_crossings(_crossings(p, d / np.hypot(*d), W / 2.0, H / 2.0))
+    return LineFeatures(float(f.x_v), float(f.y_v), float(f.theta_v), f.border, f.valid)
 
 
 @dataclass
