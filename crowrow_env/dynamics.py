@@ -62,7 +62,14 @@ class PyBulletDynamics:
         return self.world.pose()
 
     def wheel_speeds(self) -> tuple[float, float]:
-        return self.world.full_state().wheel_speeds
+        """Measured wheel speeds (only the joint states: this runs every control step)."""
+        import pybullet as p
+
+        from crowrow_env.world import WHEEL_JOINTS
+
+        js = p.getJointStates(self.world.robot_id, WHEEL_JOINTS,
+                              physicsClientId=self.world.client_id)
+        return js[0][1], js[1][1]
 
     def camera_pose(self, camera: CameraModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         return self.world.camera_pose_world(camera)
