@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowrow_env.camera import CameraModel
+from crowrow_env.damage import DamageCounter
 from crowrow_env.field import Field
 from crowrow_env.kinematics import FirstOrderLag, KinematicRobot
 from crowrow_env.robot import RobotSpec
@@ -52,7 +53,7 @@ class PyBulletDynamics:
                               physicsClientId=self.world.client_id)
 
     def step(self, omega_L: float, omega_R: float) -> None:
-        wl, wr = self.lag.step(np.array([omega_L, omega_R]))
+        wl, wr = self.lag.step2(omega_L, omega_R)
         world = self.world
         world.apply_wheel_speeds(wl, wr)
         for _ in range(self.substeps):
@@ -97,61 +98,39 @@ class KinematicDynamics:
         self.spec = spec
         self.robot = KinematicRobot(spec.wheel_radius, spec.track, spec.wheel_speed_limit,
                                     lag, 1.0 / control_hz)
-        pl = field.plants
-        self._plants = np.stack([pl.x, pl.y], axis=1) if len(pl) else np.zeros((0, 2))
-        self._radius = (pl.radius + 0.5 * spec.wheel_width) if len(pl) else np.zeros(0)
-        self.damaged = np.zeros(len(pl), bool)
-        self._n_damaged = 0
-        self._order = np.argsort(self._plants[:, 0]) if len(pl) else np.zeros(0, int)
-        self._xs = self._plants[self._order, 0] if len(pl) else np.zeros(0)
+        self._damage = DamageCounter(field, spec.track, spec.castor_x, spec.wheel_width)
         self._steps = 0
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         self.robot.reset(pose, wheel_speeds)
-        self.damaged[:] = False
-        self._n_damaged = 0
+        self._damage.reset(*self.robot.xyth)
         self._steps = 0
 
     def step(self, omega_L: float, omega_R: float) -> None:
         self.robot.step(omega_L, omega_R)
         self._steps += 1
         if self._steps % 2 == 0:  # every 20 ms, as the PyBullet world
-            self._check_damage()
-
-    def _check_damage(self) -> None:
-        if not len(self._xs):
-            return
-        x, y, th = self.robot.pose
-        c, s = math.cos(th), math.sin(th)
-        d2 = 0.5 * self.spec.track
-        for a, b in ((0.0, d2), (0.0, -d2), (self.spec.castor_x, d2), (self.spec.castor_x, -d2)):
-            wx, wy = x + c * a - s * b, y + s * a + c * b
-            lo, hi = np.searchsorted(self._xs, (wx - 0.2, wx + 0.2))
-            if hi <= lo:
-                continue
-            idx = self._order[lo:hi]
-            d = np.hypot(self._plants[idx, 0] - wx, self._plants[idx, 1] - wy)
-            hit = idx[(d <= self._radius[idx]) & ~self.damaged[idx]]
-            if hit.size:
-                self.damaged[hit] = True
-                self._n_damaged += int(hit.size)
+            self._damage.check(*self.robot.xyth)
 
     def pose(self) -> tuple[float, float, float]:
-        x, y, th = self.robot.pose
-        return float(x), float(y), float(th)
+        return self.robot.xyth  # type: ignore[return-value]
 
     def wheel_speeds(self) -> tuple[float, float]:
-        return float(self.robot.wheel_speeds[0]), float(self.robot.wheel_speeds[1])
+        return self.robot.wheels
 
     def camera_pose(self, camera: CameraModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        x, y, th = self.robot.pose
+        x, y, th = self.robot.xyth
         c, s = math.cos(th), math.sin(th)
         R_wr = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         return np.array([x, y, 0.0]) + R_wr @ camera.t_cr, camera.R_cr @ R_wr.T
 
     @property
     def plants_damaged(self) -> int:
-        return self._n_damaged
+        return self._damage.count
+
+    @property
+    def damaged(self) -> NDArray[np.bool_]:
+        return self._damage.damaged
 
     def tipped_over(self) -> bool:
         return False

@@ -9,7 +9,6 @@ for a counter-clockwise theta):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,13 +55,22 @@ class FirstOrderLag:
         self.y += self.alpha * (np.asarray(u, dtype=float) - self.y)
         return self.y
 
+    def step2(self, u0: float, u1: float) -> tuple[float, float]:
+        """:meth:`step` for a size-2 lag with float inputs, without array overhead (the
+        env's per-step path); returns the two outputs."""
+        y, a = self.y, self.alpha
+        y0 = float(y[0]) + a * (u0 - float(y[0]))
+        y1 = float(y[1]) + a * (u1 - float(y[1]))
+        y[0], y[1] = y0, y1
+        return y0, y1
 
-@dataclass
+
 class KinematicRobot:
     """A unicycle driven through lagged, saturated wheel speeds (the ``kinematic``
-    dynamics of the env, and the closed-loop harness's plant).
+    dynamics of the env, and the closed-loop harness's plant). State is kept in Python
+    floats: one step costs a few microseconds.
 
-    Attributes:
+    Args:
         wheel_radius: r (m); the SoyBot's front wheels are 0.40 m in diameter.
         track: d, the distance between the drive-wheel centres (m).
         wheel_speed_max: |omega_L|, |omega_R| limit (rad/s).
@@ -70,35 +78,39 @@ class KinematicRobot:
         dt: integration step (s).
     """
 
-    wheel_radius: float = 0.2
-    track: float = 0.75
-    wheel_speed_max: float = 20.0
-    lag: float = 0.0
-    dt: float = 0.01
-    pose: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
-
-    def __post_init__(self) -> None:
-        self._lag = FirstOrderLag(self.lag, self.dt)
-        self.wheel_speeds = np.zeros(2)
+    def __init__(self, wheel_radius: float = 0.2, track: float = 0.75,
+                 wheel_speed_max: float = 20.0, lag: float = 0.0, dt: float = 0.01) -> None:
+        self.wheel_radius, self.track = float(wheel_radius), float(track)
+        self.wheel_speed_max, self.dt = float(wheel_speed_max), float(dt)
+        self.set_lag(lag)
+        self.reset((0.0, 0.0, 0.0), (0.0, 0.0))
 
     def set_lag(self, lag: float) -> None:
-        self.lag = lag
         self._lag = FirstOrderLag(lag, self.dt)
+        self.lag = self._lag.lam
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         """Place the robot at ``pose`` with its wheels already turning at ``wheel_speeds``."""
-        self.pose = np.array(pose, dtype=float)
-        self.wheel_speeds = np.array(wheel_speeds, dtype=float)
-        self._lag.reset(self.wheel_speeds)
+        self.xyth = tuple(float(v) for v in pose)
+        self.wheels = (float(wheel_speeds[0]), float(wheel_speeds[1]))
+        self._lag.reset(np.asarray(self.wheels))
+
+    @property
+    def pose(self) -> NDArray[np.float64]:
+        """(x, y, theta) as a new array."""
+        return np.array(self.xyth)
+
+    @property
+    def wheel_speeds(self) -> NDArray[np.float64]:
+        """(omega_L, omega_R) as a new array."""
+        return np.array(self.wheels)
 
     def step(self, omega_L_cmd: float, omega_R_cmd: float) -> tuple[float, float]:
         """Apply wheel-speed commands for one step; returns the applied (v, omega)."""
         lim = self.wheel_speed_max
-        cmd = np.array([min(max(omega_L_cmd, -lim), lim), min(max(omega_R_cmd, -lim), lim)])
-        self.wheel_speeds = self._lag.step(cmd).copy()
-        v, w = wheels_to_unicycle(
-            self.wheel_speeds[0], self.wheel_speeds[1], self.wheel_radius, self.track
-        )
-        x, y, th = integrate_unicycle(*self.pose, v, w, self.dt)
-        self.pose[:] = (x, y, th)
+        wl, wr = self._lag.step2(min(max(float(omega_L_cmd), -lim), lim),
+                                 min(max(float(omega_R_cmd), -lim), lim))
+        self.wheels = (wl, wr)
+        v, w = wheels_to_unicycle(wl, wr, self.wheel_radius, self.track)
+        self.xyth = integrate_unicycle(*self.xyth, v, w, self.dt)
         return v, w

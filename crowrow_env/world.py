@@ -7,17 +7,13 @@ robot: plants are visual-only and live in the renderer's client
 
 Physics rate: 200 Hz by default, an integer multiple of the 100 Hz control rate.
 
-Crop damage: every ``damage_every`` physics steps the ground contact points of the four
-wheels (drive wheels and castors, from the planar pose) are swept from their previous
-positions; a plant counts once when a swept segment passes within ``radius +
-wheel_width / 2`` of it. A cheap row-structure test rejects wheels far from every row
-(the normal case: wheels run mid-furrow), so the check costs a few microseconds.
+Crop damage: every ``damage_every`` physics steps the wheel contacts are swept by
+:class:`~crowrow_env.damage.DamageCounter` (the rule both dynamics share).
 """
 
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +21,7 @@ import pybullet as p
 from numpy.typing import NDArray
 
 from crowrow_env.camera import CameraModel
+from crowrow_env.damage import DamageCounter
 from crowrow_env.field import Field
 from crowrow_env.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path
 
@@ -121,25 +118,8 @@ class World:
         return p.createMultiBody(0, shape, basePosition=centre, physicsClientId=cid)
 
     def _setup_damage(self) -> None:
-        pl = self.field.plants
-        cfg = self.field.cfg
-        self.damaged = np.zeros(len(pl), dtype=bool)
-        self._n_damaged = 0
-        self._row_idx: list[NDArray[np.int64]] = []
-        self._row_s: list[list[float]] = []
-        for j in range(cfg.n_rows):
-            idx = np.flatnonzero(pl.row == j)
-            idx = idx[np.argsort(pl.s[idx], kind="stable")]
-            self._row_idx.append(idx)
-            self._row_s.append(pl.s[idx].tolist())
-        self._px, self._py, self._pr = pl.x.tolist(), pl.y.tolist(), pl.radius.tolist()
-        dev = np.abs(pl.lateral - self.field.row_offsets[pl.row]) if len(pl) else np.zeros(1)
-        half_w = self.spec.wheel_width / 2
-        self._reach_max = float(dev.max() + (pl.radius.max() if len(pl) else 0) + half_w)
-        self._half_w = half_w
-        self._spacing, self._mid, self._nrows = cfg.row_spacing, self.field.followed_row, (
-            cfg.n_rows)
-        self._straight = cfg.shape == "straight" or (cfg.shape == "arc" and cfg.curvature == 0)
+        self._damage = DamageCounter(self.field, self.spec.track, self.spec.castor_x,
+                                     self.spec.wheel_width)
 
     # ------------------------------------------------------------------ control
     def reset(self, pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -160,11 +140,7 @@ class World:
         for j in WHEEL_JOINTS:
             p.resetJointState(rid, j, 0.0, 0.0, physicsClientId=cid)
         self.apply_wheel_speeds(0.0, 0.0)
-        self.damaged[:] = False
-        self._n_damaged = 0
-        self._hints = [0, 0, 0, 0]
-        self._prev = self._contact_points(x, y, th)
-        self._furrow: list[int | None] = [None, None, None, None]
+        self._damage.reset(x, y, th)
         for _ in range(settle_steps):
             self.step()
 
@@ -227,68 +203,15 @@ class World:
     @property
     def plants_damaged(self) -> int:
         """Number of distinct plants run over since the last reset."""
-        return self._n_damaged
+        return self._damage.count
 
-    def _contact_points(self, x: float, y: float, th: float) -> list[tuple[float, float]]:
-        c, s = math.cos(th), math.sin(th)
-        return [(x + c * a - s * b, y + s * a + c * b) for a, b in self._contacts]
+    @property
+    def damaged(self) -> NDArray[np.bool_]:
+        """Per-plant flags: run over since the last reset."""
+        return self._damage.damaged
 
     def _check_damage(self) -> None:
-        pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
-        qx, qy, qz, qw = q
-        th = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        c, s = math.cos(th), math.sin(th)
-        x, y = pos[0], pos[1]
-        fld = self.field
-        spacing, mid, nrows = self._spacing, self._mid, self._nrows
-        straight = self._straight
-        prev = self._prev
-        now = []
-        for k, (a, b) in enumerate(self._contacts):
-            bx, by = x + c * a - s * b, y + s * a + c * b
-            now.append((bx, by))
-            if straight:
-                ct, s_ = by, bx
-            else:
-                ct, _, s_, self._hints[k] = fld.project(bx, by, self._hints[k])
-            j0 = math.floor(ct / spacing)
-            r0 = ct - j0 * spacing  # in [0, spacing): distance to row j0, to j0 + 1
-            reach = self._reach_max
-            # mid-furrow now and at the last check, in the same furrow: the swept
-            # segment cannot have come near a row (the normal case)
-            safe = j0 if (r0 > reach and spacing - r0 > reach) else None
-            was = self._furrow[k]
-            self._furrow[k] = safe
-            if safe is not None and safe == was:
-                continue
-            ax, ay = prev[k]
-            travel = math.hypot(bx - ax, by - ay)
-            reach = self._reach_max + travel
-            for j in (j0, j0 + 1):  # the rows either side of the wheel
-                if -mid <= j < nrows - mid and abs(ct - j * spacing) <= reach:
-                    self._hit_row(j + mid, ax, ay, bx, by, s_, travel)
-        self._prev = now
-
-    def _hit_row(self, row: int, ax: float, ay: float, bx: float, by: float, s: float,
-                 travel: float) -> None:
-        """Mark plants of ``row`` within reach of the segment a-b (around arc length s)."""
-        ss = self._row_s[row]
-        w = self._reach_max + travel
-        lo, hi = bisect_left(ss, s - w - 0.1), bisect_right(ss, s + w + 0.1)
-        ex, ey = bx - ax, by - ay
-        L2 = ex * ex + ey * ey
-        idx = self._row_idx[row]
-        for m in range(lo, hi):
-            i = int(idx[m])
-            if self.damaged[i]:
-                continue
-            px, py = self._px[i], self._py[i]
-            t = 0.0 if L2 == 0 else min(max(((px - ax) * ex + (py - ay) * ey) / L2, 0.0), 1.0)
-            dx, dy = px - (ax + t * ex), py - (ay + t * ey)
-            r = self._pr[i] + self._half_w
-            if dx * dx + dy * dy <= r * r:
-                self.damaged[i] = True
-                self._n_damaged += 1
+        self._damage.check(*self.pose())
 
     # ------------------------------------------------------------------ lifetime
     @property
