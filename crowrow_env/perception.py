@@ -240,6 +240,37 @@ class RowDetector:
         k = int(np.argmin(off))
         return (p[k], d[k]) if off[k] < self.max_search_offset_m else None
 
+    def _ground_weights(self, cam: CameraModel, uv: NDArray) -> NDArray:
+        """Ground depth (m) that one scanline pitch covers at each point: weighting the
+        fit by it samples the row uniformly along its length (as the plants are) instead
+        of uniformly in image rows, which over-weights the few nearest plants."""
+        g0 = self._to_plane(cam, uv, 0.0)[:, :2]
+        g1 = self._to_plane(cam, uv + np.array([0.0, self._row_pitch]), 0.0)[:, :2]
+        dx = np.hypot(g1[:, 0] - g0[:, 0], g1[:, 1] - g0[:, 1])
+        return np.where(np.isfinite(dx), dx, 0.0)
+
+    def _ground_fit(self, cam: CameraModel, uv: NDArray, w: NDArray) -> Line | None:
+        """Weighted total-least-squares line of the points' ground bases (plane z = 0 of
+        the nominal camera, Eq. (3) inverted), imaged back: an image line, as the
+        ground-to-image map is a homography. None if degenerate."""
+        g = self._to_plane(cam, uv, 0.0)[:, :2]
+        ok = np.all(np.isfinite(g), axis=1) & (w > 0)
+        if np.count_nonzero(ok) < 2:
+            return None
+        g, w = g[ok], w[ok] / w[ok].sum()
+        m = w @ g
+        q = g - m
+        C = (q.T * w) @ q
+        _, vec = np.linalg.eigh(C)
+        pc = (np.c_[np.stack([m, m + vec[:, 1]]), np.zeros(2)] - cam.t_cr[None]) @ cam.R_cr.T
+        if np.any(pc[:, 2] <= 1e-6):
+            return None
+        im = np.stack([cam.fx * pc[:, 0] / pc[:, 2] + cam.x_v0,
+                       cam.fy * pc[:, 1] / pc[:, 2] + cam.y_v0], axis=1)
+        d = im[1] - im[0]
+        n = float(np.hypot(*d))
+        return (im[0], d / n) if n > 1e-9 and np.all(np.isfinite(im)) else None
+
     def _ransac(self, uv: NDArray, w: NDArray, tol: NDArray, prior: Line | None) -> NDArray:
         """Inlier mask of the best line among RANSAC samples and ``prior``."""
         N = len(uv)
@@ -291,13 +322,14 @@ class RowDetector:
             return self._miss()
         tol = np.maximum(self.inlier_tol_m * ppm[in_roi], self.min_tol_px * W / 320.0)
         inl = self._ransac(uv_r, w_r, tol, prior)
+        gw = self._ground_weights(cam, uv_r)
         line: Line | None = None
         for _ in range(2):  # least-squares refinement, then re-select inliers
             if np.count_nonzero(inl) < self.min_inliers:
                 return self._miss()
-            fit = cv2.fitLine(uv_r[inl].astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01)
-            d = fit[:2, 0].astype(float)
-            line = (fit[2:, 0].astype(float), d / np.hypot(*d))
+            line = self._ground_fit(cam, uv_r[inl], gw[inl])
+            if line is None:
+                return self._miss()
             nn = np.array([-line[1][1], line[1][0]])
             inl = np.abs((uv_r - line[0]) @ nn) <= tol
         assert line is not None
