@@ -1,6 +1,9 @@
 """Env throughput on one core: env steps/s for each configuration, and the ratio of a
 pybullet features step to the bare PyBullet physics steps it makes.
 
+The robot starts centred on the row (nominal scenario, no start offset) and drives
+straight with omega = 0, so the wheels run in the furrows as while following the row.
+
     python benchmarks/bench_env.py --steps 3000 --repeats 3
 """
 
@@ -18,8 +21,11 @@ import pybullet as p
 import crowrow_env  # noqa: F401
 
 
+CENTRED = {"start": {"y": 0.0, "theta": 0.0, "jitter_y": 0.0, "jitter_theta": 0.0}}
+
+
 def steps_per_s(n: int, **kwargs: object) -> float:
-    env = gym.make("crowrow_env:CropRow-v0", **kwargs)
+    env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED, **kwargs)
     env.reset(seed=0)
     a = np.zeros(env.action_space.shape, np.float32)
     t0 = time.perf_counter()

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from functools import cached_property
 from dataclasses import dataclass
 from typing import Literal
 
@@ -38,6 +39,12 @@ def skew(t: ArrayLike) -> NDArray[np.float64]:
     """The skew-symmetric matrix [t]x with [t]x a = t x a."""
     x, y, z = np.asarray(t, dtype=float)
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a`` made read-only (cached extrinsics are shared by every caller)."""
+    a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True)
@@ -183,7 +190,7 @@ class CameraModel:
         )
 
     # ------------------------------------------------------------------ extrinsics
-    @property
+    @cached_property
     def R_cr(self) -> NDArray[np.float64]:
         """Rotation taking robot-frame vectors to camera-frame vectors (rows: camera axes).
 
@@ -191,12 +198,12 @@ class CameraModel:
         conventions above (camera x = robot -y, camera z tilted down by psi).
         """
         s, c = np.sin(self.psi), np.cos(self.psi)
-        return np.array([[0.0, -1.0, 0.0], [-s, 0.0, -c], [c, 0.0, -s]])
+        return _frozen(np.array([[0.0, -1.0, 0.0], [-s, 0.0, -c], [c, 0.0, -s]]))
 
-    @property
+    @cached_property
     def t_cr(self) -> NDArray[np.float64]:
-        """Position of the camera optical centre in the robot frame (m)."""
-        return np.array([self.t_x, 0.0, self.t_z])
+        """Position of the camera optical centre in the robot frame (m), read-only."""
+        return _frozen(np.array([self.t_x, 0.0, self.t_z]))
 
     @property
     def A_cr(self) -> NDArray[np.float64]:
@@ -268,10 +275,17 @@ class CameraModel:
         (world frame) for a camera at ``centre`` with rotation ``R_cw`` (world -> camera,
         rows are the camera axes): the camera's full 3-D pose, e.g. tilted by rough
         terrain, instead of the flat robot pose of :meth:`line_features`."""
-        R = np.asarray(R_cw, dtype=float)
-        pc0 = R @ (np.asarray(line_point, dtype=float) - np.asarray(centre, dtype=float))
-        dc = R @ np.asarray(line_direction, dtype=float)
-        return self._features_from_camera_line(tuple(pc0.tolist()), tuple(dc.tolist()))
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(
+            R_cw, dtype=float).tolist()  # plain floats: ~3x faster than 3x3 numpy here
+        cx, cy, cz = (float(v) for v in centre)  # type: ignore[union-attr]
+        qx, qy, qz = (float(v) for v in line_point)  # type: ignore[union-attr]
+        ux, uy, uz = (float(v) for v in line_direction)  # type: ignore[union-attr]
+        qx, qy, qz = qx - cx, qy - cy, qz - cz
+        pc0 = (r00 * qx + r01 * qy + r02 * qz, r10 * qx + r11 * qy + r12 * qz,
+               r20 * qx + r21 * qy + r22 * qz)
+        dc = (r00 * ux + r01 * uy + r02 * uz, r10 * ux + r11 * uy + r12 * uz,
+              r20 * ux + r21 * uy + r22 * uz)
+        return self._features_from_camera_line(pc0, dc)
 
     def _features_from_camera_line(
         self, pc0: tuple[float, float, float], dc: tuple[float, float, float]

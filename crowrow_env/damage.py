@@ -65,6 +65,7 @@ class DamageCounter:
     def reset(self, x: float, y: float, th: float) -> None:
         """Clear the damage and start the sweep at pose (x, y, th)."""
         self.damaged[:] = False
+        self._hit = [False] * len(self.damaged)  # mirror of ``damaged`` for the scan
         self.count = 0
         self._hints = [0, 0, 0, 0]
         self._prev = self.contact_points(x, y, th)
@@ -109,14 +110,16 @@ class DamageCounter:
         ex, ey = bx - ax, by - ay
         L2 = ex * ex + ey * ey
         idx = self._row_idx[row]
+        hit = self._hit
         for m in range(lo, hi):
             i = idx[m]
-            if self.damaged[i]:
+            if hit[i]:
                 continue
             px, py = self._px[i], self._py[i]
             t = 0.0 if L2 == 0 else min(max(((px - ax) * ex + (py - ay) * ey) / L2, 0.0), 1.0)
             dx, dy = px - (ax + t * ex), py - (ay + t * ey)
             r = self._pr[i] + self._half_w
             if dx * dx + dy * dy <= r * r:
+                hit[i] = True
                 self.damaged[i] = True
                 self.count += 1

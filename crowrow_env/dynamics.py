@@ -62,6 +62,23 @@ class PyBulletDynamics:
     def pose(self) -> tuple[float, float, float]:
         return self.world.pose()
 
+    def state(self, tilt_limit: float = math.radians(45)
+              ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """(pose (x, y, theta), wheel speeds, tipped over) from one base query and one
+        joint query: the env's per-step read (tipped over as :meth:`World.tipped_over`)."""
+        import pybullet as p
+
+        from crowrow_env.world import WHEEL_JOINTS
+
+        cid, rid = self.world.client_id, self.world.robot_id
+        pos, (qx, qy, qz, qw) = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
+        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+        pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
+        js = p.getJointStates(rid, WHEEL_JOINTS, physicsClientId=cid)
+        return ((pos[0], pos[1], yaw), (js[0][1], js[1][1]),
+                abs(roll) > tilt_limit or abs(pitch) > tilt_limit)
+
     def wheel_speeds(self) -> tuple[float, float]:
         """Measured wheel speeds (only the joint states: this runs every control step)."""
         import pybullet as p
@@ -114,6 +131,10 @@ class KinematicDynamics:
 
     def pose(self) -> tuple[float, float, float]:
         return self.robot.xyth  # type: ignore[return-value]
+
+    def state(self) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """(pose, wheel speeds, tipped over): never tipped on flat ground."""
+        return self.robot.xyth, self.robot.wheels, False  # type: ignore[return-value]
 
     def wheel_speeds(self) -> tuple[float, float]:
         return self.robot.wheels

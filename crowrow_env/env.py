@@ -129,6 +129,8 @@ class CropRowEnv(gym.Env):
                                            np.array([self.v_max, self.omega_max], np.float32))
         else:
             self.action_space = spaces.Box(-wmax, wmax, (2,), np.float32)
+        self._act_lo = self.action_space.low.astype(float).tolist()
+        self._act_hi = self.action_space.high.astype(float).tolist()
         cam = self.camera
         big = 4.0 * max(cam.W, cam.H)
         feat_space = spaces.Box(np.array([-big, -big, -math.pi, 0.0], np.float32),
@@ -184,6 +186,8 @@ class CropRowEnv(gym.Env):
             self._make_detector()
         self._clock.reset()
         self.t = 0.0
+        self._n_steps = 0
+        self._traj_every = max(1, int(round(0.1 / self.dt)))  # top-down trail every 0.1 s
         self.distance = 0.0
         self._omega_prev = 0.0
         self._damage_prev = 0
@@ -224,10 +228,10 @@ class CropRowEnv(gym.Env):
                                      plant_height=0.5 * self.scenario.field.plant_height)
 
     # ------------------------------------------------------------------ sensing
-    def _row_line(self, pose: tuple[float, float, float]) -> tuple[NDArray, NDArray]:
+    def _row_line(self, pose: tuple[float, float, float]) -> tuple[tuple, tuple]:
         assert self.field is not None
         p, d = self.field.row_line(pose, t_x=self.camera.t_x)
-        return np.array([p[0], p[1], 0.0]), np.array([d[0], d[1], 0.0])
+        return (float(p[0]), float(p[1]), 0.0), (float(d[0]), float(d[1]), 0.0)
 
     def _frame(self, pose: tuple[float, float, float]) -> None:
         """Take a camera frame: true features, the image if needed, measured features."""
@@ -245,6 +249,10 @@ class CropRowEnv(gym.Env):
             sc = self.scenario
             self._meas = noisy_features(self._true, self.camera, sc.noise.px, sc.noise.rad,
                                         self._noise_rng)
+        # the observation arrays change only at frames: built once here, copied per step
+        self._true_obs = self._true.as_observation()
+        self._meas_obs = self._meas.as_observation()
+        self._primitive = self._meas.primitive if self._meas.valid else self._true.primitive
 
     def _perceive(self, image: NDArray[np.uint8]) -> LineFeatures:
         """Detected features, converted from image pixels to the 640x480 feature frame."""
@@ -257,7 +265,7 @@ class CropRowEnv(gym.Env):
         return _rescale(f, W / self.camera.W, H / self.camera.H)
 
     def _obs(self) -> Any:
-        feats = self._meas.as_observation()
+        feats = self._meas_obs.copy()
         if self.obs_type == "features":
             return feats
         if self.obs_type == "rgb":
@@ -266,14 +274,18 @@ class CropRowEnv(gym.Env):
 
     # ------------------------------------------------------------------ step
     def _wheel_commands(self, action: Any) -> tuple[float, float, bool]:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != self.action_space.shape:
+        """Wheel-speed commands for ``action`` (clipped to the Box), and whether it was
+        clipped. Plain floats after one conversion: this runs every step."""
+        a = np.asarray(action, dtype=np.float64)
+        vals = a.reshape(-1).tolist()
+        lo, hi = self._act_lo, self._act_hi
+        if len(vals) != len(lo) or a.ndim > 1 and a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape} for "
                              f"action_type={self.action_type!r}, got {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
-        clipped = np.clip(a, self.action_space.low, self.action_space.high)
-        was_clipped = bool(np.any(clipped != a))
+        if not all(map(math.isfinite, vals)):
+            raise ValueError(f"action must be finite, got {vals}")
+        clipped = [min(max(x, l), h) for x, l, h in zip(vals, lo, hi)]
+        was_clipped = clipped != vals
         spec = self.spec_robot
         if self.action_type == "omega":
             wl, wr = unicycle_to_wheels(self.scenario.v_d, clipped[0], spec.wheel_radius,
@@ -281,7 +293,7 @@ class CropRowEnv(gym.Env):
         elif self.action_type == "unicycle":
             wl, wr = unicycle_to_wheels(clipped[0], clipped[1], spec.wheel_radius, spec.track)
         else:
-            wl, wr = float(clipped[0]), float(clipped[1])
+            wl, wr = clipped[0], clipped[1]
         return wl, wr, was_clipped
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -290,11 +302,11 @@ class CropRowEnv(gym.Env):
         wl_cmd, wr_cmd, was_clipped = self._wheel_commands(action)
         dyn, sc, spec = self._dyn, self.scenario, self.spec_robot
         dyn.step(wl_cmd, wr_cmd)
-        self.t += self.dt
-        pose = dyn.pose()
-        wheels = dyn.wheel_speeds()
+        self._n_steps += 1
+        self.t = self._n_steps * self.dt  # no drift from summing dt
+        pose, wheels, tipped = dyn.state()
         v, omega = wheels_to_unicycle(wheels[0], wheels[1], spec.wheel_radius, spec.track)
-        ct, row_heading, s = self.field.track(pose[:2])
+        ct, row_heading, s = self.field.track(pose)
         ds, self._s = s - self._s, s
         self.distance += abs(v) * self.dt
         heading_error = wrap_angle(pose[2] - row_heading)
@@ -303,7 +315,6 @@ class CropRowEnv(gym.Env):
         half = 0.5 * sc.field.row_spacing
         self._reached = self._reached or abs(ct) <= half
         limit = half if self._reached else self._ct_start + half
-        tipped = dyn.tipped_over()
         terminated = abs(ct) > limit or tipped
         truncated = (not terminated) and (
             self.t >= sc.duration - 1e-9 or s >= self.field.row_length - sc.end_margin)
@@ -318,7 +329,7 @@ class CropRowEnv(gym.Env):
             new_damage=damaged - self._damage_prev, failed=terminated)
         self._omega_prev, self._damage_prev = omega, damaged
         self._ct_history.append(ct)
-        if len(self._trajectory) == 0 or self.t % 0.1 < self.dt:
+        if self._n_steps % self._traj_every == 0:
             self._trajectory.append(pose[:2])
         info = self._info(pose, ct, heading_error, s, self.distance, v, omega, wheels)
         info.update(reward_terms=terms, action_clipped=was_clipped, tipped_over=tipped,
@@ -338,9 +349,9 @@ class CropRowEnv(gym.Env):
             "pose": pose,
             "cross_track_error": float(ct),
             "heading_error": float(heading_error),
-            "features_true": self._true.as_observation(),
-            "features_measured": self._meas.as_observation(),
-            "primitive": self._meas.primitive if self._meas.valid else self._true.primitive,
+            "features_true": self._true_obs.copy(),
+            "features_measured": self._meas_obs.copy(),
+            "primitive": self._primitive,
             "wheel_speeds": (float(wheels[0]), float(wheels[1])),
             "v": float(v),
             "omega": float(omega),

@@ -151,6 +151,21 @@ def test_baselines_follow_the_row_on_nominal(spec: str) -> None:
     env.close()
 
 
+@pytest.mark.parametrize("spec", ["baselines:IBVS", "baselines:RIBVS", "baselines:UVC"])
+def test_baselines_follow_the_row_on_nominal_pybullet(spec: str) -> None:
+    # measured (seeds 5, 6): max |cross-track| over the last 10 s 0.0001-0.0019 m,
+    # max |x_v| 0.06-0.83 px, max |theta_v| <= 0.0013 rad
+    env = gym.make("crowrow_env:CropRow-v0", scenario="nominal", dynamics="pybullet",
+                   scenario_overrides={"duration": 30.0})
+    res = run_episode(env, spec, seed=5)
+    last = res.trace["t"] >= 20.0
+    assert not res.terminated and res.metrics["is_success"] == 1.0
+    assert np.max(np.abs(res.trace["cross_track_error"][last])) < 0.005
+    assert np.max(np.abs(res.trace["features_true"][last, 0])) < 2.0
+    assert np.max(np.abs(res.trace["features_true"][last, 2])) < 0.003
+    env.close()
+
+
 @pytest.mark.parametrize("spec", ["baselines:RIBVS", "baselines:UVC"])
 def test_robust_baselines_follow_the_row_on_paper_kinematic(spec: str) -> None:
     env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="kinematic")
