@@ -55,6 +55,10 @@ def main(argv: list[str] | None = None) -> int:
         print(table_markdown(table))
         print(f"wrote {args.out}/table1.md, table1.json" +
               (", fig6.png, fig7.png, fig8.png" if args.command == "reproduce" else ""))
+        if table["errors"]:
+            print(f"{len(table['errors'])} episode(s) failed; see table1.json 'errors'",
+                  file=sys.stderr)
+            return 1
         return 0
     from crowrow_env.figures import speed_sweep
 

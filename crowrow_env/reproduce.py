@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import time
+import traceback
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -74,6 +75,10 @@ TABLE1_SCHEMA: dict[str, Any] = {
                                    "metrics": {"type": "object", "additionalProperties": {
                                        "type": ["number", "null"]}}}}}}}},
         "paper": {"type": "object"},
+        "errors": {"type": "array", "items": {
+            "type": "object", "required": ["spec", "seed", "error"],
+            "properties": {"spec": {"type": "string"}, "seed": {"type": "integer"},
+                           "error": {"type": "string"}}}},
     },
 }
 
@@ -82,14 +87,20 @@ def _name(spec: str) -> str:
     return spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1]
 
 
-def _job(args: tuple[str, int, dict[str, Any], bool]) -> tuple[str, EpisodeResult]:
+def _job(args: tuple[str, int, dict[str, Any], bool]
+         ) -> tuple[str, int, EpisodeResult | None, str | None]:
+    """One (policy, seed) episode; an exception is returned as text, not raised, so that
+    one failing episode does not lose the others' results."""
     import crowrow_env  # noqa: F401  (registers the ids in a spawned worker)
 
     spec, seed, env_kwargs, keep_trace = args
-    (res,) = evaluate(spec, seeds=[seed], env_kwargs=env_kwargs)
+    try:
+        (res,) = evaluate(spec, seeds=[seed], env_kwargs=env_kwargs)
+    except Exception as exc:  # noqa: BLE001 - reported in table1.json "errors"
+        return spec, seed, None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
     if not keep_trace:
         res.trace = {}
-    return spec, res
+    return spec, seed, res, None
 
 
 def _clean(x: float) -> float | None:
@@ -116,23 +127,33 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     jobs = [(spec, s, env_kwargs, s == seeds[0]) for spec in policies for s in seeds]
     t0 = time.perf_counter()
     results: dict[str, list[EpisodeResult]] = {spec: [] for spec in policies}
-    bar = tqdm(total=len(jobs), desc=f"{scenario} study", disable=not progress)
+    errors: list[dict[str, Any]] = []
+
+    def collect(spec: str, seed: int, res: EpisodeResult | None, err: str | None) -> None:
+        if res is not None:
+            results[spec].append(res)
+        else:
+            errors.append({"spec": spec, "seed": seed, "error": err})
+            tqdm.write(f"episode {spec} seed {seed} failed: {err}")
+        bar.update()
+
+    bar = tqdm(total=len(jobs), desc=f"{scenario} study", unit="episode",
+               disable=not progress)
     if workers > 1:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            for spec, res in pool.map(_job, jobs):
-                results[spec].append(res)
-                bar.update()
+            for r in pool.map(_job, jobs):
+                collect(*r)
     else:
         for job in jobs:
-            spec, res = _job(job)
-            results[spec].append(res)
-            bar.update()
+            collect(*_job(job))
     bar.close()
+    for res in results.values():
+        res.sort(key=lambda r: r.seed)
     elapsed = time.perf_counter() - t0
     table = {
         "schema": "crowrow.table1/1", "scenario": sc.name, "feature_source": feature_source,
         "dynamics": dynamics, "v_d": sc.v_d, "duration": sc.duration, "seeds": seeds,
-        "elapsed_s": elapsed, "paper": PAPER_TABLE1,
+        "elapsed_s": elapsed, "paper": PAPER_TABLE1, "errors": errors,
         "controllers": {
             _name(spec): {
                 "spec": spec,
@@ -143,11 +164,14 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
             } for spec, res in results.items()},
     }
     if out is not None:
-        write_outputs(table, {_name(s): r[0].trace for s, r in results.items()}, Path(out))
+        write_outputs(table, {_name(s): r[0].trace for s, r in results.items()
+                              if r and r[0].seed == seeds[0]}, Path(out))
     return table
 
 
-def _fmt(stat: dict[str, Any]) -> str:
+def _fmt(stat: dict[str, Any] | None) -> str:
+    if stat is None:
+        return "n/a"
     m, ci = stat["mean"], stat["ci95"]
     if m is None:
         return "n/a"
@@ -168,15 +192,18 @@ def table_markdown(table: dict[str, Any]) -> str:
         cells = []
         for n in names:
             paper = table["paper"].get(n, {}).get(key)
-            cells += [_fmt(table["controllers"][n]["metrics"][key]),
+            cells += [_fmt(table["controllers"][n]["metrics"].get(key)),
                       "" if paper is None else f"{paper:g}"]
         lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
     lines += ["", "## Task metrics (against the true row)", "",
               "| metric | unit | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
     for key, label, unit in TASK_ROWS:
-        cells = [_fmt(table["controllers"][n]["metrics"][key]) for n in names]
+        cells = [_fmt(table["controllers"][n]["metrics"].get(key)) for n in names]
         lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
     lines += ["", f"Seeds: {table['seeds']}. Wall time: {table['elapsed_s']:.0f} s.", ""]
+    for e in table.get("errors", []):
+        lines.append(f"- FAILED: {e['spec']} seed {e['seed']}: "
+                     f"{e['error'].splitlines()[0]}")
     return "\n".join(lines)
 
 

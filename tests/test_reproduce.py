@@ -52,3 +52,23 @@ def test_markdown_table_has_ours_beside_the_papers(short_run: Path) -> None:
     md = (short_run / "table1.md").read_text()
     assert "| RMSE x_v | px |" in md and "76.92" in md and "RIBVS (paper)" in md
     assert "plants damaged" in md
+
+
+def exploding_policy(env, **kwargs):  # noqa: ANN001, ANN201 - a policy factory that fails
+    raise RuntimeError("boom")
+
+
+def test_a_failing_episode_is_reported_and_the_others_kept(tmp_path: Path) -> None:
+    out = tmp_path / "partial"
+    rc = main(["reproduce", "--seeds", "1", "--duration", "1", "--workers", "1",
+               "--feature-source", "geometry", "--dynamics", "kinematic", "--policies",
+               "baselines:UVC", "tests.test_reproduce:exploding_policy", "--out", str(out),
+               "--no-progress"])
+    assert rc == 1
+    table = json.loads((out / "table1.json").read_text())
+    jsonschema.validate(table, TABLE1_SCHEMA)
+    assert table["controllers"]["UVC"]["metrics"]["rmse_x_v"]["n"] == 1
+    assert table["controllers"]["exploding_policy"]["episodes"] == []
+    (err,) = table["errors"]
+    assert err["spec"].endswith("exploding_policy") and "boom" in err["error"]
+    assert "FAILED" in (out / "table1.md").read_text()
