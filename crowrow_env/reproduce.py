@@ -41,7 +41,7 @@ TABLE1_ROWS = (("rmse_x_v", "RMSE x_v", "px"), ("rmse_y_v", "RMSE y_v", "px"),
                ("rmse_theta_v", "RMSE θ_v", "rad"), ("mad_omega", "MAD ω", "rad/s"),
                ("mad_omega_wheels", "MAD ω_L, ω_R", "rad/s"))
 TASK_ROWS = (("rms_cross_track", "RMS cross-track", "m"),
-             ("max_abs_cross_track", "max |cross-track|", "m"),
+             ("max_abs_cross_track", "max abs. cross-track", "m"),
              ("rms_heading_error", "RMS heading error", "rad"),
              ("plants_damaged", "plants damaged", "count"),
              ("detection_rate", "valid features", "fraction"),
