@@ -2,7 +2,8 @@
 
 * ``crowrow reproduce``: the paper's study (Table I, Figs. 6-8) under ``results/paper/``.
 * ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's test seeds.
-* ``crowrow sweep``: RMSE of e_x against v_d for each controller (``sweep.png``).
+* ``crowrow sweep``: RMSE of e_x against v_d for each controller (``sweep.png``);
+  geometry features and 3 seeds by default.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     _common(sw, "paper", "results/paper")
     sw.add_argument("--speeds", type=float, nargs="+",
                     default=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
+    sw.set_defaults(feature_source="geometry", seeds=3)  # 6 speeds: keep it minutes
     args = parser.parse_args(argv)
     policies = tuple(args.policies) if args.policies else DEFAULT_POLICIES
     kw = dict(policies=policies, scenario=args.scenario, n_seeds=args.seeds,
@@ -63,25 +65,34 @@ def main(argv: list[str] | None = None) -> int:
     from crowrow_env.figures import speed_sweep
 
     rows: dict[str, tuple[list[float], list[float]]] = {}
+    success: dict[str, list[float]] = {}
     summary = []
+    failed = 0
     for v in args.speeds:
         table = run_study(out=None, v_d=v, **kw)
         for name, c in table["controllers"].items():
-            st = c["metrics"]["rmse_x_v"]
+            none = {"mean": None, "ci95": None, "n": 0}
+            st = c["metrics"].get("rmse_x_v", none)
             mean, ci = rows.setdefault(name, ([], []))
             mean.append(np.nan if st["mean"] is None else st["mean"])
             ci.append(0.0 if st["ci95"] is None else st["ci95"])
+            succ = c["metrics"].get("is_success", none)["mean"]
+            success.setdefault(name, []).append(np.nan if succ is None else succ)
             summary.append({"v_d": v, "controller": name, "rmse_x_v": st,
-                            "success": c["metrics"]["is_success"]})
+                            "success": c["metrics"].get("is_success", none)})
+        failed += len(table["errors"])
     args.out.mkdir(parents=True, exist_ok=True)
     speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
                                           for k, (m, c) in rows.items()},
-                args.out / "sweep.png")
+                args.out / "sweep.png",
+                success={k: np.asarray(v) for k, v in success.items()})
     (args.out / "sweep.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     for row in summary:
         print(row)
     print(f"wrote {args.out}/sweep.png, sweep.json")
-    return 0
+    if failed:
+        print(f"{failed} episode(s) failed", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

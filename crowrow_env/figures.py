@@ -86,15 +86,27 @@ def fig8(traces: Traces, path: Path) -> None:
 
 
 def speed_sweep(speeds: NDArray, rmse: Mapping[str, tuple[NDArray, NDArray]],
-                path: Path) -> None:
-    """RMSE of e_x (mean and 95% CI over seeds) against v_d, per controller."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+                path: Path, success: Mapping[str, NDArray] | None = None) -> None:
+    """RMSE of e_x (mean and 95% CI over seeds) against v_d, per controller; with
+    ``success``, a second panel of the fraction of successful episodes."""
+    fig, axes = plt.subplots(1, 2 if success else 1, figsize=(11 if success else 6.5, 4.2),
+                             squeeze=False)
+    ax = axes[0, 0]
     for name, (mean, ci) in rmse.items():
         ax.errorbar(speeds, mean, yerr=ci, marker="o", capsize=3, label=name)
     ax.set_xlabel("v_d (m/s)")
     ax.set_ylabel("RMSE e_x (px)")
     ax.set_title("Speed sweep: RMSE of e_x")
     ax.legend()
+    if success:
+        ax2 = axes[0, 1]
+        for name, frac in success.items():
+            ax2.plot(speeds, frac, marker="o", label=name)
+        ax2.set_xlabel("v_d (m/s)")
+        ax2.set_ylabel("success (fraction of seeds)")
+        ax2.set_ylim(-0.05, 1.05)
+        ax2.set_title("Speed sweep: success")
+        ax2.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

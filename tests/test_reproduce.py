@@ -72,3 +72,15 @@ def test_a_failing_episode_is_reported_and_the_others_kept(tmp_path: Path) -> No
     (err,) = table["errors"]
     assert err["spec"].endswith("exploding_policy") and "boom" in err["error"]
     assert "FAILED" in (out / "table1.md").read_text()
+
+
+def test_short_sweep_writes_plot_and_json(tmp_path: Path) -> None:
+    rc = main(["sweep", "--speeds", "1", "2.5", "--seeds", "1", "--duration", "1",
+               "--dynamics", "kinematic", "--workers", "1", "--out", str(tmp_path),
+               "--no-progress"])
+    assert rc == 0
+    assert (tmp_path / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = json.loads((tmp_path / "sweep.json").read_text())
+    assert sorted({(r["v_d"], r["controller"]) for r in rows}) == sorted(
+        (v, c) for v in (1.0, 2.5) for c in ("IBVS", "RIBVS", "UVC"))
+    assert all(r["rmse_x_v"]["mean"] > 0 and r["rmse_x_v"]["n"] == 1 for r in rows)
