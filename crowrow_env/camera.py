@@ -205,7 +205,7 @@ class CameraModel:
         """Position of the camera optical centre in the robot frame (m), read-only."""
         return _frozen(np.array([self.t_x, 0.0, self.t_z]))
 
-    @property
+    @cached_property
     def A_cr(self) -> NDArray[np.float64]:
         """The 6x6 twist transform of Eq. (5): V_c = A_cr V_r (camera-frame twist)."""
         R = self.R_cr
@@ -214,12 +214,12 @@ class CameraModel:
         A[3:, 3:] = R
         # The camera centre c moves at v_r + w_r x c = v_r - [c]x w_r (robot frame).
         A[:3, 3:] = -R @ skew(self.t_cr)
-        return A
+        return _frozen(A)
 
-    @property
+    @cached_property
     def T_cr(self) -> NDArray[np.float64]:
-        """T_cr = A_cr S (Eqs. 2, 5): camera twist per unit (v, omega), 6x2."""
-        return self.A_cr @ SELECTION_S
+        """T_cr = A_cr S (Eqs. 2, 5): camera twist per unit (v, omega), 6x2, read-only."""
+        return _frozen(self.A_cr @ SELECTION_S)
 
     # ------------------------------------------------------------------ projection
     def world_to_camera(self, points_world: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
