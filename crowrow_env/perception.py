@@ -118,6 +118,7 @@ class RowDetector:
 
     def __post_init__(self) -> None:
         self._cams: dict[tuple[int, int], CameraModel] = {}
+        self._hs: dict[tuple[int, float], tuple[NDArray, NDArray, NDArray]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -145,6 +146,38 @@ class RowDetector:
             self._cams[(W, H)] = cam
         return cam
 
+    def _homographies(self, cam: CameraModel) -> tuple[NDArray, NDArray, NDArray]:
+        """(image -> ground z=0, ground z=0 -> image, image at ``plant_height`` -> image
+        of the ground base): 3x3 maps of F_v pixels and robot-frame ground (x, y), from
+        Eq. (3) with the plane z = const; cached per camera."""
+        key = (id(cam), self.plant_height)
+        hs = self._hs.get(key)
+        if hs is None:
+            Kinv = np.linalg.inv(np.array([[cam.fx, 0.0, cam.x_v0], [0.0, cam.fy, cam.y_v0],
+                                           [0.0, 0.0, 1.0]]))
+            M = cam.R_cr.T @ Kinv  # F_v pixel -> robot-frame ray
+            t = cam.t_cr
+
+            def to_plane(z: float) -> NDArray:  # r_z (p_xy, 1) = r_z t_xy + (z - t_z) r_xy
+                # scaled by sign(z - t_z), so that points in front (lambda > 0) get a
+                # positive homogeneous scale
+                return np.sign(z - t[2]) * np.stack([t[0] * M[2] + (z - t[2]) * M[0],
+                                                     t[1] * M[2] + (z - t[2]) * M[1], M[2]])
+
+            K = np.linalg.inv(Kinv)
+            proj = K @ np.stack([cam.R_cr[:, 0], cam.R_cr[:, 1], -cam.R_cr @ t], axis=1)
+            hs = (to_plane(0.0), proj, proj @ to_plane(self.plant_height))
+            self._hs[key] = hs
+        return hs
+
+    @staticmethod
+    def _apply(Hm: NDArray, uv: NDArray) -> NDArray:
+        """Apply a 3x3 homography to (N, 2) points; NaN where the scale is not > 0
+        (behind the camera / above the horizon for image -> plane maps)."""
+        q = uv @ Hm[:, :2].T + Hm[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(q[:, 2:] > 1e-12, q[:, :2] / q[:, 2:], np.nan)
+
     @staticmethod
     def _px_per_m(cam: CameraModel, v: NDArray) -> NDArray:
         """Pixels per metre of lateral ground width at image ordinate v (F_v px)."""
@@ -163,14 +196,11 @@ class RowDetector:
         return cam.t_cr[None] + lam[:, None] * rays
 
     def _height_correct(self, cam: CameraModel, uv: NDArray) -> NDArray:
-        """Map pixels of points at ``plant_height`` to the pixels of their ground base."""
+        """Map pixels of points at ``plant_height`` to the pixels of their ground base
+        (a homology: image -> plane z = h -> straight down -> image)."""
         if self.plant_height <= 0 or len(uv) == 0:
             return uv
-        pts = self._to_plane(cam, uv, self.plant_height)
-        pts[:, 2] = 0.0
-        pc = (pts - cam.t_cr[None]) @ cam.R_cr.T
-        out = np.stack([cam.fx * pc[:, 0] / pc[:, 2] + cam.x_v0,
-                        cam.fy * pc[:, 1] / pc[:, 2] + cam.y_v0], axis=1)
+        out = self._apply(self._homographies(cam)[2], uv)
         return np.where(np.isfinite(out), out, uv)
 
     def _cross_track(self, cam: CameraModel, p: NDArray, d: NDArray) -> NDArray:
@@ -240,33 +270,31 @@ class RowDetector:
         k = int(np.argmin(off))
         return (p[k], d[k]) if off[k] < self.max_search_offset_m else None
 
-    def _ground_weights(self, cam: CameraModel, uv: NDArray) -> NDArray:
-        """Ground depth (m) that one scanline pitch covers at each point: weighting the
-        fit by it samples the row uniformly along its length (as the plants are) instead
-        of uniformly in image rows, which over-weights the few nearest plants."""
-        g0 = self._to_plane(cam, uv, 0.0)[:, :2]
-        g1 = self._to_plane(cam, uv + np.array([0.0, self._row_pitch]), 0.0)[:, :2]
+    def _ground_weights(self, cam: CameraModel, uv: NDArray) -> tuple[NDArray, NDArray]:
+        """Ground points (N, 2) of ``uv`` and the ground depth (m) one scanline pitch
+        covers at each: weighting the fit by it samples the row uniformly along its
+        length (as the plants are) instead of uniformly in image rows, which would
+        over-weight the few nearest plants. Weight 0 where the ray misses the ground."""
+        G = self._homographies(cam)[0]
+        g0 = self._apply(G, uv)
+        g1 = self._apply(G, uv + np.array([0.0, self._row_pitch]))
         dx = np.hypot(g1[:, 0] - g0[:, 0], g1[:, 1] - g0[:, 1])
-        return np.where(np.isfinite(dx), dx, 0.0)
+        ok = np.isfinite(dx)
+        return np.where(ok[:, None], g0, 0.0), np.where(ok, dx, 0.0)
 
-    def _ground_fit(self, cam: CameraModel, uv: NDArray, w: NDArray) -> Line | None:
-        """Weighted total-least-squares line of the points' ground bases (plane z = 0 of
-        the nominal camera, Eq. (3) inverted), imaged back: an image line, as the
-        ground-to-image map is a homography. None if degenerate."""
-        g = self._to_plane(cam, uv, 0.0)[:, :2]
-        ok = np.all(np.isfinite(g), axis=1) & (w > 0)
-        if np.count_nonzero(ok) < 2:
+    def _ground_fit(self, cam: CameraModel, g: NDArray, w: NDArray) -> Line | None:
+        """Weighted total-least-squares line of ground points ``g`` (the plants' bases
+        in the nominal camera's plane z = 0, Eq. (3) inverted), imaged back: an image
+        line, as the ground-to-image map is a homography. None if degenerate."""
+        sw = float(w.sum())
+        if np.count_nonzero(w) < 2 or sw <= 0:
             return None
-        g, w = g[ok], w[ok] / w[ok].sum()
+        w = w / sw
         m = w @ g
         q = g - m
         C = (q.T * w) @ q
         _, vec = np.linalg.eigh(C)
-        pc = (np.c_[np.stack([m, m + vec[:, 1]]), np.zeros(2)] - cam.t_cr[None]) @ cam.R_cr.T
-        if np.any(pc[:, 2] <= 1e-6):
-            return None
-        im = np.stack([cam.fx * pc[:, 0] / pc[:, 2] + cam.x_v0,
-                       cam.fy * pc[:, 1] / pc[:, 2] + cam.y_v0], axis=1)
+        im = self._apply(self._homographies(cam)[1], np.stack([m, m + vec[:, 1]]))
         d = im[1] - im[0]
         n = float(np.hypot(*d))
         return (im[0], d / n) if n > 1e-9 and np.all(np.isfinite(im)) else None
@@ -322,12 +350,12 @@ class RowDetector:
             return self._miss()
         tol = np.maximum(self.inlier_tol_m * ppm[in_roi], self.min_tol_px * W / 320.0)
         inl = self._ransac(uv_r, w_r, tol, prior)
-        gw = self._ground_weights(cam, uv_r)
+        g_r, gw = self._ground_weights(cam, uv_r)
         line: Line | None = None
         for _ in range(2):  # least-squares refinement, then re-select inliers
             if np.count_nonzero(inl) < self.min_inliers:
                 return self._miss()
-            line = self._ground_fit(cam, uv_r[inl], gw[inl])
+            line = self._ground_fit(cam, g_r[inl], gw[inl])
             if line is None:
                 return self._miss()
             nn = np.array([-line[1][1], line[1][0]])

@@ -36,6 +36,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from crowrow_env.camera import CameraModel
 from crowrow_env.field import Field, Plants
+from crowrow_env.meshes import BUSHES, plant_mesh, soil_texture
+from crowrow_env.topdown import top_down
+
+__all__ = ["BUSHES", "Appearance", "Renderer", "default_render_scale", "soil_texture",
+           "top_down"]
 
 
 @dataclass(frozen=True)
@@ -67,67 +72,10 @@ class Appearance:
     texture_res: float = 0.01
 
 
-def soil_texture(app: Appearance, size: int = 512) -> NDArray[np.uint8]:
-    """A seamlessly tiling (size x size x 3) RGB soil texture."""
-    rng = np.random.default_rng(app.texture_seed)
-    tex = np.zeros((size, size), np.float32)
-    for sigma, w in ((1.0, 0.5), (4.0, 0.8), (16.0, 1.0)):
-        n = rng.standard_normal((size, size)).astype(np.float32)
-        # blur on a wrapped canvas so the tile stays seamless
-        big = np.tile(n, (3, 3))
-        big = cv2.GaussianBlur(big, (0, 0), sigma)
-        n = big[size:2 * size, size:2 * size]
-        tex += w * n / max(float(n.std()), 1e-6)
-    tex /= float(tex.std()) + 1e-6
-    base = np.asarray(app.soil_rgb, np.float32)
-    img = base[None, None, :] * (1.0 + app.soil_contrast * 0.5 * tex[..., None])
-    return np.clip(img, 0, 255).astype(np.uint8)
-
-
-def _bush_template(k: int = 6, two_rings: bool = True) -> tuple[NDArray, NDArray]:
-    """Unit bush: a centre-bottom vertex, one or two rings of k and a top vertex; no
-    underside (never seen from above). (k=6, two rings): 24 triangles; (4, one): 8."""
-    ang = np.arange(k) * 2 * np.pi / k
-    levels = ((0.45, 1.0), (0.8, 0.65)) if two_rings else ((0.5, 1.0),)
-    rings = [np.stack([rf * np.cos(ang + zf), rf * np.sin(ang + zf), np.full(k, zf)], axis=1)
-             for zf, rf in levels]
-    v = np.concatenate([[[0.0, 0.0, 0.02]], *rings, [[0.0, 0.0, 1.0]]])
-    top = len(v) - 1
-    tri = []
-    for j in range(k):
-        j1 = (j + 1) % k
-        tri += [(0, 1 + j1, 1 + j)]  # lower cone, seen from low cameras
-        if two_rings:
-            tri += [(1 + j, 1 + j1, 1 + k + j1), (1 + j, 1 + k + j1, 1 + k + j)]
-        last = 1 + (k if two_rings else 0)
-        tri += [(last + j, last + j1, top)]
-    return v, np.array(tri, dtype=np.int64)
-
-
-#: Bush meshes by level of detail: "high" for images wider than 200 px, else "low".
-BUSHES = {"high": _bush_template(6, True), "low": _bush_template(5, False)}
-
-
-def _plant_mesh(pl: Plants, idx: NDArray[np.int64], seed: int,
-                detail: str = "high") -> tuple[list, list, list]:
-    """(vertices, indices, normals) of low-poly bushes, one per plant in ``idx``."""
-    bush_v, bush_t = BUSHES[detail]
-    if len(idx) == 0:
-        return [], [], []
-    rng = np.random.default_rng(seed)
-    a0 = rng.uniform(0, 2 * np.pi, len(idx))
-    ca, sa = np.cos(a0)[:, None], np.sin(a0)[:, None]
-    bx, by, bz = bush_v[None, :, 0], bush_v[None, :, 1], bush_v[None, :, 2]
-    r, h = pl.radius[idx, None], pl.height[idx, None]
-    v = np.stack([pl.x[idx, None] + r * (ca * bx - sa * by),
-                  pl.y[idx, None] + r * (sa * bx + ca * by),
-                  pl.z[idx, None] + h * bz], axis=2)  # (n, nv, 3)
-    centre = np.stack([pl.x[idx], pl.y[idx], pl.z[idx] + 0.5 * pl.height[idx]], axis=1)
-    nrm = v - centre[:, None, :]
-    nrm /= np.linalg.norm(nrm, axis=2, keepdims=True) + 1e-9
-    nv = bush_v.shape[0]
-    ind = (bush_t[None] + nv * np.arange(len(idx))[:, None, None]).reshape(-1)
-    return v.reshape(-1, 3).tolist(), ind.tolist(), nrm.reshape(-1, 3).tolist()
+def default_render_scale(width: int) -> float:
+    """The default ``render_scale`` for an image ``width`` px wide: 0.5 above 400 px
+    (640x480 is composed at 320x240), else 1."""
+    return 0.5 if width > 400 else 1.0
 
 
 class Renderer:
@@ -140,11 +88,12 @@ class Renderer:
         chunk_length: row arc length (m) per merged plant mesh (one mesh per row).
         max_range: plants farther than this (horizontally) from the camera are culled.
         rasterize_ground: draw the ground with TinyRenderer instead of compositing it.
-        render_scale: rasterise the plants at this fraction of the resolution and upscale
-            (0.5 is ~3x faster at 640x480; plant edges get softer). The ground is always
-            composited at full resolution.
+        render_scale: compose the frame at this fraction of the resolution and upscale
+            it once; None (default) picks :func:`default_render_scale` (0.5 for images
+            wider than 400 px: TinyRenderer's cost grows with the pixel count, and the
+            perception works at 320 px wide anyway).
         detail: plant mesh detail, "high" (24 triangles) or "low" (10); default "high"
-            for images wider than 200 px.
+            when the raster is wider than 200 px.
     """
 
     def __init__(
@@ -155,7 +104,7 @@ class Renderer:
         chunk_length: float = 1.0,
         max_range: float = 9.0,
         rasterize_ground: bool = False,
-        render_scale: float = 1.0,
+        render_scale: float | None = None,
         detail: str | None = None,
     ) -> None:
         self.field = field
@@ -163,15 +112,8 @@ class Renderer:
         self.chunk_length = float(chunk_length)
         self.max_range = float(max_range)
         self.rasterize_ground = rasterize_ground
-        if not (0.0 < render_scale <= 1.0):
-            raise ValueError(f"render_scale must lie in (0, 1], got {render_scale!r}")
-        self.render_scale = float(render_scale)
-        self.detail = detail or ("high" if self.camera.W > 200 else "low")
-        if self.detail not in BUSHES:
-            raise ValueError(f"detail must be one of {sorted(BUSHES)}, got {detail!r}")
-        self._raster_cam = self.camera if render_scale == 1.0 else self.camera.with_resolution(
-            max(int(round(self.camera.W * render_scale)), 1),
-            max(int(round(self.camera.H * render_scale)), 1))
+        self._detail_arg = detail
+        self.set_render_scale(render_scale)
         self.near, self.far = 0.05, 20.0
         self._cid = p.connect(p.DIRECT)
         self._shapes: dict[int, list[int]] = {}  # chunk -> visual shape ids (lazy)
@@ -179,8 +121,33 @@ class Renderer:
         self._ground_bodies: list[int] = []
         self._markers: list[int] = []
         self._setup_chunks()
-        self._hint = 0
         self.set_appearance(appearance or Appearance())
+
+    def set_render_scale(self, render_scale: float | None) -> None:
+        """Change the raster resolution (see the class docstring); drops built meshes
+        when the default level of detail changes with it."""
+        if render_scale is None:
+            render_scale = default_render_scale(self.camera.W)
+        if not (0.0 < render_scale <= 1.0):
+            raise ValueError(f"render_scale must lie in (0, 1], got {render_scale!r}")
+        self.render_scale = float(render_scale)
+        cam = self.camera
+        self._raster_cam = cam if render_scale == 1.0 else cam.with_resolution(
+            max(int(round(cam.W * render_scale)), 1), max(int(round(cam.H * render_scale)), 1))
+        detail = self._detail_arg or ("high" if self._raster_cam.W > 200 else "low")
+        if detail not in BUSHES:
+            raise ValueError(f"detail must be one of {sorted(BUSHES)}, got {detail!r}")
+        if getattr(self, "detail", detail) != detail:
+            self._drop_chunks()
+        self.detail = detail
+
+    def _drop_chunks(self) -> None:
+        for bodies in self._active.values():
+            for b in bodies:
+                if b >= 0:
+                    p.removeBody(b, physicsClientId=self._cid)
+        self._active.clear()
+        self._shapes.clear()
 
     # ------------------------------------------------------------------ appearance
     def set_appearance(self, app: Appearance) -> None:
@@ -247,7 +214,6 @@ class Renderer:
         n = fld.cfg.n_rows * n_bins
         box = np.empty((n, 4))
         box[:, :2], box[:, 2:] = np.inf, -np.inf  # xmin, ymin, xmax, ymax
-        self._chunk_s = (np.arange(n) % n_bins) * self.chunk_length
         for kind in ("plants", "weeds"):
             pl = getattr(fld, kind)
             ch = self._chunk_of[kind]
@@ -266,54 +232,51 @@ class Renderer:
             for kind in ("plants", "weeds"):
                 pl: Plants = getattr(self.field, kind)
                 idx = np.flatnonzero(self._chunk_of[kind] == chunk)
-                v, ind, nrm = _plant_mesh(pl, idx, chunk * 2 + (kind == "weeds"), self.detail)
+                v, ind, nrm = plant_mesh(pl, idx, chunk * 2 + (kind == "weeds"), self.detail)
                 ids.append(p.createVisualShape(p.GEOM_MESH, vertices=v, indices=ind, normals=nrm,
                                                physicsClientId=self._cid) if v else -1)
             self._shapes[chunk] = ids
         return self._shapes[chunk]
 
     def footprint(self, centre: NDArray[np.float64], R: NDArray[np.float64]) -> NDArray:
-        """(n, 2) convex polygon containing every ground point between z = 0 and the
-        highest plant top that the camera sees, cut at ``max_range``."""
+        """(9, 2) points whose convex hull contains every ground point between z = 0 and
+        the highest plant top that the camera sees, cut at ``max_range``: the corner
+        rays' crossings of both planes, and the camera's own ground point."""
         cam = self.camera
-        Kinv = np.linalg.inv(cam.K)
         px = np.array([[0, 0, 1], [cam.W, 0, 1], [cam.W, cam.H, 1], [0, cam.H, 1]], float)
-        rays = (R.T @ (Kinv @ px.T)).T  # world directions of the corner rays
-        pts = []
-        for d in rays:
-            horiz = math.hypot(d[0], d[1])
-            for z in (0.0, self._z_top):
-                t = (z - centre[2]) / d[2] if d[2] < -1e-9 else np.inf
-                t = min(t, self.max_range / max(horiz, 1e-9))
-                pts.append(centre[:2] + t * d[:2])
-        pts.append(centre[:2])
-        return np.array(pts)
+        rays = px @ (R.T @ np.linalg.inv(cam.K)).T  # world directions of the corner rays
+        horiz = np.maximum(np.hypot(rays[:, 0], rays[:, 1]), 1e-9)
+        z = np.array([0.0, self._z_top])
+        down = rays[:, 2] < -1e-9
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(down[:, None], (z[None, :] - centre[2]) / rays[:, 2:3], np.inf)
+        t = np.minimum(t, (self.max_range / horiz)[:, None])  # (4, 2)
+        pts = centre[None, None, :2] + t[..., None] * rays[:, None, :2]
+        return np.vstack([pts.reshape(-1, 2), centre[None, :2]])
 
     def _update_chunks(self, centre: NDArray[np.float64], R: NDArray[np.float64]) -> None:
-        """Keep only the chunks whose bounding box meets the view footprint."""
+        """Keep only the chunks whose bounding box meets the view footprint's convex
+        hull (separating-axis test on the hull's edges)."""
         pts = self.footprint(centre, R)
-        cx, cy = pts.mean(axis=0)
-        _, _, sc, self._hint = self.field.project(float(cx), float(cy), self._hint)
-        rad = float(np.max(np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)))
         box = self._chunk_box
-        cand = self._chunk_nonempty & (self._chunk_s > sc - rad - 2 * self.chunk_length) & (
-            self._chunk_s < sc + rad + self.chunk_length)
-        cand &= (box[:, 0] <= pts[:, 0].max()) & (box[:, 2] >= pts[:, 0].min())
-        cand &= (box[:, 1] <= pts[:, 1].max()) & (box[:, 3] >= pts[:, 1].min())
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        cand = self._chunk_nonempty & (box[:, 0] <= hi[0]) & (box[:, 2] >= lo[0]) & (
+            box[:, 1] <= hi[1]) & (box[:, 3] >= lo[1])
         idx = np.flatnonzero(cand)
-        if len(idx) and len(pts) >= 3:
+        if len(idx):
             hull = cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2).astype(float)
-            corners = np.stack([box[idx][:, [0, 1]], box[idx][:, [2, 1]],
-                                box[idx][:, [2, 3]], box[idx][:, [0, 3]]], axis=1)
-            keep = np.ones(len(idx), bool)
-            nxt = np.roll(hull, -1, axis=0)
-            area = np.sum(hull[:, 0] * nxt[:, 1] - nxt[:, 0] * hull[:, 1])
-            for a_, b_ in zip(hull, nxt, strict=True):
-                e = b_ - a_
-                # outward normal of a convex polygon with signed area 'area'
-                nrm = np.array([e[1], -e[0]]) * (1.0 if area > 0 else -1.0)
-                keep &= np.any((corners - a_) @ nrm <= 0, axis=1)
-            idx = idx[keep]
+            if len(hull) >= 3:
+                bx = box[idx]
+                corners = np.stack([bx[:, [0, 1]], bx[:, [2, 1]], bx[:, [2, 3]], bx[:, [0, 3]]],
+                                   axis=1)  # (n, 4, 2)
+                e = np.roll(hull, -1, axis=0) - hull
+                area = np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1)
+                              * hull[:, 1])
+                nrm = np.stack([e[:, 1], -e[:, 0]], axis=1) * (1.0 if area > 0 else -1.0)
+                # side[n, k, j] <= 0: corner j of box n is inside edge k's half-plane
+                side = np.einsum("njd,kd->nkj", corners, nrm) - np.sum(hull * nrm, axis=1)[
+                    None, :, None]
+                idx = idx[np.all(np.any(side <= 0, axis=2), axis=1)]
         want = set(idx.tolist())
         for chunk in list(self._active):
             if chunk not in want:
@@ -366,13 +329,14 @@ class Renderer:
         return V.T.reshape(-1).tolist(), P.T.reshape(-1).tolist()
 
     def ground_homography(self, centre: ArrayLike, R_cw: ArrayLike,
-                          origin: tuple[float, float] = (0.0, 0.0)) -> NDArray[np.float64]:
+                          origin: tuple[float, float] = (0.0, 0.0),
+                          camera: CameraModel | None = None) -> NDArray[np.float64]:
         """3x3 map from soil-texture texel (col, row) to image pixel (col, row) for the
         plane z = 0 (pixel centres at integer coordinates); texel (0, 0) lies at ground
         point ``origin``."""
         R = np.asarray(R_cw, dtype=float)
         t = -R @ np.asarray(centre, dtype=float)
-        K = self.camera.K.copy()
+        K = (camera or self.camera).K.copy()
         K[0, 2] -= 0.5
         K[1, 2] -= 0.5
         H_img_ground = K @ np.stack([R[:, 0], R[:, 1], t], axis=1)
@@ -385,59 +349,59 @@ class Renderer:
                segmentation: bool = False) -> NDArray[np.uint8] | tuple[NDArray, NDArray]:
         """The HxWx3 uint8 camera image for camera centre ``centre`` and rotation
         ``R_cw`` (world -> camera, as :meth:`World.camera_pose_world` returns). With
-        ``segmentation`` also return the PyBullet body-id mask (-1 = ground/sky)."""
-        cam, app = self.camera, self.appearance
+        ``segmentation`` also return the PyBullet body-id mask (-1 = ground/sky).
+
+        The frame is composed at the raster resolution (``render_scale``) and, if that
+        is lower, upscaled once (INTER_LINEAR) to the camera's resolution."""
+        cam, app, rc = self.camera, self.appearance, self._raster_cam
         c = np.asarray(centre, dtype=float)
         R = np.asarray(R_cw, dtype=float)
         self._update_chunks(c, R)
-        rc = self._raster_cam
         V, P = self.matrices(c, R, rc)
-        ld = app.light_direction
         flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
         _, _, rgba, depth, seg = p.getCameraImage(
             rc.W, rc.H, V, P, renderer=p.ER_TINY_RENDERER, flags=flags, shadow=0,
-            lightDirection=ld, lightAmbientCoeff=app.ambient, lightDiffuseCoeff=app.diffuse,
-            lightSpecularCoeff=0.0, physicsClientId=self._cid)
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(rc.H, rc.W, 4)
-        empty = np.asarray(depth).reshape(rc.H, rc.W) >= 1.0
-        if rc is not cam:
-            size = (cam.W, cam.H)
-            rgba = cv2.resize(rgba, size, interpolation=cv2.INTER_LINEAR)
-            empty = cv2.resize(empty.view(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
-            seg = cv2.resize(np.asarray(seg, np.int32).reshape(rc.H, rc.W), size,
-                             interpolation=cv2.INTER_NEAREST) if segmentation else seg
+            lightDirection=app.light_direction, lightAmbientCoeff=app.ambient,
+            lightDiffuseCoeff=app.diffuse, lightSpecularCoeff=0.0, physicsClientId=self._cid)
+        rgb = cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(rc.H, rc.W, 4),
+                           cv2.COLOR_RGBA2RGB)
+        drawn = (np.asarray(depth, dtype=np.float32).reshape(rc.H, rc.W) < 1.0).view(np.uint8)
         if self.rasterize_ground:
-            img = np.ascontiguousarray(rgba[..., :3])
-            img[empty] = app.sky_rgb
+            img = rgb
+            img[drawn == 0] = app.sky_rgb
         else:
-            img = self._ground(c, R)
-            np.copyto(img, rgba[..., :3], where=~empty[..., None])
+            img = self._ground(c, R, rc)
+            cv2.copyTo(rgb, drawn, img)
         if app.brightness != 1.0:
             img = cv2.convertScaleAbs(img, alpha=app.brightness)
+        if rc is not cam:
+            img = cv2.resize(img, (cam.W, cam.H), interpolation=cv2.INTER_LINEAR)
         if segmentation:
-            return img, np.asarray(seg).reshape(cam.H, cam.W)
+            seg = np.asarray(seg, np.int32).reshape(rc.H, rc.W)
+            if rc is not cam:
+                seg = cv2.resize(seg, (cam.W, cam.H), interpolation=cv2.INTER_NEAREST)
+            return img, seg
         return img
 
-    def _ground(self, c: NDArray[np.float64], R: NDArray[np.float64]) -> NDArray[np.uint8]:
-        """The composited ground (and sky) image."""
-        cam = self.camera
+    def _ground(self, c: NDArray[np.float64], R: NDArray[np.float64],
+                cam: CameraModel) -> NDArray[np.uint8]:
+        """The composited ground (and sky) image at ``cam``'s resolution."""
         res = self.appearance.texture_res
         period = self.texture.shape[0] * res
         half = 0.5 * self._big_texture.shape[0] * res
         # anchor the big texture (a whole number of periods) on the view's ground centre
         ax, ay = c[0] + 2.5 * R[2, 0], c[1] + 2.5 * R[2, 1]
         origin = (period * round(ax / period) - half, period * round(ay / period) - half)
-        Hm = self.ground_homography(c, R, origin)
-        img = cv2.warpPerspective(self._big_texture, np.linalg.inv(Hm), (cam.W, cam.H),
-                                  flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+        Hm = self.ground_homography(c, R, origin, cam)
+        img = cv2.warpPerspective(self._big_texture, Hm, (cam.W, cam.H),
+                                  flags=cv2.INTER_LINEAR,
                                   borderMode=cv2.BORDER_CONSTANT,
                                   borderValue=tuple(int(v) for v in self.appearance.soil_rgb))
         # world-z of the pixel rays: linear in (col, row); sky where it is not < 0
-        Kinv = np.linalg.inv(self.camera.K)
-        a = (R.T @ Kinv)[2]  # dz = a . (col + 0.5, row + 0.5, 1)
+        a = (R.T @ np.linalg.inv(cam.K))[2]  # dz = a . (col + 0.5, row + 0.5, 1)
         corners = np.array([[0.5, 0.5, 1], [cam.W - 0.5, 0.5, 1], [0.5, cam.H - 0.5, 1],
                             [cam.W - 0.5, cam.H - 0.5, 1]]) @ a
-        if np.all(corners < -1e-6):
+        if np.all(corners < -c[2] / self.far):
             return img
         u = np.arange(cam.W) + 0.5
         v = np.arange(cam.H) + 0.5
@@ -469,50 +433,3 @@ class Renderer:
             self.close()
         except Exception:
             pass
-
-
-def top_down(
-    field: Field,
-    trajectory: ArrayLike | None = None,
-    W: int = 400,
-    H: int = 600,
-    window: tuple[float, float, float, float] | None = None,
-    damaged: NDArray[np.bool_] | None = None,
-) -> NDArray[np.uint8]:
-    """An HxWx3 uint8 top-down view: soil, row centre-lines, plants (damaged ones red),
-    weeds and the (N, 2+) ``trajectory``. The field's x axis points UP in the image.
-    ``window`` = (x_min, x_max, y_min, y_max) defaults to the rows' bounding box."""
-    if window is None:
-        pts = np.concatenate(field.centerlines)
-        pad = field.cfg.row_spacing
-        window = (pts[:, 0].min() - 1, pts[:, 0].max() + 1, pts[:, 1].min() - pad,
-                  pts[:, 1].max() + pad)
-    x0, x1, y0, y1 = window
-    scale = min(H / (x1 - x0), W / (y1 - y0))
-
-    def px(xy: NDArray[np.float64]) -> NDArray[np.int32]:
-        col = W / 2 - (xy[:, 1] - (y0 + y1) / 2) * scale  # +y (left) is image-left
-        row = H - (xy[:, 0] - x0) * scale
-        return np.stack([col, row], axis=1).round().astype(np.int32)
-
-    img = np.full((H, W, 3), (120, 92, 66), np.uint8)
-    for line in field.centerlines:
-        cv2.polylines(img, [px(line)], False, (150, 120, 90), 1, cv2.LINE_AA)
-    for pl, colour in ((field.weeds, (110, 160, 60)), (field.plants, (40, 170, 40))):
-        if len(pl) == 0:
-            continue
-        c = px(pl.xy)
-        r = np.maximum((pl.radius * scale).round().astype(int), 1)
-        ok = (c[:, 0] >= -5) & (c[:, 0] < W + 5) & (c[:, 1] >= -5) & (c[:, 1] < H + 5)
-        for i in np.flatnonzero(ok):
-            col = colour
-            if damaged is not None and pl is field.plants and damaged[i]:
-                col = (220, 30, 30)
-            cv2.circle(img, (int(c[i, 0]), int(c[i, 1])), int(r[i]), col, -1)
-    if trajectory is not None:
-        tr = np.asarray(trajectory, dtype=float)
-        if tr.ndim == 2 and tr.shape[0] >= 2:
-            cv2.polylines(img, [px(tr[:, :2])], False, (255, 230, 0), 2, cv2.LINE_AA)
-        if tr.ndim == 2 and tr.shape[0] >= 1:
-            cv2.circle(img, tuple(int(v) for v in px(tr[-1:, :2])[0]), 4, (255, 255, 255), -1)
-    return img

@@ -45,21 +45,28 @@ class Segmenter:
 
     def excess_green(self, rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
         """The ExG image (float32, in [-1, 2]) of an HxWx3 uint8 image."""
-        f = rgb.astype(np.float32)
-        R, G, B = f[..., 0], f[..., 1], f[..., 2]
-        s = R + G + B
-        return (2.0 * G - R - B) / np.maximum(s, self.min_intensity)
+        r, g, b = cv2.split(np.ascontiguousarray(rgb[..., :3]))
+        f32 = cv2.CV_32F  # cv2's per-channel arithmetic is ~5x faster than numpy here
+        s = cv2.add(cv2.add(r, g, dtype=f32), b, dtype=f32)
+        num = cv2.subtract(cv2.add(g, g, dtype=f32), cv2.add(r, b, dtype=f32))
+        return cv2.divide(num, cv2.max(s, float(self.min_intensity)))
 
     def threshold(self, exg: NDArray[np.float32]) -> tuple[float, bool]:
-        """Otsu threshold of ``exg`` and whether the image holds vegetation."""
-        q = np.clip((exg + 1.0) * 85.0, 0, 255).astype(np.uint8)
+        """Otsu threshold of ``exg`` and whether the image holds vegetation (the class
+        means come from the same 256-bin histogram Otsu uses)."""
+        # bin k holds ExG in [(k - 0.5) / 85 - 1, (k + 0.5) / 85 - 1) (rounded, saturated;
+        # ExG >= -1 so the absolute value convertScaleAbs takes is a no-op)
+        q = cv2.convertScaleAbs(exg, alpha=85.0, beta=85.0)
         t_q, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-        t = max(float(t_q) / 85.0 - 1.0, self.min_threshold)
-        fg = exg > t
-        n_fg = int(np.count_nonzero(fg))
-        if n_fg < max(1, self.min_fraction * exg.size) or n_fg == exg.size:
+        t = max((float(t_q) + 0.5) / 85.0 - 1.0, self.min_threshold)
+        hist = cv2.calcHist([q], [0], None, [256], [0, 256]).ravel()
+        centres = np.arange(256) / 85.0 - 1.0
+        fg = centres > t
+        n_fg = float(hist[fg].sum())
+        if n_fg < max(1, self.min_fraction * exg.size) or n_fg >= exg.size:
             return t, False
-        sep = float(exg[fg].mean()) - float(exg[~fg].mean())
+        sep = float(hist[fg] @ centres[fg]) / n_fg - float(hist[~fg] @ centres[~fg]) / (
+            exg.size - n_fg)
         return t, sep >= self.min_separation
 
     def segment(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
