@@ -30,6 +30,9 @@ from pathlib import Path
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 
+#: Mass of each castor and of the drive-axle base link (kg).
+CASTOR_MASS, AXLE_MASS = 1.0, 10.0
+
 
 @dataclass(frozen=True)
 class RobotSpec:
@@ -53,6 +56,19 @@ class RobotSpec:
         torque_limit: max wheel torque (N m) in velocity control.
         wheel_speed_limit: max |wheel speed| (rad/s).
         wheel_friction: wheel/ground lateral friction coefficient.
+        rear_pivot: mount the castors on a rocking rear axle (a beam pivoting about the
+            robot's x axis) instead of rigidly on the chassis; see the module docstring.
+        pivot_limit: the rocking axle's joint limit, +- rad (0.14 rad = 8 deg; the
+            paper and rough scenarios need up to ~3 and ~5 deg).
+        pivot_friction: Coulomb friction of the pivot (N m; 0 = free).
+        pivot_damping: viscous damping of the pivot (N m s / rad, Bullet joint damping).
+        axle_beam_mass: mass of the rocking beam (kg, taken from the chassis).
+        tyre_stiffness, tyre_damping: vertical contact stiffness (N/m) and damping
+            (N s/m) of each drive tyre (a compliant pneumatic tyre; 0 = Bullet's rigid
+            contact). Default: 5 cm-class deflection budget, ~10 mm static deflection
+            under the ~470 N wheel load, damping ratio ~0.6.
+        castor_stiffness, castor_damping: the same for each castor (~1 mm static
+            deflection, damping ratio ~0.5).
     """
 
     wheel_radius: float = 0.2
@@ -70,19 +86,48 @@ class RobotSpec:
     torque_limit: float = 100.0
     wheel_speed_limit: float = 15.0
     wheel_friction: float = 1.0
+    rear_pivot: bool = True
+    pivot_limit: float = 0.14
+    pivot_friction: float = 2.0
+    pivot_damping: float = 0.0
+    axle_beam_mass: float = 3.0
+    tyre_stiffness: float = 5.0e4
+    tyre_damping: float = 2.0e3
+    castor_stiffness: float = 1.0e5
+    castor_damping: float = 1.0e3
 
     def __post_init__(self) -> None:
+        signed = ("castor_x", "com_x")
+        non_negative = ("pivot_friction", "pivot_damping", "tyre_stiffness", "tyre_damping",
+                        "castor_stiffness", "castor_damping")
         for name, value in asdict(self).items():
+            if name == "rear_pivot":
+                if not isinstance(value, bool):
+                    raise ValueError(f"RobotSpec.rear_pivot must be a bool, got {value!r}")
+                continue
             if not math.isfinite(value):
                 raise ValueError(f"RobotSpec.{name} must be finite, got {value!r}")
-            if name not in ("castor_x", "com_x") and value <= 0:
+            if name in signed:
+                continue
+            if name in non_negative:
+                if value < 0:
+                    raise ValueError(f"RobotSpec.{name} must be >= 0, got {value!r}")
+            elif value <= 0:
                 raise ValueError(f"RobotSpec.{name} must be > 0, got {value!r}")
+        for k, c in (("tyre_stiffness", "tyre_damping"),
+                     ("castor_stiffness", "castor_damping")):
+            if (getattr(self, k) > 0) != (getattr(self, c) > 0):
+                raise ValueError(f"RobotSpec.{k} and {c} must be both > 0 (a compliant "
+                                 f"contact) or both 0 (rigid)")
         if self.track + self.wheel_width > self.width:
             raise ValueError(f"RobotSpec.track {self.track} + wheel_width must fit inside "
                              f"the body width {self.width}")
         if not (-self.length + self.front_overhang < self.castor_x < 0):
             raise ValueError(f"RobotSpec.castor_x must lie under the body behind the axle, "
                              f"got {self.castor_x!r}")
+        if self.rear_pivot and self.axle_beam_mass >= self.mass / 4:
+            raise ValueError(f"RobotSpec.axle_beam_mass must be < mass / 4, got "
+                             f"{self.axle_beam_mass!r}")
 
     @property
     def wheel_mass(self) -> float:
@@ -92,7 +137,28 @@ class RobotSpec:
     @property
     def chassis_mass(self) -> float:
         """Mass of the chassis link (kg): the total less wheels, castors and axle."""
-        return self.mass - 2 * self.wheel_mass - 2.0 - 10.0
+        beam = self.axle_beam_mass if self.rear_pivot else 0.0
+        return self.mass - 2 * self.wheel_mass - 2 * CASTOR_MASS - AXLE_MASS - beam
+
+    def static_loads(self, g: float = 9.81) -> tuple[float, float]:
+        """(per drive tyre, per castor) vertical load (N) standing on flat ground."""
+        beam = self.axle_beam_mass if self.rear_pivot else 0.0
+        rear = beam + 2 * CASTOR_MASS
+        x_c = (self.chassis_mass * self.com_x + rear * self.castor_x) / self.mass
+        front = self.mass * g * (x_c - self.castor_x) / -self.castor_x
+        return 0.5 * front, 0.5 * (self.mass * g - front)
+
+    def static_deflections(self) -> tuple[float, float]:
+        """(tyre, castor) static contact deflection (m) on flat ground (0 if rigid).
+
+        The URDF mounts the wheel centres at their LOADED radius above the base frame
+        (``wheel_radius - tyre deflection``, likewise the castors), so that standing on
+        flat ground the base origin lies on the ground and the chassis is level. The
+        rolling radius stays ``wheel_radius`` (Bullet's contact point is on the sphere)."""
+        f_t, f_c = self.static_loads()
+        d_t = f_t / self.tyre_stiffness if self.tyre_stiffness > 0 else 0.0
+        d_c = f_c / self.castor_stiffness if self.castor_stiffness > 0 else 0.0
+        return d_t, d_c
 
 
 def _box_inertia(m: float, a: float, b: float, c: float) -> str:
@@ -113,6 +179,8 @@ def _box(xyz: tuple[float, float, float], size: tuple[float, float, float], mat:
 def urdf_string(spec: RobotSpec) -> str:
     """The robot's URDF for ``spec``."""
     r, d, w = spec.wheel_radius, spec.track, spec.wheel_width
+    dt, dc = spec.static_deflections()
+    zw = r - dt  # loaded radius: wheel centre height above the base frame
     x_front = spec.front_overhang
     x_back = x_front - spec.length
     xc = 0.5 * (x_front + x_back)
@@ -147,22 +215,47 @@ def urdf_string(spec: RobotSpec) -> str:
   </link>
   <joint name="{name}_joint" type="continuous">
     <parent link="axle"/><child link="{name}"/>
-    <origin xyz="0 {y:.6g} {r:.6g}"/><axis xyz="0 1 0"/>
+    <origin xyz="0 {y:.6g} {zw:.6g}"/><axis xyz="0 1 0"/>
     <limit effort="{spec.torque_limit:.6g}" velocity="{spec.wheel_speed_limit:.6g}"/>
   </joint>"""
 
+    rc = spec.castor_radius
+    zc = rc - dc  # loaded castor centre height
+    pivot = spec.rear_pivot
+    castor_parent = "rear_axle" if pivot else "axle"
+    # castor centres relative to their parent: the beam's pivot lies on the line through
+    # both castor centres, (castor_x, 0, castor_radius) in the base frame
+    cx0, cz0 = (0.0, 0.0) if pivot else (spec.castor_x, zc)
+
     def castor(name: str, y: float) -> str:
-        rc = spec.castor_radius
         return f"""
   <link name="{name}">
-    <inertial><origin xyz="0 0 0"/><mass value="1.0"/>
+    <inertial><origin xyz="0 0 0"/><mass value="{CASTOR_MASS:.6g}"/>
       <inertia ixx="0.004" iyy="0.004" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><geometry><sphere radius="{rc:.6g}"/></geometry><material name="dark"/></visual>
     <collision><geometry><sphere radius="{rc:.6g}"/></geometry></collision>
   </link>
   <joint name="{name}_joint" type="fixed">
-    <parent link="axle"/><child link="{name}"/>
-    <origin xyz="{spec.castor_x:.6g} {y:.6g} {rc:.6g}"/>
+    <parent link="{castor_parent}"/><child link="{name}"/>
+    <origin xyz="{cx0:.6g} {y:.6g} {cz0:.6g}"/>
+  </joint>"""
+
+    def rear_axle() -> str:
+        if not pivot:
+            return ""
+        mb, lim = spec.axle_beam_mass, spec.pivot_limit
+        size = (0.08, d, 0.06)
+        return f"""
+  <link name="rear_axle">
+    <inertial><origin xyz="0 0 0"/><mass value="{mb:.6g}"/>
+      {_box_inertia(mb, *size)}</inertial>
+    {_box((0, 0, 0), size, "dark", False)}
+  </link>
+  <joint name="rear_pivot_joint" type="revolute">
+    <parent link="axle"/><child link="rear_axle"/>
+    <origin xyz="{spec.castor_x:.6g} 0 {zc:.6g}"/><axis xyz="1 0 0"/>
+    <limit lower="{-lim:.6g}" upper="{lim:.6g}" effort="0" velocity="10"/>
+    <dynamics damping="{spec.pivot_damping:.6g}" friction="{spec.pivot_friction:.6g}"/>
   </joint>"""
 
     return f"""<?xml version="1.0"?>
@@ -171,9 +264,9 @@ def urdf_string(spec: RobotSpec) -> str:
   <material name="frame"><color rgba="0.85 0.55 0.1 1"/></material>
   <material name="dark"><color rgba="0.15 0.15 0.15 1"/></material>
   <link name="axle">
-    <inertial><origin xyz="0 0 0"/><mass value="10.0"/>
+    <inertial><origin xyz="0 0 0"/><mass value="{AXLE_MASS:.6g}"/>
       <inertia ixx="0.5" iyy="0.5" izz="0.5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 {r:.6g}" rpy="1.5707963 0 0"/>
+    <visual><origin xyz="0 0 {zw:.6g}" rpy="1.5707963 0 0"/>
       <geometry><cylinder radius="0.03" length="{d:.6g}"/></geometry>
       <material name="dark"/></visual>
   </link>
@@ -184,8 +277,8 @@ def urdf_string(spec: RobotSpec) -> str:
   </link>
   <joint name="chassis_joint" type="fixed">
     <parent link="axle"/><child link="chassis"/><origin xyz="0 0 0"/>
-  </joint>{wheel("left_wheel", d / 2)}{wheel("right_wheel", -d / 2)}{castor(
-        "left_castor", d / 2)}{castor("right_castor", -d / 2)}
+  </joint>{wheel("left_wheel", d / 2)}{wheel("right_wheel", -d / 2)}{rear_axle()}{
+        castor("left_castor", d / 2)}{castor("right_castor", -d / 2)}
 </robot>
 """
 
@@ -208,5 +301,8 @@ def urdf_path(spec: RobotSpec) -> str:
     return str(path)
 
 
-#: Link indices in the loaded body (URDF order).
-LINK_CHASSIS, LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, LINK_LEFT_CASTOR, LINK_RIGHT_CASTOR = range(5)
+#: Link (= joint) indices in the loaded body for the default spec (URDF order). The drive
+#: wheels are 1 and 2 for every spec; without the rear pivot the castors are 3 and 4 and
+#: there is no ``rear_axle`` (``World`` looks the links up by name).
+(LINK_CHASSIS, LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, LINK_REAR_AXLE, LINK_LEFT_CASTOR,
+ LINK_RIGHT_CASTOR) = range(6)

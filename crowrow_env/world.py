@@ -26,6 +26,9 @@ from crowrow_env.field import Field
 from crowrow_env.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path
 
 WHEEL_JOINTS = (LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL)
+#: Heightfield flags: internal-edge contact correction (no spurious sideways normals where
+#: a wheel crosses a triangle edge; without it the robot drifts sideways on rough ground).
+HEIGHTFIELD_FLAGS = p.GEOM_CONCAVE_INTERNAL_EDGE
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,12 @@ class World:
         self.seed = seed
         self.damage_every = int(damage_every)
         self._cid = cid = p.connect(p.DIRECT)
+        # this client never renders (the renderer has its own): drop the built-in
+        # TinyRenderer plugin, which would mesh every collision shape (0.25 s for the
+        # terrain) as a visual shape
+        plugin = p.loadPlugin("tinyRendererPlugin", physicsClientId=cid)
+        if plugin >= 0:
+            p.unloadPlugin(plugin, physicsClientId=cid)
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=10,
                                     deterministicOverlappingPairs=1, physicsClientId=cid)
@@ -83,18 +92,42 @@ class World:
         self.robot_id = p.loadURDF(urdf_path(self.spec), [0, 0, 0],
                                    flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
         rid = self.robot_id
+        sp = self.spec
         for j in WHEEL_JOINTS:
-            p.changeDynamics(rid, j, lateralFriction=self.spec.wheel_friction,
+            p.changeDynamics(rid, j, lateralFriction=sp.wheel_friction,
                              rollingFriction=0.0, spinningFriction=0.0, physicsClientId=cid)
-        for j in (3, 4):  # castors: frictionless balls
+            if sp.tyre_stiffness > 0:  # compliant tyre: spring-damper contact
+                p.changeDynamics(rid, j, contactStiffness=sp.tyre_stiffness,
+                                 contactDamping=sp.tyre_damping,
+                                 contactProcessingThreshold=0.0, physicsClientId=cid)
+        self.links = links = {
+            p.getJointInfo(rid, j, physicsClientId=cid)[12].decode(): j
+            for j in range(p.getNumJoints(rid, physicsClientId=cid))}
+        self.castor_links = (links["left_castor"], links["right_castor"])
+        for j in self.castor_links:  # castors: frictionless balls
             p.changeDynamics(rid, j, lateralFriction=0.0, rollingFriction=0.0,
                              spinningFriction=0.0, physicsClientId=cid)
+            if sp.castor_stiffness > 0:
+                p.changeDynamics(rid, j, contactStiffness=sp.castor_stiffness,
+                                 contactDamping=sp.castor_damping,
+                                 contactProcessingThreshold=0.0, physicsClientId=cid)
+        #: joint index of the rocking rear axle (None for a rigid chassis)
+        self.pivot_joint: int | None = links.get("rear_axle")
+        if self.pivot_joint is not None:
+            pj = self.pivot_joint
+            # passive joint: the default velocity motor becomes Coulomb friction of
+            # ``pivot_friction`` N m (0: free); viscous damping via Bullet's joint damping
+            p.setJointMotorControl2(rid, pj, p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                    force=sp.pivot_friction, physicsClientId=cid)
+            p.changeDynamics(rid, pj, jointDamping=sp.pivot_damping,
+                             physicsClientId=cid)
         p.changeDynamics(self.terrain_id, -1, lateralFriction=1.0, physicsClientId=cid)
         self._forces = [self.spec.torque_limit] * 2
         self._wmax = self.spec.wheel_speed_limit
         d2 = self.spec.track / 2
         cx = self.spec.castor_x
         self._contacts = ((0.0, d2), (0.0, -d2), (cx, d2), (cx, -d2))
+        self._z_clear = 0.0 if sp.tyre_stiffness > 0 else 0.003
         self._setup_damage()
         self._n_steps = 0
         self.reset((0.0, 0.0, 0.0))
@@ -111,6 +144,7 @@ class World:
         data = h.T.reshape(-1).tolist()  # index i + j * nx, i along x
         shape = p.createCollisionShape(
             p.GEOM_HEIGHTFIELD, meshScale=[t.res, t.res, 1.0], heightfieldData=data,
+            flags=HEIGHTFIELD_FLAGS,
             numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid)
         x0, x1, y0, y1 = t.extent
         # Bullet centres a heightfield on its bounding box, heights included.
@@ -130,15 +164,25 @@ class World:
         c, s = math.cos(th), math.sin(th)
         hs = [self.field.height_at(x + c * a - s * b, y + s * a + c * b)
               for a, b in self._contacts]
-        z = 0.5 * (hs[0] + hs[1]) + 0.003
-        roll = math.atan2(hs[1] - hs[0], self.spec.track)
-        pitch = math.atan2(0.5 * (hs[2] + hs[3]) - z + 0.003, -self.spec.castor_x)
+        d = self.spec.track
+        # the URDF puts the loaded wheels on the base plane (robot.static_deflections):
+        # compliant contacts start at their static deflection, rigid ones 3 mm clear
+        z = 0.5 * (hs[0] + hs[1]) + self._z_clear
+        # roll about +x raises the left (+y) side; pitch about +y raises the rear
+        roll = math.atan2(hs[0] - hs[1], d)
+        pitch = math.atan2(0.5 * (hs[2] + hs[3] - hs[0] - hs[1]), -self.spec.castor_x)
         orn = p.getQuaternionFromEuler([roll, pitch, th])
         cid, rid = self._cid, self.robot_id
         p.resetBasePositionAndOrientation(rid, [x, y, z], orn, physicsClientId=cid)
         p.resetBaseVelocity(rid, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
         for j in WHEEL_JOINTS:
             p.resetJointState(rid, j, 0.0, 0.0, physicsClientId=cid)
+        if self.pivot_joint is not None:
+            # the rear beam follows the ground under the castors, within its limits
+            lim = self.spec.pivot_limit
+            a = math.atan2(hs[2] - hs[3], d) - roll
+            p.resetJointState(rid, self.pivot_joint, min(max(a, -lim), lim), 0.0,
+                              physicsClientId=cid)
         self.apply_wheel_speeds(0.0, 0.0)
         self._damage.reset(x, y, th)
         for _ in range(settle_steps):

@@ -4,15 +4,15 @@
   <material name="frame"><color rgba="0.85 0.55 0.1 1"/></material>
   <material name="dark"><color rgba="0.15 0.15 0.15 1"/></material>
   <link name="axle">
-    <inertial><origin xyz="0 0 0"/><mass value="10.0"/>
+    <inertial><origin xyz="0 0 0"/><mass value="10"/>
       <inertia ixx="0.5" iyy="0.5" izz="0.5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 0.2" rpy="1.5707963 0 0"/>
+    <visual><origin xyz="0 0 0.190306" rpy="1.5707963 0 0"/>
       <geometry><cylinder radius="0.03" length="0.75"/></geometry>
       <material name="dark"/></visual>
   </link>
   <link name="chassis">
-    <inertial><origin xyz="-0.25 0 0.8"/><mass value="93.6"/>
-      <inertia ixx="42.432" iyy="59.358" izz="39.39" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="-0.25 0 0.8"/><mass value="90.6"/>
+      <inertia ixx="41.072" iyy="57.4555" izz="38.1275" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="-0.6 0 1.875" rpy="0 0 0"/><geometry><box size="1.9 1.2 0.25"/></geometry><material name="frame"/></visual><collision><origin xyz="-0.6 0 1.875" rpy="0 0 0"/><geometry><box size="1.9 1.2 0.25"/></geometry></collision><visual><origin xyz="-0.6 0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry><material name="frame"/></visual><collision><origin xyz="-0.6 0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry></collision><visual><origin xyz="-0.6 -0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry><material name="frame"/></visual><collision><origin xyz="-0.6 -0.55 1.225" rpy="0 0 0"/><geometry><box size="1.9 0.1 1.55"/></geometry></collision><visual><origin xyz="0 0.375 0.5" rpy="0 0 0"/><geometry><box size="0.3 0.1 0.2"/></geometry><material name="dark"/></visual><visual><origin xyz="0 -0.375 0.5" rpy="0 0 0"/><geometry><box size="0.3 0.1 0.2"/></geometry><material name="dark"/></visual>
   </link>
   <joint name="chassis_joint" type="fixed">
@@ -28,7 +28,7 @@
   </link>
   <joint name="left_wheel_joint" type="continuous">
     <parent link="axle"/><child link="left_wheel"/>
-    <origin xyz="0 0.375 0.2"/><axis xyz="0 1 0"/>
+    <origin xyz="0 0.375 0.190306"/><axis xyz="0 1 0"/>
     <limit effort="100" velocity="15"/>
   </joint>
   <link name="right_wheel">
@@ -41,27 +41,38 @@
   </link>
   <joint name="right_wheel_joint" type="continuous">
     <parent link="axle"/><child link="right_wheel"/>
-    <origin xyz="0 -0.375 0.2"/><axis xyz="0 1 0"/>
+    <origin xyz="0 -0.375 0.190306"/><axis xyz="0 1 0"/>
     <limit effort="100" velocity="15"/>
   </joint>
+  <link name="rear_axle">
+    <inertial><origin xyz="0 0 0"/><mass value="3"/>
+      <inertia ixx="0.141525" iyy="0.0025" izz="0.142225" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.08 0.75 0.06"/></geometry><material name="dark"/></visual>
+  </link>
+  <joint name="rear_pivot_joint" type="revolute">
+    <parent link="axle"/><child link="rear_axle"/>
+    <origin xyz="-1.4 0 0.0989612"/><axis xyz="1 0 0"/>
+    <limit lower="-0.14" upper="0.14" effort="0" velocity="10"/>
+    <dynamics damping="0" friction="2"/>
+  </joint>
   <link name="left_castor">
-    <inertial><origin xyz="0 0 0"/><mass value="1.0"/>
+    <inertial><origin xyz="0 0 0"/><mass value="1"/>
       <inertia ixx="0.004" iyy="0.004" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><geometry><sphere radius="0.1"/></geometry><material name="dark"/></visual>
     <collision><geometry><sphere radius="0.1"/></geometry></collision>
   </link>
   <joint name="left_castor_joint" type="fixed">
-    <parent link="axle"/><child link="left_castor"/>
-    <origin xyz="-1.4 0.375 0.1"/>
+    <parent link="rear_axle"/><child link="left_castor"/>
+    <origin xyz="0 0.375 0"/>
   </joint>
   <link name="right_castor">
-    <inertial><origin xyz="0 0 0"/><mass value="1.0"/>
+    <inertial><origin xyz="0 0 0"/><mass value="1"/>
       <inertia ixx="0.004" iyy="0.004" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><geometry><sphere radius="0.1"/></geometry><material name="dark"/></visual>
     <collision><geometry><sphere radius="0.1"/></geometry></collision>
   </link>
   <joint name="right_castor_joint" type="fixed">
-    <parent link="axle"/><child link="right_castor"/>
-    <origin xyz="-1.4 -0.375 0.1"/>
+    <parent link="rear_axle"/><child link="right_castor"/>
+    <origin xyz="0 -0.375 0"/>
   </joint>
 </robot>
