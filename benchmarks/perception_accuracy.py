@@ -26,6 +26,7 @@ from typing import Any
 import cv2
 import gymnasium as gym
 import numpy as np
+from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401
@@ -35,16 +36,36 @@ from crowrow_env.evaluation import make_policy  # noqa: E402
 BORDERS = ("bottom", "left", "right")
 
 
+def plant_line(u: Any) -> LineFeatures:
+    """Features (true camera) of the least-squares line through the bases of the
+    followed row's plants whose base is in view: what a perfect detector of the plants
+    would measure; its distance to the true row is the field's own scatter."""
+    pl, fld, cam = u.field.plants, u.field, u.camera
+    sel = pl.row == fld.followed_row
+    X = np.stack([pl.x[sel], pl.y[sel], pl.z[sel]], axis=1)
+    c, R = u._dyn.camera_pose(cam)
+    pc = (X - c) @ np.asarray(R).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uu, vv = cam.fx * pc[:, 0] / pc[:, 2], cam.fy * pc[:, 1] / pc[:, 2]
+    vis = (pc[:, 2] > 0.1) & (np.abs(uu) < cam.W / 2) & (np.abs(vv) < cam.H / 2)
+    P = X[vis]
+    if len(P) < 3:
+        return LineFeatures(0.0, 0.0, 0.0, "none", False)
+    # rows run along x in the straight scenarios measured here (y = a x + b)
+    a, b = np.linalg.lstsq(np.c_[P[:, 0], np.ones(len(P))], P[:, 1], rcond=None)[0]
+    return cam.line_features_3d(c, R, np.array([0.0, b, 0.0]), np.array([1.0, a, 0.0]))
+
+
 def _frames(env: Any, policy: str, seed: int, duration: float,
-            render_scale: float | None) -> list[tuple[LineFeatures, LineFeatures]]:
-    """(true, measured) features at every camera frame of one episode."""
+            render_scale: float | None) -> list[tuple[LineFeatures, LineFeatures, LineFeatures]]:
+    """(true, measured, plant-line) features at every camera frame of one episode."""
     u = env.unwrapped
-    log: list[tuple[LineFeatures, LineFeatures]] = []
+    log: list[tuple[LineFeatures, LineFeatures, LineFeatures]] = []
     orig = u._frame
 
     def frame(pose: Any) -> None:  # record each camera frame as the env takes it
         orig(pose)
-        log.append((u._true, u._meas))
+        log.append((u._true, u._meas, plant_line(u)))
 
     u._frame = frame
     try:
@@ -64,32 +85,42 @@ def _frames(env: Any, policy: str, seed: int, duration: float,
     return log
 
 
-def summarise(log: list[tuple[LineFeatures, LineFeatures]]) -> dict[str, float]:
-    """Error statistics of (true, measured) pairs (see the module docstring)."""
-    errs, disagree, both, in_view, hits, out_view, false_pos = [], 0, 0, 0, 0, 0, 0
-    for t, m in log:
-        if t.valid:
-            in_view += 1
-            hits += int(m.valid)
-        else:
-            out_view += 1
-            false_pos += int(m.valid)
-        if t.valid and m.valid:
-            both += 1
-            if t.border != m.border:
-                disagree += 1
-                continue
-            dth = (m.theta_v - t.theta_v + np.pi) % (2 * np.pi) - np.pi
-            errs.append([abs(m.x_v - t.x_v), abs(m.y_v - t.y_v), abs(dth)])
-    e = np.array(errs).reshape(-1, 3)
-    med = np.median(e, 0) if len(e) else np.full(3, np.nan)
-    p95 = np.percentile(e, 95, 0) if len(e) else np.full(3, np.nan)
+def _errors(pairs: list[tuple[LineFeatures, LineFeatures]]) -> tuple[NDArray, int, int]:
+    """|errors| (N, 3) of (reference, measured) pairs valid on the same border, and the
+    counts of both-valid pairs and of those on different borders."""
+    errs, both, disagree = [], 0, 0
+    for t, m in pairs:
+        if not (t.valid and m.valid):
+            continue
+        both += 1
+        if t.border != m.border:
+            disagree += 1
+            continue
+        dth = (m.theta_v - t.theta_v + np.pi) % (2 * np.pi) - np.pi
+        errs.append([abs(m.x_v - t.x_v), abs(m.y_v - t.y_v), abs(dth)])
+    return np.array(errs).reshape(-1, 3), both, disagree
+
+
+def summarise(log: list[tuple[LineFeatures, LineFeatures, LineFeatures]]) -> dict[str, Any]:
+    """Error statistics of (true, measured, plant-line) triples (module docstring)."""
+    in_view = sum(t.valid for t, _, _ in log)
+    hits = sum(t.valid and m.valid for t, m, _ in log)
+    out_view = len(log) - in_view
+    false_pos = sum((not t.valid) and m.valid for t, m, _ in log)
+    e, both, disagree = _errors([(t, m) for t, m, _ in log])
+    ep, _, _ = _errors([(pl, m) for _, m, pl in log])  # measured vs the plants' line
+    es, _, _ = _errors([(t, pl) for t, _, pl in log])  # the plants' line vs the row
+
+    def stats(x: NDArray) -> tuple[NDArray, NDArray]:
+        if len(x) == 0:
+            return np.full(3, np.nan), np.full(3, np.nan)
+        return np.median(x, 0), np.percentile(x, 95, 0)
+
     return {"frames": len(log), "in_view": in_view, "rate": hits / max(in_view, 1),
-            "false": false_pos, "out_view": out_view,
-            "disagree": disagree / max(both, 1), "n_cmp": len(e),
-            "x_med": med[0], "x_p95": p95[0], "y_med": med[1], "y_p95": p95[1],
-            "th_med": med[2], "th_p95": p95[2],
-            "col_frac": sum(t.valid and t.border != "bottom" for t, _ in log) / max(in_view, 1)}
+            "false": false_pos, "out_view": out_view, "disagree": disagree / max(both, 1),
+            "true": stats(e), "plants": stats(ep), "scatter": stats(es),
+            "col_frac": sum(t.valid and t.border != "bottom" for t, _, _ in log)
+            / max(in_view, 1)}
 
 
 def main() -> None:
@@ -109,7 +140,7 @@ def main() -> None:
         env = gym.make("crowrow_env:CropRow-v0", scenario=name, feature_source="perception",
                        image_size=tuple(args.size), split="test", dynamics=args.dynamics)
         t0 = time.perf_counter()
-        log: list[tuple[LineFeatures, LineFeatures]] = []
+        log: list[tuple[LineFeatures, LineFeatures, LineFeatures]] = []
         for seed in range(args.seeds):
             log += _frames(env, args.policy, seed, args.duration, args.render_scale)
         env.close()
@@ -124,10 +155,21 @@ def main() -> None:
           "| |x_v| med / p95 px | |y_v| med / p95 px | |θ_v| med / p95 rad | P on column |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, r in rows:
+        (med, p95) = r["true"]
         print(f"| {name} | {r['frames']} | {100 * r['rate']:.2f}% of {r['in_view']} "
               f"| {r['false']} of {r['out_view']} | {100 * r['disagree']:.2f}% "
-              f"| {r['x_med']:.2f} / {r['x_p95']:.2f} | {r['y_med']:.2f} / {r['y_p95']:.2f} "
-              f"| {r['th_med']:.4f} / {r['th_p95']:.4f} | {100 * r['col_frac']:.1f}% |")
+              f"| {med[0]:.2f} / {p95[0]:.2f} | {med[1]:.2f} / {p95[1]:.2f} "
+              f"| {med[2]:.4f} / {p95[2]:.4f} | {100 * r['col_frac']:.1f}% |")
+    print("\nSame statistics against the least-squares line of the visible plant bases "
+          "(perception error proper), and of that line against the true row (the field's "
+          "own scatter: a floor for any per-frame detector):\n")
+    print("| scenario | vs plants: |x_v| med / p95 px | |θ_v| med / p95 rad "
+          "| plants vs row: |x_v| med / p95 px | |θ_v| med / p95 rad |")
+    print("|---|---|---|---|---|")
+    for name, r in rows:
+        (pm, pp), (sm, sp) = r["plants"], r["scatter"]
+        print(f"| {name} | {pm[0]:.2f} / {pp[0]:.2f} | {pm[2]:.4f} / {pp[2]:.4f} "
+              f"| {sm[0]:.2f} / {sp[0]:.2f} | {sm[2]:.4f} / {sp[2]:.4f} |")
     print("\nwall time: " + ", ".join(f"{n} {r['wall']:.0f} s" for n, r in rows))
 
 

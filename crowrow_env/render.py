@@ -8,10 +8,17 @@ The camera image is composited from two parts:
   the camera's ground footprint (the view frustum between z = 0 and the highest plant
   top, cut at ``max_range``) are present as bodies, so the rasteriser never sees the
   rest of the field;
-* the ground, NOT rasterised: a tiling soil texture is mapped onto the plane z = 0 by
-  the exact ground-to-image homography ``K [r1 r2 t]`` with ``cv2.warpPerspective``
-  (BORDER_WRAP tiles it), and fills every pixel the rasteriser left empty (depth 1).
-  Pixels whose ray misses the ground (above the horizon) get the sky colour.
+* the ground, NOT rasterised: a tiling soil texture (4 x 4 tiles, re-anchored on the
+  view each frame) is mapped onto the plane z = 0 by the exact ground-to-image
+  homography ``K [r1 r2 t]`` with ``cv2.warpPerspective``, and fills every pixel the
+  rasteriser left empty (depth 1). Pixels whose ray misses the ground (above the
+  horizon, or beyond the far plane) get the sky colour.
+
+The frame is composed at ``render_scale`` x the camera's resolution (default 0.5 for
+images wider than 400 px, so 640x480 is composed at 320x240: TinyRenderer's cost, even
+for an empty scene, grows with the pixel count) and upscaled once. Meshes and the soil
+texture are built by :mod:`crowrow_env.meshes`; :func:`top_down` lives in
+:mod:`crowrow_env.topdown` and is re-exported here.
 
 The view and projection matrices are built from :class:`~crowrow_env.camera.CameraModel`
 so that a 3-D point lands where ``CameraModel.project`` puts it (non-square pixels and

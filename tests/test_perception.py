@@ -195,3 +195,55 @@ def test_rendered_frames() -> None:
         assert med[0] < 2.0 and med[1] < 0.03
     finally:
         r.close()
+
+
+def test_rendered_frames_640_default_scale() -> None:
+    """The env's configuration: 640x480 from the Renderer's default render_scale (0.5),
+    one fresh detector per frame (Hough search), weeds present. Measured on this seed:
+    all 20 valid, median |x_v err| 3.32 px, max 7.57 px, median |theta_v err| 0.0084 rad
+    (seeds 1, 2: medians 2.9 / 4.4 px); bounds ~1.35x the measured values."""
+    from crowrow_env.field import FieldConfig, generate_field
+    from crowrow_env.render import Renderer
+
+    cam = CameraModel()
+    rng = np.random.default_rng(0)
+    fld = generate_field(FieldConfig(row_length=60.0, weed_density=0.3), rng)
+    r = Renderer(fld, cam)
+    try:
+        assert r.render_scale == 0.5
+        y0 = float(fld.row_line((0.0, 0.0, 0.0))[0][1])
+        errs = []
+        for _ in range(20):
+            pose = (float(rng.uniform(3, 50)), y0 + float(rng.uniform(-0.2, 0.2)),
+                    float(rng.uniform(-0.2, 0.2)))
+            truth = cam.line_features(pose, *fld.row_line(pose))
+            f = RowDetector(camera=cam, plant_height=0.15).detect(r.render_pose(pose))
+            assert f.valid and f.border == truth.border == "bottom"
+            errs.append([abs(f.x_v - truth.x_v), abs(f.theta_v - truth.theta_v)])
+        e = np.array(errs)
+        assert np.median(e[:, 0]) < 4.5 and e[:, 0].max() < 10.0
+        assert np.median(e[:, 1]) < 0.012 and e[:, 1].max() < 0.03
+    finally:
+        r.close()
+
+
+@pytest.mark.parametrize("size", [(640, 480), (160, 120)])
+def test_rendered_frame_without_plants_is_invalid(size: tuple[int, int]) -> None:
+    """A rendered view of bare soil (the row starts 20 m ahead) gives valid = 0, from a
+    search and from a seeded track."""
+    from crowrow_env.field import FieldConfig, generate_field
+    from crowrow_env.render import Renderer
+
+    cam = CameraModel().with_resolution(*size)
+    fld = generate_field(FieldConfig(n_rows=3, row_length=30.0), np.random.default_rng(0))
+    r = Renderer(fld, cam)
+    try:
+        pose = (-20.0, 0.0, 0.0)
+        img = r.render_pose(pose)
+        det = RowDetector(camera=cam, plant_height=0.15)
+        assert not det.detect(img).valid
+        det.seed_track(cam.line_features((2.0, 0.0, 0.0), (0.0, 0.0), (1.0, 0.0)))
+        for _ in range(3):
+            assert not det.detect(img).valid
+    finally:
+        r.close()
