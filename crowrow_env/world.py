@@ -7,6 +7,13 @@ robot: plants are visual-only and live in the renderer's client
 
 Physics rate: 200 Hz by default, an integer multiple of the 100 Hz control rate.
 
+Robot (:mod:`crowrow_env.robot`): the castors ride on a rocking rear axle (a passive
+revolute joint about the robot's x axis, :attr:`World.pivot_joint`) and every wheel
+contact is a compliant spring-damper, so all four wheels stay loaded on rough ground
+(:meth:`World.wheel_loads`). The terrain heightfield uses Bullet's internal-edge
+correction, and only penetrating points of the compliant contacts are solved
+(``contactProcessingThreshold`` 0), which keeps the solver to the real contacts.
+
 Crop damage: every ``damage_every`` physics steps the wheel contacts are swept by
 :class:`~crowrow_env.damage.DamageCounter` (the rule both dynamics share).
 """
@@ -103,6 +110,8 @@ class World:
         self.links = links = {
             p.getJointInfo(rid, j, physicsClientId=cid)[12].decode(): j
             for j in range(p.getNumJoints(rid, physicsClientId=cid))}
+        if (links["left_wheel"], links["right_wheel"]) != WHEEL_JOINTS:
+            raise RuntimeError(f"URDF link order changed: wheels at {links}")
         self.castor_links = (links["left_castor"], links["right_castor"])
         for j in self.castor_links:  # castors: frictionless balls
             p.changeDynamics(rid, j, lateralFriction=0.0, rollingFriction=0.0,
@@ -111,6 +120,7 @@ class World:
                 p.changeDynamics(rid, j, contactStiffness=sp.castor_stiffness,
                                  contactDamping=sp.castor_damping,
                                  contactProcessingThreshold=0.0, physicsClientId=cid)
+        self._load_links = (*WHEEL_JOINTS, *self.castor_links)
         #: joint index of the rocking rear axle (None for a rigid chassis)
         self.pivot_joint: int | None = links.get("rear_axle")
         if self.pivot_joint is not None:
@@ -221,6 +231,20 @@ class World:
         rpy = p.getEulerFromQuaternion(q)
         return RobotState(tuple(pos), tuple(rpy), tuple(lin), tuple(ang),  # type: ignore[arg-type]
                           (js[0][1], js[1][1]))
+
+    def wheel_loads(self) -> tuple[float, float, float, float]:
+        """Normal forces (N) of the terrain on the left and right drive wheels and the
+        left and right castors, from the last physics step's contacts."""
+        cid, rid, tid = self._cid, self.robot_id, self.terrain_id
+        return tuple(  # type: ignore[return-value]
+            sum(c[9] for c in p.getContactPoints(rid, tid, link, -1, physicsClientId=cid))
+            for link in self._load_links)
+
+    def pivot_angle(self) -> float:
+        """Roll of the rear axle relative to the chassis (rad; 0 without the pivot)."""
+        if self.pivot_joint is None:
+            return 0.0
+        return p.getJointState(self.robot_id, self.pivot_joint, physicsClientId=self._cid)[0]
 
     def base_pose_3d(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(position (3,), rotation world-from-robot (3, 3)) of the base frame."""

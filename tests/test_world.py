@@ -173,3 +173,116 @@ def test_damage_when_crossing_rows():
     # the right wheel and right castor run over plant 0; plant 1 passes between wheels
     assert w.damaged.tolist() == [True, False]
     w.close()
+
+
+# ---------------------------------------------------------------- rough ground, suspension
+def _bump_field(height=0.04, x0=1.5, y0=None, sigma=0.3):
+    """A flat heightfield with one smooth bump under the left wheel track."""
+    f = generate_field(FieldConfig(n_rows=3, row_length=10.0, margin=2.0,
+                                   terrain_roughness=0.01), np.random.default_rng(0))
+    t = f.terrain
+    nx, ny = t.shape
+    X = t.x0 + np.arange(nx)[:, None] * t.res
+    Y = t.y0 + np.arange(ny)[None, :] * t.res
+    y0 = SPEC.track / 2 if y0 is None else y0
+    t.heights = height * np.exp(-((X - x0) ** 2 + (Y - y0) ** 2) / (2 * sigma**2))
+    return f
+
+
+def _drive_logging(w, speed, steps, ramp=50):
+    loads, pivot = [], []
+    for k in range(steps):
+        s = speed * min(1.0, (k + 1) / ramp)
+        w.apply_wheel_speeds(s, s)
+        w.step()
+        loads.append(w.wheel_loads())
+        pivot.append(w.pivot_angle())
+    return np.array(loads), np.degrees(pivot)
+
+
+def test_bump_under_one_side_keeps_all_wheels_loaded():
+    # 4 cm bump under the left track at x = 1.5 m: the drive wheel climbs it at ~1.5 s,
+    # the left castor at ~3 s (1 m/s)
+    w = World(_bump_field())
+    loads, pivot = _drive_logging(w, 5.0, 900)
+    assert w.pose()[0] > 4.0 and not w.tipped_over()
+    loads = loads[60:]  # after the start transient
+    all_down = (loads > 0).all(axis=1).mean()
+    assert all_down > 0.98  # measured 0.996
+    assert loads.mean(axis=0) == pytest.approx([475, 475, 110, 110], rel=0.1)
+    # the beam rocks one way under the front wheel's climb, the other way under the
+    # castor's, and stays inside its limit
+    lim = math.degrees(SPEC.pivot_limit)
+    assert pivot[:450].min() < -2.0 and pivot[450:].max() > 2.0  # measured -3.0, +3.0
+    assert np.abs(pivot).max() < min(4.0, lim)
+    w.close()
+    # the rigid chassis on the same bump stands on three wheels much of the time
+    w = World(_bump_field(), RobotSpec(rear_pivot=False))
+    loads, pivot = _drive_logging(w, 5.0, 900)
+    assert (loads[60:] > 0).all(axis=1).mean() < 0.8  # measured 0.63
+    assert not pivot.any()
+    w.close()
+
+
+def test_rough_field_drive_keeps_contact():
+    f = generate_field(FieldConfig(row_length=20.0, margin=2.0, terrain_roughness=0.03,
+                                   terrain_wavelength=2.0), np.random.default_rng(5))
+    w = World(f)
+    w.reset((1.0, 0.0, 0.0))
+    loads, pivot = [], []
+    for k in range(800):  # 4 s at up to 1.5 m/s, weaving
+        s = 7.5 * min(1.0, (k + 1) / 100)
+        dw = 1.0 * math.sin(k / 60)
+        w.apply_wheel_speeds(s - dw, s + dw)
+        w.step()
+        loads.append(w.wheel_loads())
+        pivot.append(w.pivot_angle())
+    loads = np.array(loads[100:])
+    assert w.pose()[0] > 5.0 and not w.tipped_over()
+    assert (loads > 0).mean(axis=0).min() > 0.985  # measured 0.996
+    assert (loads > 0).all(axis=1).mean() > 0.98  # measured 0.994
+    assert np.ptp(np.degrees(pivot)) > 2.5  # the beam follows the ground (measured 3.9)
+    w.close()
+
+
+def test_reset_settled_on_rough_ground():
+    f = generate_field(FieldConfig(row_length=20.0, margin=2.0, terrain_roughness=0.05,
+                                   terrain_wavelength=1.5), np.random.default_rng(2))
+    w = World(f)
+    for pose in ((3.0, 0.1, 0.2), (8.0, -0.3, -0.5)):
+        w.reset(pose)
+        z0, rpy0, a0 = w.full_state().position[2], w.full_state().rpy, w.pivot_angle()
+        w.step()
+        assert min(w.wheel_loads()) > 0  # all four wheels touch at once
+        _drive(w, 0.0, 0.0, 100)
+        st = w.full_state()
+        # it rises ~5 mm: on a heightfield a tyre touches 3-4 triangles (stiffer)
+        assert abs(st.position[2] - z0) < 0.008  # measured 5.0, 5.5 mm
+        assert np.abs(np.subtract(st.rpy[:2], rpy0[:2])).max() < math.radians(0.3)
+        assert abs(w.pivot_angle() - a0) < math.radians(0.3)  # measured 0.15, 0.04 deg
+        assert abs(a0) > math.radians(1.5)  # the reset fitted the beam to the ground
+        assert min(w.wheel_loads()) > 30
+    w.close()
+
+
+def test_flat_ground_static_equilibrium():
+    w = World(_field_with([[50.0, 5.0]]))
+    _drive(w, 0.0, 0.0, 200)
+    st = w.full_state()
+    assert abs(st.position[2]) < 5e-4  # the loaded wheels stand the base on the ground
+    assert abs(st.rpy[0]) < 1e-3 and abs(st.rpy[1]) < 1e-3
+    f_t, f_c = SPEC.static_loads()
+    assert w.wheel_loads() == pytest.approx([f_t, f_t, f_c, f_c], rel=0.1)
+    assert sum(w.wheel_loads()) == pytest.approx(SPEC.mass * 9.81, rel=0.01)
+    w.close()
+
+
+def test_suspension_spec_validation():
+    with pytest.raises(ValueError, match="tyre_stiffness and tyre_damping"):
+        RobotSpec(tyre_damping=0.0)
+    with pytest.raises(ValueError, match="pivot_friction"):
+        RobotSpec(pivot_friction=-1.0)
+    with pytest.raises(ValueError, match="rear_pivot"):
+        RobotSpec(rear_pivot=1)
+    assert "rear_pivot_joint" in urdf_string(SPEC)
+    assert "rear_axle" not in urdf_string(RobotSpec(rear_pivot=False))
