@@ -178,6 +178,23 @@ def test_robust_baselines_follow_the_row_on_paper_kinematic(spec: str) -> None:
     env.close()
 
 
+@pytest.mark.parametrize("spec", ["baselines:RIBVS", "baselines:UVC"])
+def test_robust_baselines_follow_the_row_on_paper_pybullet(spec: str) -> None:
+    # rough terrain, 20% miscalibration, noise, lag: measured on test seeds 1,000,000 and
+    # 1,000,002: max |cross-track| over the last 20 s 0.0041-0.0053 m, max |x_v|
+    # 2.9-3.3 px, max |theta_v| 0.009-0.0104 rad (test seed 1,000,001, lambda = 0.49 s,
+    # overshoots out of the corridor with both: see the README)
+    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="pybullet")
+    res = run_episode(env, spec, seed=1_000_000)
+    last = res.trace["t"] >= 40.0
+    assert res.trace["features_measured"][0, 0] == pytest.approx(320.0)  # P on a column
+    assert not res.terminated and res.metrics["is_success"] == 1.0
+    assert np.max(np.abs(res.trace["cross_track_error"][last])) < 0.01
+    assert np.max(np.abs(res.trace["features_true"][last, 0])) < 5.0
+    assert np.max(np.abs(res.trace["features_true"][last, 2])) < 0.015
+    env.close()
+
+
 def test_rgb_and_dict_observations_and_render() -> None:
     env = gym.make("crowrow_env:CropRow-v0", obs_type="dict", image_size=(84, 84),
                    render_mode="rgb_array", scenario_overrides=SHORT)
