@@ -24,6 +24,9 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``omega_max`` (1.5 rad/s), ``v_max`` (3.0 m/s): action bounds.
 * ``reward_weights``: a :class:`~crowrow_env.rewards.RewardWeights`.
 * ``render_mode``: ``"rgb_array"`` or None.
+* ``render_scale``: the camera frame is composed at this fraction of ``image_size`` and
+  upscaled (None: :func:`~crowrow_env.render.default_render_scale`, 0.5 above 400 px
+  wide; 1.0 for full-resolution plant rasterisation).
 
 The nominal camera handed to controllers (miscalibrated by the scenario's
 ``miscalibration``) is ``env.unwrapped.nominal_camera`` and, as a dict,
@@ -99,6 +102,7 @@ class CropRowEnv(gym.Env):
         reward_weights: RewardWeights | None = None,
         robot: RobotSpec | None = None,
         render_mode: str | None = None,
+        render_scale: float | None = None,
     ) -> None:
         self.scenario = load_scenario(scenario, scenario_overrides)
         self.obs_type = _choice("obs_type", obs_type, OBS_TYPES)
@@ -107,6 +111,9 @@ class CropRowEnv(gym.Env):
         self.dynamics_name = _choice("dynamics", dynamics, DYNAMICS)
         self.split = _choice("split", split, SPLITS)
         self.render_mode = _choice("render_mode", render_mode, (None, "rgb_array"))
+        if render_scale is not None and not (0.0 < float(render_scale) <= 1.0):
+            raise ValueError(f"render_scale must lie in (0, 1] or be None, got {render_scale!r}")
+        self.render_scale = render_scale
         self.spec_robot = robot or RobotSpec(track=self.scenario.field.row_spacing)
         self.weights = reward_weights or RewardWeights()
         sc = self.scenario
@@ -218,7 +225,8 @@ class CropRowEnv(gym.Env):
                 brightness=float(rng.uniform(1 - ar.brightness, 1 + ar.brightness)),
                 texture_seed=int(rng.integers(1 << 30)))
         W, H = self.image_size
-        self._renderer = Renderer(self.field, self.camera.with_resolution(W, H), app)
+        self._renderer = Renderer(self.field, self.camera.with_resolution(W, H), app,
+                                  render_scale=self.render_scale)
 
     def _make_detector(self) -> None:
         from crowrow_env.perception import RowDetector

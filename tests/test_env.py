@@ -78,6 +78,8 @@ def test_out_of_bounds_action_is_clipped_and_reported() -> None:
 def test_bad_env_arguments_name_the_allowed_values() -> None:
     with pytest.raises(ValueError, match="obs_type"):
         gym.make("crowrow_env:CropRow-v0", obs_type="lidar")
+    with pytest.raises(ValueError, match="render_scale"):
+        gym.make("crowrow_env:CropRow-v0", obs_type="rgb", render_scale=0.0)
     with pytest.raises(ScenarioError, match="available"):
         gym.make("crowrow_env:CropRow-v0", scenario="moon")
     with pytest.raises(ScenarioError, match="field.gap_probability"):
@@ -204,4 +206,17 @@ def test_rgb_and_dict_observations_and_render() -> None:
     frame = env.render()
     assert frame is not None and frame.ndim == 3 and frame.shape[2] == 3
     assert env.metadata["render_fps"] == 100
+    env.close()
+
+
+def test_render_scale_reaches_the_renderer() -> None:
+    env = gym.make("crowrow_env:CropRow-v0", obs_type="rgb", image_size=(640, 480),
+                   scenario_overrides=SHORT)
+    env.reset(seed=0)
+    assert env.unwrapped._renderer.render_scale == 0.5  # the default above 400 px
+    env.close()
+    env = gym.make("crowrow_env:CropRow-v0", obs_type="rgb", image_size=(640, 480),
+                   render_scale=1.0, scenario_overrides=SHORT)
+    obs, _ = env.reset(seed=0)
+    assert env.unwrapped._renderer.render_scale == 1.0 and obs.shape == (480, 640, 3)
     env.close()
