@@ -28,6 +28,11 @@ Arguments (all keyword; ``scenario`` fills the rest):
   upscaled (None: :func:`~crowrow_env.render.default_render_scale`, 0.5 above 400 px
   wide; 1.0 for full-resolution plant rasterisation).
 
+Randomness: ``reset(seed=...)`` seeds ``np_random``, from which each random part of an
+episode (:data:`RANDOM_PARTS`: field, lag, camera miscalibration, start jitter, feature
+noise, appearance) gets its own stream; so a scenario variant that fixes one part (e.g.
+``lag: [0.3, 0.3]``) draws the others exactly as the original, for paired comparisons.
+
 The nominal camera handed to controllers (miscalibrated by the scenario's
 ``miscalibration``) is ``env.unwrapped.nominal_camera`` and, as a dict,
 ``info["nominal_camera"]`` at reset; ``env.unwrapped.camera`` is the true one.
@@ -66,6 +71,8 @@ FEATURE_SOURCES = ("geometry", "perception")
 ACTION_TYPES = ("omega", "unicycle", "wheels")
 DYNAMICS = ("pybullet", "kinematic")
 SPLITS = (None, "train", "test")
+#: The random parts of an episode, each drawn from its own stream (see ``reset``).
+RANDOM_PARTS = ("field", "lag", "camera", "start", "noise", "appearance")
 
 
 def _rescale(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
@@ -167,17 +174,20 @@ class CropRowEnv(gym.Env):
         if seed is not None:
             seed = self.field_seed(seed)
         super().reset(seed=seed)
-        rng = self.np_random
+        # one independent stream per random part, all drawn from np_random: changing one
+        # part of a scenario (say, fixing lambda) leaves the other parts' draws unchanged
+        r = dict(zip(RANDOM_PARTS, (np.random.default_rng(int(k)) for k in
+                                    self.np_random.integers(2**63, size=len(RANDOM_PARTS)))))
         sc = self.scenario
         self.close_world()
-        self.field = generate_field(sc.field, rng)
+        self.field = generate_field(sc.field, r["field"])
         lo, hi = sc.lag
-        self.lag = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
-        self.nominal_camera = (self.camera.miscalibrated(sc.miscalibration, rng)
+        self.lag = float(r["lag"].uniform(lo, hi)) if hi > lo else float(lo)
+        self.nominal_camera = (self.camera.miscalibrated(sc.miscalibration, r["camera"])
                                if sc.miscalibration > 0 else self.camera)
         st = sc.start
-        pose = (st.x, st.y + rng.uniform(-st.jitter_y, st.jitter_y),
-                st.theta + rng.uniform(-st.jitter_theta, st.jitter_theta))
+        pose = (st.x, st.y + r["start"].uniform(-st.jitter_y, st.jitter_y),
+                st.theta + r["start"].uniform(-st.jitter_theta, st.jitter_theta))
         spec = self.spec_robot
         w0 = unicycle_to_wheels(sc.v_d, 0.0, spec.wheel_radius, spec.track)
         if self.dynamics_name == "pybullet":
@@ -186,9 +196,9 @@ class CropRowEnv(gym.Env):
         else:
             self._dyn = KinematicDynamics(self.field, spec, sc.rates.control_hz, self.lag)
         self._dyn.reset(pose, w0)
-        self._noise_rng = np.random.default_rng(rng.integers(2**63))
+        self._noise_rng = r["noise"]
         if self._needs_image or self.render_mode is not None:
-            self._make_renderer(rng)
+            self._make_renderer(r["appearance"])
         if self.feature_source == "perception":
             self._make_detector()
         self._clock.reset()

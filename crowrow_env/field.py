@@ -1,9 +1,10 @@
 """The crop field: row centre-lines (the ground truth), plants, weeds and terrain.
 
 Geometry conventions (``shared/MATH.md``): world frame x forward along the field, y left,
-z up. The followed row is the middle row, index ``n_rows // 2``; its centre-line starts at
-the world origin heading along +x. Row ``j`` is the parallel curve offset by
-``(j - n_rows // 2) * row_spacing`` to the LEFT (+y for a straight row), so row 0 is the
+z up. The followed row has index ``f`` (``FieldConfig.followed``: the middle row
+``n_rows // 2`` by default, or the field's left or right edge row); its centre-line
+starts at the world origin heading along +x. Row ``j`` is the parallel curve offset by
+``(j - f) * row_spacing`` to the LEFT (+y for a straight row), so row 0 is the
 rightmost one.
 
 Row spacing and wheel track. The paper drives the SoyBot "over a single crop row ...
@@ -38,6 +39,8 @@ Shape = Literal["straight", "arc", "sinusoid"]
 
 #: Largest curvature of the followed row (1/m): radius 4 m.
 MAX_CURVATURE = 0.25
+#: The allowed values of ``FieldConfig.followed``.
+FOLLOWED = ("middle", "left", "right")
 #: Dense centre-line sampling step (m).
 POLYLINE_STEP = 0.05
 
@@ -48,6 +51,10 @@ class FieldConfig:
 
     Attributes:
         n_rows: number of parallel rows (odd is natural: the followed row is the middle).
+        followed: which row is followed: ``"middle"`` (index ``n_rows // 2``), ``"left"``
+            (the leftmost, ``n_rows - 1``: the other rows lie to its right, so a robot
+            starting on its left starts outside the field, as in the paper's Sec. VI)
+            or ``"right"`` (index 0).
         row_spacing: distance between adjacent rows; equal to the wheel track.
         row_length: arc length of the followed row.
         shape: ``"straight"``, ``"arc"`` (constant curvature) or ``"sinusoid"``
@@ -70,6 +77,7 @@ class FieldConfig:
     """
 
     n_rows: int = 5
+    followed: str = "middle"
     row_spacing: float = 0.75
     row_length: float = 100.0
     shape: Shape = "straight"
@@ -95,6 +103,8 @@ class FieldConfig:
 
         if int(self.n_rows) != self.n_rows or self.n_rows < 1:
             bad("n_rows", "must be an integer >= 1")
+        if self.followed not in FOLLOWED:
+            bad("followed", f"must be one of {list(FOLLOWED)}")
         for name in ("row_spacing", "row_length", "plant_spacing", "plant_size",
                      "plant_height", "weed_size", "terrain_wavelength", "sine_wavelength"):
             v = getattr(self, name)
@@ -120,10 +130,16 @@ class FieldConfig:
         if self.shape == "sinusoid" and k_max > MAX_CURVATURE:
             bad("sine_amplitude", f"gives a max curvature {k_max:.3f} > {MAX_CURVATURE} 1/m "
                 "(A (2 pi / wavelength)^2)")
-        half_width = (self.n_rows // 2) * self.row_spacing
+        half_width = max(self.followed_index, self.n_rows - 1 - self.followed_index) * (
+            self.row_spacing)
         if k_max * half_width >= 0.8:
             bad("row_spacing", f"puts the outer rows {half_width} m off a row of curvature "
                 f"{k_max:.3f} 1/m: offset curves would fold")
+
+    @property
+    def followed_index(self) -> int:
+        """Index of the followed row (see ``followed``)."""
+        return {"middle": self.n_rows // 2, "left": self.n_rows - 1, "right": 0}[self.followed]
 
     @property
     def max_curvature(self) -> float:
@@ -185,8 +201,8 @@ class Field:
 
     @property
     def followed_row(self) -> int:
-        """Index of the followed (middle) row."""
-        return self.cfg.n_rows // 2
+        """Index of the followed row (``FieldConfig.followed``)."""
+        return self.cfg.followed_index
 
     def end_of_row(self, s: float) -> bool:
         """Whether arc length ``s`` is at or past the end of the followed row."""
@@ -374,7 +390,7 @@ def _weeds(cfg: FieldConfig, offsets: NDArray, rng: np.random.Generator) -> Plan
 
 def generate_field(cfg: FieldConfig, rng: np.random.Generator) -> Field:
     """Generate a field from ``cfg``, deterministic for a seeded ``rng``."""
-    offsets = (np.arange(cfg.n_rows) - cfg.n_rows // 2) * cfg.row_spacing
+    offsets = (np.arange(cfg.n_rows) - cfg.followed_index) * cfg.row_spacing
     m = int(math.ceil(cfg.row_length / POLYLINE_STEP)) + 1
     s = np.linspace(0.0, cfg.row_length, m)
     base, head = _centerline(cfg, s)
@@ -383,7 +399,7 @@ def generate_field(cfg: FieldConfig, rng: np.random.Generator) -> Field:
     plants = _plants_on_rows(cfg, offsets, rng)
     weeds = _weeds(cfg, offsets, rng)
     allpts = np.concatenate(lines)
-    half = offsets.max() + cfg.row_spacing
+    half = np.abs(offsets).max() + cfg.row_spacing
     lo = allpts.min(axis=0) - cfg.margin - half
     hi = allpts.max(axis=0) + cfg.margin + half
     terrain = generate_terrain(lo, hi, cfg.terrain_roughness, cfg.terrain_wavelength, rng)

@@ -168,28 +168,18 @@ def test_baselines_follow_the_row_on_nominal_pybullet(spec: str) -> None:
     env.close()
 
 
+@pytest.mark.parametrize("dynamics", ["kinematic", "pybullet"])
 @pytest.mark.parametrize("spec", ["baselines:RIBVS", "baselines:UVC"])
-def test_robust_baselines_follow_the_row_on_paper_kinematic(spec: str) -> None:
-    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="kinematic")
+def test_robust_baselines_follow_the_row_on_paper(spec: str, dynamics: str) -> None:
+    # start outside the field, rough terrain (pybullet), 20% miscalibration, noise, lag.
+    # Measured on test seeds 1,000,000-1,000,004 (both succeed on all five): max
+    # |cross-track| over the last 20 s 0.0027-0.0068 m, max |x_v| 2.1-4.6 px, max
+    # |theta_v| <= 0.013 rad, except UVC pybullet seed 1,000,003 (0.058 m, 48 px)
+    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics=dynamics)
     res = run_episode(env, spec, seed=1_000_000)
     last = res.trace["t"] >= 40.0
     assert res.trace["features_measured"][0, 0] == pytest.approx(320.0)  # P on a column
-    assert not res.terminated and res.metrics["is_success"] == 1.0
-    assert np.max(np.abs(res.trace["cross_track_error"][last])) < 0.05
-    assert np.max(np.abs(res.trace["features_true"][last, 0])) < 10.0
-    env.close()
-
-
-@pytest.mark.parametrize("spec", ["baselines:RIBVS", "baselines:UVC"])
-def test_robust_baselines_follow_the_row_on_paper_pybullet(spec: str) -> None:
-    # rough terrain, 20% miscalibration, noise, lag: measured on test seeds 1,000,000 and
-    # 1,000,002: max |cross-track| over the last 20 s 0.0041-0.0053 m, max |x_v|
-    # 2.9-3.3 px, max |theta_v| 0.009-0.0104 rad (test seed 1,000,001, lambda = 0.49 s,
-    # overshoots out of the corridor with both: see the README)
-    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="pybullet")
-    res = run_episode(env, spec, seed=1_000_000)
-    last = res.trace["t"] >= 40.0
-    assert res.trace["features_measured"][0, 0] == pytest.approx(320.0)  # P on a column
+    assert res.trace["primitive"][0] == "column" and res.trace["primitive"][-1] == "row"
     assert not res.terminated and res.metrics["is_success"] == 1.0
     assert np.max(np.abs(res.trace["cross_track_error"][last])) < 0.01
     assert np.max(np.abs(res.trace["features_true"][last, 0])) < 5.0
@@ -220,3 +210,19 @@ def test_render_scale_reaches_the_renderer() -> None:
     obs, _ = env.reset(seed=0)
     assert env.unwrapped._renderer.render_scale == 1.0 and obs.shape == (480, 640, 3)
     env.close()
+
+
+def test_fixing_one_random_part_leaves_the_others_unchanged() -> None:
+    a = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="kinematic").unwrapped
+    b = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="kinematic",
+                 scenario_overrides={"lag": [0.3, 0.3]}).unwrapped
+    _, ia = a.reset(seed=11)
+    _, ib = b.reset(seed=11)
+    assert b.lag == 0.3 and a.lag != 0.3
+    assert ia["nominal_camera"] == ib["nominal_camera"]  # the same miscalibration draw
+    assert ia["pose"] == ib["pose"]  # the same start jitter
+    np.testing.assert_array_equal(a.field.plants.x, b.field.plants.x)
+    _, ic = a.reset(seed=12)
+    assert ic["nominal_camera"] != ia["nominal_camera"]
+    a.close()
+    b.close()

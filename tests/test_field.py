@@ -167,3 +167,19 @@ def test_track_sinusoid_against_brute_force():
         d = np.hypot(*(A + t[:, None] * E - q).T).min()
         if 0 < s < f.row_length:
             assert abs(ct) == pytest.approx(d, abs=1e-5)
+
+
+@pytest.mark.parametrize("followed, index", [("middle", 2), ("left", 4), ("right", 0)])
+def test_followed_row_choice(followed: str, index: int) -> None:
+    cfg = FieldConfig(n_rows=5, followed=followed, row_length=10.0)
+    f = generate_field(cfg, np.random.default_rng(0))
+    assert f.followed_row == index
+    assert f.row_offsets[index] == 0.0  # the followed row is the world's y = 0 line
+    assert np.allclose(np.diff(f.row_offsets), cfg.row_spacing)  # row j + 1 is left of j
+    if followed == "left":  # a robot on its left is outside the field
+        assert f.row_offsets.max() == 0.0
+        assert np.all(f.plants.y[f.plants.row != index] < -0.5)
+    ct, _, _ = f.track((3.0, 0.6))
+    assert ct == pytest.approx(0.6)
+    with pytest.raises(ValueError, match="followed"):
+        FieldConfig(followed="centre")

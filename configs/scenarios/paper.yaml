@@ -1,8 +1,10 @@
 # Section VI of the paper: a straight row with sparse, irregular plants on rough ground,
-# v_d = 1.5 m/s for 60 s, the robot starting outside the row (P first on a side column),
+# v_d = 1.5 m/s for 60 s, the robot starting outside the crop field (beside its left edge
+# row, which it follows; P first on a side column),
 # a 20% miscalibrated nominal camera for the controllers, feature noise and actuator lag.
 description: "Sec. VI: straight sparse row, rough terrain, 1.5 m/s, 20% miscalibration, noise, lag in [0.1, 0.5] s"
 field:
+  followed: left
   shape: straight
   row_length: 100.0
   plant_spacing: 0.3
