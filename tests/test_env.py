@@ -226,3 +226,20 @@ def test_fixing_one_random_part_leaves_the_others_unchanged() -> None:
     assert ic["nominal_camera"] != ia["nominal_camera"]
     a.close()
     b.close()
+
+
+def test_record_video_writes_an_mp4(tmp_path) -> None:  # noqa: ANN001
+    from gymnasium.wrappers import RecordVideo
+
+    env = gym.make("crowrow_env:CropRow-v0", render_mode="rgb_array", image_size=(160, 120),
+                   scenario_overrides={"duration": 0.3})
+    env = RecordVideo(env, str(tmp_path), episode_trigger=lambda ep: True,
+                      disable_logger=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = env.step(np.zeros(1, np.float32))
+        done = term or trunc
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
