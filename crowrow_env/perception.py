@@ -6,8 +6,10 @@ Pipeline (per frame), see :class:`RowDetector`:
    with Excess Green + guarded Otsu + morphology (:mod:`crowrow_env.segmentation`);
 2. candidate points: the midpoint of every run of plant pixels on sampled scanlines
    (one point per plant/row crossing of a scanline, works for separate blobs and for
-   merged rows alike), optionally mapped from the plants' height down to their ground
-   base through the camera's ground/plane homology (``plant_height``);
+   merged rows alike; a run cut by the left/right border, whose visible midpoint is
+   biased inward, gives an interval for its plant's centre), optionally mapped from the
+   plants' height down to their ground base through the camera's ground/plane homology
+   (``plant_height``);
 3. region of interest: a band around the previously detected line whose half-width is
    a fixed ground width (``track_halfwidth_m``), i.e. a trapezoid narrowing with depth;
    when there is no track (first frame, after ``max_lost`` misses) a Hough transform
@@ -98,6 +100,14 @@ class RowDetector:
         min_confidence, min_inliers, min_extent: validity gates (extent along the line
             as a fraction of the image height).
         max_lost: consecutive misses before the RoI widens back to a search.
+        cut_centre_m, plant_radius: a run cut by the image's left/right border (a row
+            at the image edge) has its visible midpoint biased inward; its plant's centre
+            is taken in the interval from the inner edge + ``cut_centre_m`` (at least the
+            visible midpoint) to the inner edge + ``plant_radius`` (ground widths, m), and
+            fitted as the interval's point nearest the current line (censored points,
+            starting from the tracked line: the row cannot jump).
+        refine_iters: least-squares refinements (re-projecting censored points and
+            re-selecting inliers each time).
     """
 
     camera: CameraModel = field(default_factory=CameraModel)
@@ -114,6 +124,9 @@ class RowDetector:
     min_inliers: int = 6
     min_extent: float = 0.25
     max_lost: int = 3
+    plant_radius: float = 0.2
+    cut_centre_m: float = 0.11
+    refine_iters: int = 4
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -223,8 +236,12 @@ class RowDetector:
         return np.array([a + wa * n, b + wb * n, b - wb * n, a - wa * n])
 
     # ------------------------------------------------------------------ stages
-    def _points(self, rgb: NDArray[np.uint8], cam: CameraModel) -> tuple[NDArray, NDArray]:
-        """Run midpoints (F_v px, N x 2) and their weights (metric width, capped at 1)."""
+    def _points(self, rgb: NDArray[np.uint8], cam: CameraModel
+                ) -> tuple[NDArray, NDArray, NDArray]:
+        """Run points (F_v px, N x 2), weights (metric width, capped at 1) and, for runs
+        cut by the left/right border, the far end of their centre's interval (N x 2; equal
+        to the point for whole runs): the visible midpoint of a cut run is biased inward,
+        its plant's centre lies between it and the inner edge + ``plant_radius``."""
         H, W = rgb.shape[:2]
         f = max(1, W // self.work_width)
         work = rgb if f == 1 else cv2.resize(
@@ -245,10 +262,37 @@ class RowDetector:
         v = (rows[rs] + 0.5) * sy - H / 2.0
         width = (ce - cs) * sx
         ppm = self._px_per_m(cam, v)
+        # runs cut by the left/right border: the plant's centre is estimated at the inner
+        # edge + cut_centre_m (at least the visible midpoint) and may lie up to the inner
+        # edge + plant_radius (the far end of its interval)
+        cut_r, cut_l = (ce >= Ww) & (cs > 0), (cs <= 0) & (ce < Ww)
+        inner_r, inner_l = cs * sx - W / 2.0, ce * sx - W / 2.0
+        u = np.where(cut_r, np.maximum(u, inner_r + self.cut_centre_m * ppm), u)
+        u = np.where(cut_l, np.minimum(u, inner_l - self.cut_centre_m * ppm), u)
+        far = np.where(cut_r, np.maximum(u, inner_r + self.plant_radius * ppm), u)
+        far = np.where(cut_l, np.minimum(u, inner_l - self.plant_radius * ppm), far)
         keep = width <= 0.6 * ppm + 2 * sx  # wider runs are merged clutter, not one row
         uv = np.stack([u, v], axis=1)[keep]
+        uv_far = np.stack([far, v], axis=1)[keep]
         w = np.minimum(width[keep] / (0.1 * ppm[keep]), 1.0)
-        return self._height_correct(cam, uv), w
+        # a cut run weighs as a whole plant's run would (its visible width understates it)
+        cut = (cut_r | cut_l)[keep]
+        w[cut] = 1.0
+        return self._height_correct(cam, uv), w, self._height_correct(cam, uv_far)
+
+    @staticmethod
+    def _seg_project(a: NDArray, b: NDArray, line: Line) -> tuple[NDArray, NDArray]:
+        """Points of the segments a-b (N x 2) nearest the line, and their distances."""
+        p, d = line
+        n = np.array([-d[1], d[0]])
+        sa, sb = (a - p) @ n, (b - p) @ n
+        cross = sa * sb <= 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(cross, sa / np.where(sa != sb, sa - sb, 1.0),
+                         np.where(np.abs(sa) <= np.abs(sb), 0.0, 1.0))
+        t = np.clip(np.nan_to_num(t), 0.0, 1.0)
+        q = a + t[:, None] * (b - a)
+        return q, np.where(cross, 0.0, np.minimum(np.abs(sa), np.abs(sb)))
 
     def _hough_seed(self, cam: CameraModel, uv: NDArray, scale: float) -> Line | None:
         """The Hough line (over all points) whose ground line passes nearest the robot."""
@@ -299,8 +343,10 @@ class RowDetector:
         n = float(np.hypot(*d))
         return (im[0], d / n) if n > 1e-9 and np.all(np.isfinite(im)) else None
 
-    def _ransac(self, uv: NDArray, w: NDArray, tol: NDArray, prior: Line | None) -> NDArray:
-        """Inlier mask of the best line among RANSAC samples and ``prior``."""
+    def _ransac(self, uv: NDArray, uv_far: NDArray, w: NDArray, tol: NDArray,
+                prior: Line | None) -> NDArray:
+        """Inlier mask of the best line among RANSAC samples and ``prior`` (distance of a
+        censored point: to its interval uv-uv_far)."""
         N = len(uv)
         i = self._rng.integers(0, N, self.ransac_iters)
         j = self._rng.integers(0, N, self.ransac_iters)
@@ -314,7 +360,9 @@ class RowDetector:
         if len(p0) == 0:
             return np.zeros(N, bool)
         n = np.stack([-d[:, 1], d[:, 0]], axis=1)
-        dist = np.abs((uv[None] - p0[:, None]) @ n[:, :, None])[..., 0]
+        sa = ((uv[None] - p0[:, None]) @ n[:, :, None])[..., 0]
+        sb = ((uv_far[None] - p0[:, None]) @ n[:, :, None])[..., 0]
+        dist = np.where(sa * sb <= 0, 0.0, np.minimum(np.abs(sa), np.abs(sb)))
         inl = dist <= tol[None]
         return inl[int(np.argmax(inl @ w))]
 
@@ -332,7 +380,7 @@ class RowDetector:
         if H < 2 or W < 2:
             return self._miss()
         cam = self._cam(W, H)
-        uv, w = self._points(np.ascontiguousarray(rgb[..., :3]), cam)
+        uv, w, uv_far = self._points(np.ascontiguousarray(rgb[..., :3]), cam)
         self.debug.points = uv
         prior, mode = self._line, "track"
         if prior is None:
@@ -343,24 +391,27 @@ class RowDetector:
             return self._miss()
         self.debug.roi = self._roi_polygon(cam, prior, self.track_halfwidth_m)
         ppm = self._px_per_m(cam, uv[:, 1])
-        n_prior = np.array([-prior[1][1], prior[1][0]])
-        in_roi = np.abs((uv - prior[0]) @ n_prior) <= self.track_halfwidth_m * ppm
-        uv_r, w_r = uv[in_roi], w[in_roi]
+        _, d_prior = self._seg_project(uv, uv_far, prior)
+        in_roi = d_prior <= self.track_halfwidth_m * ppm
+        uv_r, w_r, far_r = uv[in_roi], w[in_roi], uv_far[in_roi]
         if len(uv_r) < self.min_inliers:
             return self._miss()
         tol = np.maximum(self.inlier_tol_m * ppm[in_roi], self.min_tol_px * W / 320.0)
-        inl = self._ransac(uv_r, w_r, tol, prior)
-        g_r, gw = self._ground_weights(cam, uv_r)
+        inl = self._ransac(uv_r, far_r, w_r, tol, prior)
+        # censored points start at their interval's point nearest the prior (continuity)
+        q_r, _ = self._seg_project(uv_r, far_r, prior)
         line: Line | None = None
-        for _ in range(2):  # least-squares refinement, then re-select inliers
+        for _ in range(max(1, self.refine_iters)):  # refine, re-project, re-select
             if np.count_nonzero(inl) < self.min_inliers:
                 return self._miss()
-            line = self._ground_fit(cam, g_r[inl], gw[inl])
+            g_r, gw = self._ground_weights(cam, q_r[inl])
+            line = self._ground_fit(cam, g_r, gw)
             if line is None:
                 return self._miss()
-            nn = np.array([-line[1][1], line[1][0]])
-            inl = np.abs((uv_r - line[0]) @ nn) <= tol
+            q_r, dist = self._seg_project(uv_r, far_r, line)
+            inl = dist <= tol
         assert line is not None
+        uv_r = q_r
         self.debug.line, self.debug.inliers = line, uv_r[inl]
         feats = features_from_image_line(line[0], line[1], W, H)
         if not feats.valid or np.count_nonzero(inl) < self.min_inliers:

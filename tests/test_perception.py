@@ -247,3 +247,31 @@ def test_rendered_frame_without_plants_is_invalid(size: tuple[int, int]) -> None
             assert not det.detect(img).valid
     finally:
         r.close()
+
+
+def test_paper_start_row_cut_by_the_right_border() -> None:
+    """The paper scenario starts outside the field: the followed row is at the right image
+    edge, its plants cut by the border, P on the right column. Cut runs' visible midpoints
+    are biased inward (before the cut-run intervals: P on the bottom on 10 of 10 of these
+    starts, median |theta_v err| 0.085 rad, max 0.156). Measured (seeds 1000000-1000009,
+    kinematic, 640x480): P on the right column on 9 of 10, median |theta_v err| 0.036
+    rad, max 0.099 (seed 1000005)."""
+    import gymnasium as gym
+
+    import crowrow_env  # noqa: F401
+
+    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", feature_source="perception",
+                   image_size=(640, 480), dynamics="kinematic").unwrapped
+    try:
+        errs, right = [], 0
+        for s in range(1000000, 1000010):
+            _, info = env.reset(seed=s)
+            t, m = info["features_true"], info["features_measured"]
+            assert t[3] == 1.0 and t[0] == 320.0  # true P on the right column
+            assert m[3] == 1.0
+            right += m[0] == 320.0 and abs(m[1]) < 240.0
+            errs.append(abs(m[2] - t[2]))
+        assert right >= 8
+        assert np.median(errs) < 0.05 and max(errs) < 0.13
+    finally:
+        env.close()
