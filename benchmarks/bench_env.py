@@ -38,17 +38,26 @@ def steps_per_s(n: int, **kwargs: object) -> float:
     return n / dt
 
 
-def bare_physics_steps_per_s(n: int) -> float:
-    env = gym.make("crowrow_env:CropRow-v0")
+def bare_physics_steps_per_s(n: int, driven: bool = True) -> float:
+    """PyBullet steps alone, in env-step equivalents (``substeps`` physics steps each).
+
+    ``driven``: the wheel motors hold the env's straight-driving speed (v_d), as in the
+    env's own steps; otherwise the motors brake the robot to rest after reset (a resting
+    robot is cheaper to simulate: fewer active contacts)."""
+    env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED)
     env.reset(seed=0)
-    world = env.unwrapped._dyn.world
-    sub = env.unwrapped._dyn.substeps
+    u = env.unwrapped
+    world = u._dyn.world
+    sub = u._dyn.substeps
+    if driven:
+        w = u.scenario.v_d / u.spec_robot.wheel_radius
+        world.apply_wheel_speeds(w, w)
     t0 = time.perf_counter()
     for _ in range(n * sub):
         p.stepSimulation(physicsClientId=world.client_id)
     dt = time.perf_counter() - t0
     env.close()
-    return n / dt  # env-step equivalents (substeps physics steps each)
+    return n / dt
 
 
 def main() -> None:
@@ -59,7 +68,9 @@ def main() -> None:
     cv2.setNumThreads(1)
     n = args.steps
     cases = {
-        "bare PyBullet physics (2 substeps)": lambda: bare_physics_steps_per_s(n),
+        "bare PyBullet physics, driven (2 substeps)": lambda: bare_physics_steps_per_s(n),
+        "bare PyBullet physics, at rest (2 substeps)": lambda: bare_physics_steps_per_s(
+            n, driven=False),
         "features, geometry, pybullet": lambda: steps_per_s(n),
         "features, geometry, kinematic": lambda: steps_per_s(n, dynamics="kinematic"),
         "rgb 84x84, pybullet": lambda: steps_per_s(n // 4, obs_type="rgb",
@@ -75,7 +86,8 @@ def main() -> None:
     for name, fn in cases.items():
         med[name] = statistics.median(fn() for _ in range(args.repeats))
         print(f"{name:42s} {med[name]:9.0f} steps/s", flush=True)
-    ratio = med["bare PyBullet physics (2 substeps)"] / med["features, geometry, pybullet"]
+    ratio = med["bare PyBullet physics, driven (2 substeps)"] / med[
+        "features, geometry, pybullet"]
     print(f"cost ratio features-pybullet step / bare physics: {ratio:.2f}")
 
 

@@ -243,3 +243,21 @@ def test_record_video_writes_an_mp4(tmp_path) -> None:  # noqa: ANN001
     env.close()
     videos = list(tmp_path.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_dynamics_fast_reads_match_the_world() -> None:
+    # PyBulletDynamics.state / camera_pose are plain-float copies of World's queries
+    env = gym.make("crowrow_env:CropRow-v0", scenario="rough").unwrapped
+    env.reset(seed=3)
+    for _ in range(150):
+        env.step(np.array([0.4], np.float32))
+    dyn = env._dyn
+    c1, R1 = dyn.camera_pose(env.camera)
+    c2, R2 = dyn.world.camera_pose_world(env.camera)
+    np.testing.assert_allclose(c1, c2, atol=1e-12)
+    np.testing.assert_allclose(R1, R2, atol=1e-12)
+    assert np.max(np.abs(R1 - env.camera.R_cr)) > 1e-3  # the turn and the terrain tilt it
+    pose, wheels, tipped = dyn.state()
+    np.testing.assert_allclose(pose, dyn.world.pose(), atol=1e-12)
+    assert wheels == dyn.wheel_speeds() and tipped == dyn.world.tipped_over()
+    env.close()
