@@ -20,7 +20,6 @@ import pybullet as p
 
 import crowrow_env  # noqa: F401
 
-
 CENTRED = {"start": {"y": 0.0, "theta": 0.0, "jitter_y": 0.0, "jitter_theta": 0.0}}
 
 

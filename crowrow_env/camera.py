@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from functools import cached_property
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np

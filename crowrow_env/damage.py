@@ -18,7 +18,6 @@ import math
 from bisect import bisect_left, bisect_right
 
 import numpy as np
-from numpy.typing import NDArray
 
 from crowrow_env.field import Field
 
