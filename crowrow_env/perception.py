@@ -188,8 +188,12 @@ class RowDetector:
         """Apply a 3x3 homography to (N, 2) points; NaN where the scale is not > 0
         (behind the camera / above the horizon for image -> plane maps)."""
         q = uv @ Hm[:, :2].T + Hm[:, 2]
+        s = q[:, 2:]
+        ok = s > 1e-12
+        if ok.all():  # the usual case: no masking (and no error-state switching) needed
+            return q[:, :2] / s
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(q[:, 2:] > 1e-12, q[:, :2] / q[:, 2:], np.nan)
+            return np.where(ok, q[:, :2] / s, np.nan)
 
     @staticmethod
     def _px_per_m(cam: CameraModel, v: NDArray) -> NDArray:
@@ -284,15 +288,19 @@ class RowDetector:
     def _seg_project(a: NDArray, b: NDArray, line: Line) -> tuple[NDArray, NDArray]:
         """Points of the segments a-b (N x 2) nearest the line, and their distances."""
         p, d = line
-        n = np.array([-d[1], d[0]])
-        sa, sb = (a - p) @ n, (b - p) @ n
+        n0, n1 = -float(d[1]), float(d[0])
+        c = float(p[0]) * n0 + float(p[1]) * n1
+        sa = a[:, 0] * n0 + a[:, 1] * n1 - c
+        sb = b[:, 0] * n0 + b[:, 1] * n1 - c
         cross = sa * sb <= 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(cross, sa / np.where(sa != sb, sa - sb, 1.0),
-                         np.where(np.abs(sa) <= np.abs(sb), 0.0, 1.0))
-        t = np.clip(np.nan_to_num(t), 0.0, 1.0)
+        aa, ab = np.abs(sa), np.abs(sb)
+        diff = sa - sb
+        diff[diff == 0] = 1.0
+        # crossing: sa / (sa - sb), in [0, 1] as sa, sb have opposite signs; else the
+        # nearer end (finite inputs: uv are finite, lines are checked finite)
+        t = np.where(cross, sa / diff, aa > ab)
         q = a + t[:, None] * (b - a)
-        return q, np.where(cross, 0.0, np.minimum(np.abs(sa), np.abs(sb)))
+        return q, np.where(cross, 0.0, np.minimum(aa, ab))
 
     def _hough_seed(self, cam: CameraModel, uv: NDArray, scale: float) -> Line | None:
         """The Hough line (over all points) whose ground line passes nearest the robot."""
@@ -320,8 +328,13 @@ class RowDetector:
         length (as the plants are) instead of uniformly in image rows, which would
         over-weight the few nearest plants. Weight 0 where the ray misses the ground."""
         G = self._homographies(cam)[0]
-        g0 = self._apply(G, uv)
-        g1 = self._apply(G, uv + np.array([0.0, self._row_pitch]))
+        n = len(uv)
+        both = np.empty((2 * n, 2))
+        both[:n] = uv
+        both[n:, 0] = uv[:, 0]
+        both[n:, 1] = uv[:, 1] + self._row_pitch
+        g = self._apply(G, both)
+        g0, g1 = g[:n], g[n:]
         dx = np.hypot(g1[:, 0] - g0[:, 0], g1[:, 1] - g0[:, 1])
         ok = np.isfinite(dx)
         return np.where(ok[:, None], g0, 0.0), np.where(ok, dx, 0.0)
@@ -336,9 +349,22 @@ class RowDetector:
         w = w / sw
         m = w @ g
         q = g - m
-        C = (q.T * w) @ q
-        _, vec = np.linalg.eigh(C)
-        im = self._apply(self._homographies(cam)[1], np.stack([m, m + vec[:, 1]]))
+        qx, qy = q[:, 0], q[:, 1]
+        wx, wy = w * qx, w * qy
+        cxx, cxy, cyy = float(wx @ qx), float(wx @ qy), float(wy @ qy)
+        # principal eigenvector of the 2x2 covariance, closed form (the line's direction;
+        # its sign is irrelevant)
+        half = 0.5 * (cxx - cyy)
+        lam = 0.5 * (cxx + cyy) + math.hypot(half, cxy)
+        if abs(cxy) > 1e-300 or cxx != cyy:
+            ex, ey = (lam - cyy, cxy) if cxx >= cyy else (cxy, lam - cxx)
+        else:
+            ex, ey = 1.0, 0.0
+        en = math.hypot(ex, ey)
+        if not en > 0:
+            return None
+        im = self._apply(self._homographies(cam)[1],
+                         np.array([[m[0], m[1]], [m[0] + ex / en, m[1] + ey / en]]))
         d = im[1] - im[0]
         n = float(np.hypot(*d))
         return (im[0], d / n) if n > 1e-9 and np.all(np.isfinite(im)) else None
@@ -359,9 +385,11 @@ class RowDetector:
         p0, d = p0[good], d[good] / nrm[good, None]
         if len(p0) == 0:
             return np.zeros(N, bool)
-        n = np.stack([-d[:, 1], d[:, 0]], axis=1)
-        sa = ((uv[None] - p0[:, None]) @ n[:, :, None])[..., 0]
-        sb = ((uv_far[None] - p0[:, None]) @ n[:, :, None])[..., 0]
+        n = np.empty_like(d)
+        n[:, 0], n[:, 1] = -d[:, 1], d[:, 0]
+        off = np.einsum("ij,ij->i", p0, n)[:, None]
+        sa = n @ uv.T - off  # (hypotheses, points) signed distances
+        sb = n @ uv_far.T - off
         dist = np.where(sa * sb <= 0, 0.0, np.minimum(np.abs(sa), np.abs(sb)))
         inl = dist <= tol[None]
         return inl[int(np.argmax(inl @ w))]
@@ -408,8 +436,13 @@ class RowDetector:
             line = self._ground_fit(cam, g_r, gw)
             if line is None:
                 return self._miss()
-            q_r, dist = self._seg_project(uv_r, far_r, line)
-            inl = dist <= tol
+            q_new, dist = self._seg_project(uv_r, far_r, line)
+            inl_new = dist <= tol
+            # converged: the next fit would see the very same points (an exact shortcut)
+            same = np.array_equal(inl_new, inl) and np.array_equal(q_new[inl], q_r[inl])
+            q_r, inl = q_new, inl_new
+            if same:
+                break
         assert line is not None
         uv_r = q_r
         self.debug.line, self.debug.inliers = line, uv_r[inl]

@@ -229,6 +229,8 @@ class Renderer:
             np.maximum.at(box[:, 2], ch, pl.x + pl.radius)
             np.maximum.at(box[:, 3], ch, pl.y + pl.radius)
         self._chunk_box = box
+        self._chunk_corners = np.ascontiguousarray(np.stack(
+            [box[:, [0, 1]], box[:, [2, 1]], box[:, [2, 3]], box[:, [0, 3]]], axis=1))
         self._chunk_nonempty = np.isfinite(box[:, 0])
         tops = [getattr(fld, k).z + getattr(fld, k).height for k in ("plants", "weeds")]
         self._z_top = float(max([t.max() for t in tops if len(t)] + [0.0]))
@@ -250,16 +252,23 @@ class Renderer:
         the highest plant top that the camera sees, cut at ``max_range``: the corner
         rays' crossings of both planes, and the camera's own ground point."""
         cam = self.camera
-        px = np.array([[0, 0, 1], [cam.W, 0, 1], [cam.W, cam.H, 1], [0, cam.H, 1]], float)
-        rays = px @ (R.T @ np.linalg.inv(cam.K)).T  # world directions of the corner rays
+        key = (cam.W, cam.H, cam.K.tobytes())
+        if getattr(self, "_fp_key", None) != key:  # corner pixels through K^-1, cached
+            px = np.array([[0, 0, 1], [cam.W, 0, 1], [cam.W, cam.H, 1], [0, cam.H, 1]], float)
+            self._fp_key, self._fp_rays_cam = key, px @ np.linalg.inv(cam.K).T
+        rays = self._fp_rays_cam @ R  # world directions of the corner rays (R^T r)
         horiz = np.maximum(np.hypot(rays[:, 0], rays[:, 1]), 1e-9)
-        z = np.array([0.0, self._z_top])
-        down = rays[:, 2] < -1e-9
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(down[:, None], (z[None, :] - centre[2]) / rays[:, 2:3], np.inf)
+        rz = rays[:, 2]
+        down = rz < -1e-9
+        t = np.full((4, 2), np.inf)
+        if down.any():
+            t[down, 0] = -centre[2] / rz[down]
+            t[down, 1] = (self._z_top - centre[2]) / rz[down]
         t = np.minimum(t, (self.max_range / horiz)[:, None])  # (4, 2)
-        pts = centre[None, None, :2] + t[..., None] * rays[:, None, :2]
-        return np.vstack([pts.reshape(-1, 2), centre[None, :2]])
+        out = np.empty((9, 2))
+        out[:8] = (centre[None, None, :2] + t[..., None] * rays[:, None, :2]).reshape(-1, 2)
+        out[8] = centre[:2]
+        return out
 
     def _update_chunks(self, centre: NDArray[np.float64], R: NDArray[np.float64]) -> None:
         """Keep only the chunks whose bounding box meets the view footprint's convex
@@ -273,17 +282,17 @@ class Renderer:
         if len(idx):
             hull = cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2).astype(float)
             if len(hull) >= 3:
-                bx = box[idx]
-                corners = np.stack([bx[:, [0, 1]], bx[:, [2, 1]], bx[:, [2, 3]], bx[:, [0, 3]]],
-                                   axis=1)  # (n, 4, 2)
-                e = np.roll(hull, -1, axis=0) - hull
-                area = np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1)
-                              * hull[:, 1])
-                nrm = np.stack([e[:, 1], -e[:, 0]], axis=1) * (1.0 if area > 0 else -1.0)
-                # side[n, k, j] <= 0: corner j of box n is inside edge k's half-plane
-                side = np.einsum("njd,kd->nkj", corners, nrm) - np.sum(hull * nrm, axis=1)[
-                    None, :, None]
-                idx = idx[np.all(np.any(side <= 0, axis=2), axis=1)]
+                corners = self._chunk_corners[idx]  # (n, 4, 2)
+                nxt = np.roll(hull, -1, axis=0)
+                e = nxt - hull
+                area = float(np.sum(hull[:, 0] * nxt[:, 1] - nxt[:, 0] * hull[:, 1]))
+                nrm = np.empty_like(e)
+                nrm[:, 0], nrm[:, 1] = e[:, 1], -e[:, 0]
+                if area <= 0:
+                    nrm *= -1.0
+                # side[n, j, k] <= 0: corner j of box n is inside edge k's half-plane
+                side = corners @ nrm.T - np.einsum("kd,kd->k", hull, nrm)
+                idx = idx[(side <= 0).any(axis=1).all(axis=1)]
         want = set(idx.tolist())
         for chunk in list(self._active):
             if chunk not in want:
@@ -412,9 +421,17 @@ class Renderer:
             return img
         u = np.arange(cam.W) + 0.5
         v = np.arange(cam.H) + 0.5
-        dz = a[0] * u[None, :] + a[1] * v[:, None] + a[2]
+        thr = -c[2] / self.far
+        # dz is monotonic along a row (float rounding is monotonic), so a row holds sky
+        # iff one of its end pixels does: evaluate the full rows only where needed
+        ends = a[0] * u[[0, -1]][None, :] + a[1] * v[:, None] + a[2]
+        rows = np.flatnonzero((ends > thr).any(axis=1))
+        if len(rows) == 0:
+            return img
+        r0, r1 = int(rows[0]), int(rows[-1]) + 1
+        dz = a[0] * u[None, :] + a[1] * v[r0:r1, None] + a[2]
         # far ground (beyond the far plane) is also hidden as sky
-        img[dz > -c[2] / self.far] = self.appearance.sky_rgb
+        img[r0:r1][dz > thr] = self.appearance.sky_rgb
         return img
 
     def render_pose(self, pose: ArrayLike, segmentation: bool = False):  # noqa: ANN201
