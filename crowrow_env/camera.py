@@ -221,6 +221,15 @@ class CameraModel:
         """T_cr = A_cr S (Eqs. 2, 5): camera twist per unit (v, omega), 6x2, read-only."""
         return _frozen(self.A_cr @ SELECTION_S)
 
+    def flat_pose(self, pose: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(centre (3,), R_cw (3, 3)) of the mounted camera for the flat, level robot pose
+        (x, y, theta): the pose :meth:`project` and :meth:`line_features` assume, in the
+        form :meth:`line_features_3d` and the renderer take."""
+        x, y, th = (float(v) for v in pose)  # type: ignore[union-attr]
+        c, s = math.cos(th), math.sin(th)
+        R_wr = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return np.array([x, y, 0.0]) + R_wr @ self.t_cr, self.R_cr @ R_wr.T
+
     # ------------------------------------------------------------------ projection
     def world_to_camera(self, points_world: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
         """World points (N, 3) to camera-frame coordinates for robot pose (x, y, theta)."""

@@ -29,16 +29,12 @@ class PyBulletDynamics:
 
     def __init__(self, field: Field, spec: RobotSpec, physics_hz: int, control_hz: int,
                  lag: float) -> None:
-        import pybullet  # loaded only when used
-
-        from crowrow_env.world import WHEEL_JOINTS, World
+        from crowrow_env.world import World  # PyBullet is loaded only when used
 
         self.world = World(field, spec, physics_hz=physics_hz)
         self.substeps = physics_hz // control_hz
         self.lag = FirstOrderLag(lag, 1.0 / control_hz)
         self.spec = spec
-        self._p, self._joints = pybullet, WHEEL_JOINTS
-        self._cid, self._rid = self.world.client_id, self.world.robot_id
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         self.world.reset(pose)
@@ -66,42 +62,12 @@ class PyBulletDynamics:
     def pose(self) -> tuple[float, float, float]:
         return self.world.pose()
 
-    def state(self, tilt_limit: float = math.radians(45)
-              ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
-        """(pose (x, y, theta), wheel speeds, tipped over) from one base query and one
-        joint query: the env's per-step read (tipped over as :meth:`World.tipped_over`)."""
-        p, cid, rid = self._p, self._cid, self._rid
-        pos, (qx, qy, qz, qw) = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
-        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
-        pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
-        (_, wl, _, _), (_, wr, _, _) = p.getJointStates(rid, self._joints, physicsClientId=cid)
-        return (pos[0], pos[1], yaw), (wl, wr), abs(roll) > tilt_limit or abs(pitch) > tilt_limit
-
-    def wheel_speeds(self) -> tuple[float, float]:
-        """Measured wheel speeds (only the joint states: this runs every control step)."""
-        import pybullet as p
-
-        from crowrow_env.world import WHEEL_JOINTS
-
-        js = p.getJointStates(self.world.robot_id, WHEEL_JOINTS,
-                              physicsClientId=self.world.client_id)
-        return js[0][1], js[1][1]
+    def state(self) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """(pose, wheel speeds, tipped over): :meth:`World.planar_state`."""
+        return self.world.planar_state()
 
     def camera_pose(self, camera: CameraModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(centre, R_cw) of the camera from the full 3-D base pose, as
-        :meth:`World.camera_pose_world` (plain-float arithmetic: it runs at 30 Hz)."""
-        p = self._p
-        pos, q = p.getBasePositionAndOrientation(self._rid, physicsClientId=self._cid)
-        a, b, c, d, e, f, g, h, i = p.getMatrixFromQuaternion(q)  # R_wb, row-major
-        tx, _, tz = camera.t_x, 0.0, camera.t_z  # t_cr = (t_x, 0, t_z)
-        centre = [pos[0] + a * tx + c * tz, pos[1] + d * tx + f * tz, pos[2] + g * tx + i * tz]
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = camera.R_cr.tolist()
-        # R_cw = R_cr R_wb^T: entry (k, m) is row k of R_cr dotted with row m of R_wb
-        rows = [(r00, r01, r02), (r10, r11, r12), (r20, r21, r22)]
-        R_cw = [[k0 * a + k1 * b + k2 * c, k0 * d + k1 * e + k2 * f, k0 * g + k1 * h + k2 * i]
-                for k0, k1, k2 in rows]
-        return np.array(centre), np.array(R_cw)
+        return self.world.camera_pose_world(camera)
 
     @property
     def plants_damaged(self) -> int:
@@ -110,9 +76,6 @@ class PyBulletDynamics:
     @property
     def damaged(self) -> NDArray[np.bool_]:
         return self.world.damaged
-
-    def tipped_over(self) -> bool:
-        return self.world.tipped_over()
 
     def close(self) -> None:
         self.world.close()
@@ -147,14 +110,8 @@ class KinematicDynamics:
         """(pose, wheel speeds, tipped over): never tipped on flat ground."""
         return self.robot.xyth, self.robot.wheels, False  # type: ignore[return-value]
 
-    def wheel_speeds(self) -> tuple[float, float]:
-        return self.robot.wheels
-
     def camera_pose(self, camera: CameraModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        x, y, th = self.robot.xyth
-        c, s = math.cos(th), math.sin(th)
-        R_wr = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        return np.array([x, y, 0.0]) + R_wr @ camera.t_cr, camera.R_cr @ R_wr.T
+        return camera.flat_pose(self.robot.xyth)
 
     @property
     def plants_damaged(self) -> int:
@@ -163,9 +120,6 @@ class KinematicDynamics:
     @property
     def damaged(self) -> NDArray[np.bool_]:
         return self._damage.damaged
-
-    def tipped_over(self) -> bool:
-        return False
 
     def close(self) -> None:
         pass

@@ -19,6 +19,13 @@ from numpy.typing import NDArray  # noqa: E402
 Traces = Mapping[str, Mapping[str, NDArray]]
 
 
+
+def _save(fig: plt.Figure, path: Path) -> None:
+    """Lay out, write (PNG, 110 dpi) and close ``fig``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
 def _masked(trace: Mapping[str, NDArray], col: int, offset: float = 0.0) -> NDArray:
     f = np.asarray(trace["features_measured"], float)
     out = f[:, col] - offset
@@ -40,9 +47,7 @@ def fig6(traces: Traces, H: int, path: Path) -> None:
         a.set_xlabel("t (s)")
     ax[0, 0].legend()
     fig.suptitle("Fig. 6: image errors (left) and image coordinates (right), measured")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def fig7(traces: Traces, path: Path, row_y: float = 0.0) -> None:
@@ -61,9 +66,7 @@ def fig7(traces: Traces, path: Path, row_y: float = 0.0) -> None:
     ax[0].legend(fontsize=7, ncol=2)
     ax[1].legend(fontsize=7)
     fig.suptitle("Fig. 7: robot coordinates and trajectory")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def fig8(traces: Traces, path: Path) -> None:
@@ -80,9 +83,7 @@ def fig8(traces: Traces, path: Path) -> None:
         a.set_xlabel("t (s)")
     ax[0, 0].legend()
     fig.suptitle("Fig. 8: robot inputs and wheel speeds")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def speed_sweep(speeds: NDArray, rmse: Mapping[str, tuple[NDArray, NDArray]],
@@ -107,6 +108,4 @@ def speed_sweep(speeds: NDArray, rmse: Mapping[str, tuple[NDArray, NDArray]],
         ax2.set_ylim(-0.05, 1.05)
         ax2.set_title("Speed sweep: success")
         ax2.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)

@@ -437,11 +437,8 @@ class Renderer:
     def render_pose(self, pose: ArrayLike, segmentation: bool = False):  # noqa: ANN201
         """Render from the flat, level robot pose (x, y, theta) with the camera model's
         mount (as ``CameraModel.project`` assumes)."""
-        x, y, th = (float(v) for v in pose)  # type: ignore[union-attr]
-        cz, sz = math.cos(th), math.sin(th)
-        R_wr = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
-        centre = np.array([x, y, 0.0]) + R_wr @ self.camera.t_cr
-        return self.render(centre, self.camera.R_cr @ R_wr.T, segmentation=segmentation)
+        centre, R_cw = self.camera.flat_pose(pose)
+        return self.render(centre, R_cw, segmentation=segmentation)
 
     def close(self) -> None:
         """Disconnect the render client (idempotent)."""

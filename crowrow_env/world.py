@@ -38,6 +38,20 @@ WHEEL_JOINTS = (LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL)
 HEIGHTFIELD_FLAGS = p.GEOM_CONCAVE_INTERNAL_EDGE
 
 
+def _yaw(q: tuple[float, float, float, float]) -> float:
+    """Yaw (rad) of the quaternion (x, y, z, w)."""
+    qx, qy, qz, qw = q
+    return math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+
+def _tilted(q: tuple[float, float, float, float], limit: float) -> bool:
+    """Whether |roll| or |pitch| of the quaternion (x, y, z, w) exceeds ``limit``."""
+    qx, qy, qz, qw = q
+    roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
+    return abs(roll) > limit or abs(pitch) > limit
+
+
 @dataclass(frozen=True)
 class RobotState:
     """Full measured state: base position (axle midpoint, ground level, m), roll-pitch-
@@ -219,8 +233,16 @@ class World:
     def pose(self) -> tuple[float, float, float]:
         """(x, y, theta) of the axle midpoint."""
         pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
-        qx, qy, qz, qw = q
-        return pos[0], pos[1], math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        return pos[0], pos[1], _yaw(q)
+
+    def planar_state(self, tilt_limit: float = math.radians(45)
+                     ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """(:meth:`pose`, wheel speeds (omega_L, omega_R), :meth:`tipped_over`) from one
+        base query and one joint query: the env's per-step read."""
+        cid, rid = self._cid, self.robot_id
+        pos, q = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
+        (_, wl, _, _), (_, wr, _, _) = p.getJointStates(rid, WHEEL_JOINTS, physicsClientId=cid)
+        return (pos[0], pos[1], _yaw(q)), (wl, wr), _tilted(q, tilt_limit)
 
     def full_state(self) -> RobotState:
         """The full measured state (see :class:`RobotState`)."""
@@ -255,8 +277,7 @@ class World:
     def tipped_over(self, limit: float = math.radians(45)) -> bool:
         """Whether |roll| or |pitch| exceeds ``limit``."""
         _, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
-        roll, pitch, _ = p.getEulerFromQuaternion(q)
-        return abs(roll) > limit or abs(pitch) > limit
+        return _tilted(q, limit)
 
     def camera_pose_world(
         self, camera: CameraModel | None = None
@@ -264,8 +285,15 @@ class World:
         """(centre (3,), R_cw (3, 3)) of the camera from the full 3-D base pose; ``R_cw``
         takes world vectors to camera-frame vectors (rows: camera axes in world)."""
         cam = camera or self.camera
-        pos, R_wb = self.base_pose_3d()
-        return pos + R_wb @ cam.t_cr, cam.R_cr @ R_wb.T
+        pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
+        a, b, c, d, e, f, g, h, i = p.getMatrixFromQuaternion(q)  # R_wb, row-major
+        tx, tz = cam.t_x, cam.t_z  # t_cr = (t_x, 0, t_z)
+        centre = [pos[0] + a * tx + c * tz, pos[1] + d * tx + f * tz, pos[2] + g * tx + i * tz]
+        # R_cw = R_cr R_wb^T: entry (k, m) is row k of R_cr dotted with row m of R_wb
+        # (plain floats: ~3x faster than the numpy products at this size, 30 times a second)
+        R_cw = [[k0 * a + k1 * b + k2 * c, k0 * d + k1 * e + k2 * f, k0 * g + k1 * h + k2 * i]
+                for k0, k1, k2 in cam.R_cr.tolist()]
+        return np.array(centre), np.array(R_cw)
 
     # ------------------------------------------------------------------ damage
     @property

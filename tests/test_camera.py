@@ -299,3 +299,18 @@ def test_invalid_camera_parameters_raise():
                {"psi": np.pi / 2}, {"W": 0}):
         with pytest.raises(ValueError):
             CameraModel(**kw)
+
+
+def test_flat_pose_gives_the_flat_line_features() -> None:
+    cam = CameraModel()
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        pose = (rng.uniform(-2, 2), rng.uniform(-1, 1), rng.uniform(-0.5, 0.5))
+        p0 = (rng.uniform(-1, 3), rng.uniform(-0.5, 0.5), 0.0)
+        d = (1.0, rng.uniform(-0.3, 0.3), 0.0)
+        flat = cam.line_features(pose, p0, d)
+        full = cam.line_features_3d(*cam.flat_pose(pose), p0, d)
+        assert flat.valid == full.valid and flat.border == full.border
+        if flat.valid:
+            np.testing.assert_allclose([full.x_v, full.y_v, full.theta_v],
+                                       [flat.x_v, flat.y_v, flat.theta_v], atol=1e-9)

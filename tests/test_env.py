@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -245,19 +246,26 @@ def test_record_video_writes_an_mp4(tmp_path) -> None:  # noqa: ANN001
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 
-def test_dynamics_fast_reads_match_the_world() -> None:
-    # PyBulletDynamics.state / camera_pose are plain-float copies of World's queries
+def test_world_plain_float_reads_match_pybullet_and_numpy() -> None:
+    # World.planar_state / camera_pose_world use plain floats on the hot path; check them
+    # against PyBullet's Euler angles and the numpy form of the mount transform
     env = gym.make("crowrow_env:CropRow-v0", scenario="rough").unwrapped
     env.reset(seed=3)
     for _ in range(150):
         env.step(np.array([0.4], np.float32))
-    dyn = env._dyn
-    c1, R1 = dyn.camera_pose(env.camera)
-    c2, R2 = dyn.world.camera_pose_world(env.camera)
-    np.testing.assert_allclose(c1, c2, atol=1e-12)
-    np.testing.assert_allclose(R1, R2, atol=1e-12)
-    assert np.max(np.abs(R1 - env.camera.R_cr)) > 1e-3  # the turn and the terrain tilt it
-    pose, wheels, tipped = dyn.state()
-    np.testing.assert_allclose(pose, dyn.world.pose(), atol=1e-12)
-    assert wheels == dyn.wheel_speeds() and tipped == dyn.world.tipped_over()
+    world = env._dyn.world
+    centre, R_cw = world.camera_pose_world(env.camera)
+    pos, R_wb = world.base_pose_3d()
+    np.testing.assert_allclose(centre, pos + R_wb @ env.camera.t_cr, atol=1e-12)
+    np.testing.assert_allclose(R_cw, env.camera.R_cr @ R_wb.T, atol=1e-12)
+    assert np.max(np.abs(R_cw - env.camera.R_cr)) > 1e-3  # the turn and the terrain tilt it
+    pose, wheels, tipped = env._dyn.state()
+    full = world.full_state()
+    np.testing.assert_allclose(pose, (*full.position[:2], full.rpy[2]), atol=1e-12)
+    assert wheels == full.wheel_speeds
+    roll, pitch = full.rpy[0], full.rpy[1]
+    for limit in (0.5 * max(abs(roll), abs(pitch)), math.radians(45)):
+        assert world.planar_state(limit)[2] == (abs(roll) > limit or abs(pitch) > limit)
+        assert world.tipped_over(limit) == world.planar_state(limit)[2]
+    assert not tipped
     env.close()
