@@ -27,6 +27,8 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``render_scale``: the camera frame is composed at this fraction of ``image_size`` and
   upscaled (None: :func:`~crowrow_env.render.default_render_scale`, 0.5 above 400 px
   wide; 1.0 for full-resolution plant rasterisation).
+* ``render_backend``: ``"tiny"`` (PyBullet's TinyRenderer, the default) or ``"egl"``
+  (its EGL plugin where the machine has libEGL; a clear RuntimeError otherwise).
 
 Randomness: ``reset(seed=...)`` seeds ``np_random``, from which each random part of an
 episode (:data:`RANDOM_PARTS`: field, lag, camera miscalibration, start jitter, feature
@@ -110,6 +112,7 @@ class CropRowEnv(gym.Env):
         robot: RobotSpec | None = None,
         render_mode: str | None = None,
         render_scale: float | None = None,
+        render_backend: str = "tiny",
     ) -> None:
         self.scenario = load_scenario(scenario, scenario_overrides)
         self.obs_type = _choice("obs_type", obs_type, OBS_TYPES)
@@ -121,6 +124,9 @@ class CropRowEnv(gym.Env):
         if render_scale is not None and not (0.0 < float(render_scale) <= 1.0):
             raise ValueError(f"render_scale must lie in (0, 1] or be None, got {render_scale!r}")
         self.render_scale = render_scale
+        from crowrow_env.render import BACKENDS
+
+        self.render_backend = _choice("render_backend", render_backend, BACKENDS)
         self.spec_robot = robot or RobotSpec(track=self.scenario.field.row_spacing)
         self.weights = reward_weights or RewardWeights()
         sc = self.scenario
@@ -236,7 +242,8 @@ class CropRowEnv(gym.Env):
                 texture_seed=int(rng.integers(1 << 30)))
         W, H = self.image_size
         self._renderer = Renderer(self.field, self.camera.with_resolution(W, H), app,
-                                  render_scale=self.render_scale)
+                                  render_scale=self.render_scale,
+                                  backend=self.render_backend)
 
     def _make_detector(self) -> None:
         from crowrow_env.perception import RowDetector

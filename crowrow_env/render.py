@@ -35,6 +35,7 @@ import math
 import os
 import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -46,7 +47,7 @@ from crowrow_env.field import Field, Plants
 from crowrow_env.meshes import BUSHES, plant_mesh, soil_texture
 from crowrow_env.topdown import top_down
 
-__all__ = ["BUSHES", "Appearance", "Renderer", "default_render_scale", "soil_texture",
+__all__ = ["BACKENDS", "BUSHES", "Appearance", "Renderer", "default_render_scale", "soil_texture",
            "top_down"]
 
 
@@ -79,6 +80,9 @@ class Appearance:
     texture_res: float = 0.01
 
 
+#: Renderer backends: PyBullet's TinyRenderer (CPU, always there) or its EGL plugin.
+BACKENDS = ("tiny", "egl")
+
 def default_render_scale(width: int) -> float:
     """The default ``render_scale`` for an image ``width`` px wide: 0.5 above 400 px
     (640x480 is composed at 320x240), else 1."""
@@ -101,6 +105,9 @@ class Renderer:
             perception works at 320 px wide anyway).
         detail: plant mesh detail, "high" (24 triangles) or "low" (10); default "high"
             when the raster is wider than 200 px.
+        backend: ``"tiny"`` (TinyRenderer, the default: needs nothing) or ``"egl"``
+            (PyBullet's EGL plugin, hardware OpenGL or Mesa llvmpipe, where the machine
+            has libEGL; a clear RuntimeError where it cannot be loaded).
     """
 
     def __init__(
@@ -113,7 +120,10 @@ class Renderer:
         rasterize_ground: bool = False,
         render_scale: float | None = None,
         detail: str | None = None,
+        backend: str = "tiny",
     ) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
         self.field = field
         self.camera = camera or CameraModel()
         self.chunk_length = float(chunk_length)
@@ -123,12 +133,42 @@ class Renderer:
         self.set_render_scale(render_scale)
         self.near, self.far = 0.05, 20.0
         self._cid = p.connect(p.DIRECT)
+        self.backend = backend
+        self._renderer_flag = (p.ER_BULLET_HARDWARE_OPENGL if backend == "egl"
+                               else p.ER_TINY_RENDERER)
+        if backend == "egl":
+            self._load_egl()
+            self._mesh_dir = tempfile.TemporaryDirectory(prefix="crowrow-egl-")
+            self._n_meshes = 0
         self._shapes: dict[int, list[int]] = {}  # chunk -> visual shape ids (lazy)
         self._active: dict[int, list[int]] = {}  # chunk -> body ids present
         self._ground_bodies: list[int] = []
         self._markers: list[int] = []
         self._setup_chunks()
         self.set_appearance(appearance or Appearance())
+
+    def _load_egl(self) -> None:
+        """Load PyBullet's EGL renderer plugin into this client, or raise clearly (libEGL
+        is checked first, so that a machine without it never reaches the plugin)."""
+        import ctypes.util
+
+        try:
+            if ctypes.util.find_library("EGL") is None:
+                raise p.error("libEGL not found")
+            import importlib.util
+
+            spec = importlib.util.find_spec("eglRenderer")  # shipped with pybullet
+            path = spec.origin if spec is not None and spec.origin else ""
+            plugin = p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=self._cid) \
+                if path else -1
+        except p.error:
+            plugin = -1
+        if plugin < 0:
+            p.disconnect(physicsClientId=self._cid)
+            self._cid = -1
+            raise RuntimeError("backend='egl': PyBullet's EGL renderer plugin could not be "
+                               "loaded (is libEGL installed? e.g. apt-get install libegl1 "
+                               "libegl-mesa0 libgl1-mesa-dri); use backend='tiny'")
 
     def set_render_scale(self, render_scale: float | None) -> None:
         """Change the raster resolution (see the class docstring); drops built meshes
@@ -198,12 +238,34 @@ class Renderer:
                           [(i + 1) * size, (j + 1) * size, 0], [i * size, (j + 1) * size, 0]]
                 uvs += [[0, 0], [1, 0], [1, 1], [0, 1]]
                 inds += [b, b + 1, b + 2, b, b + 2, b + 3]
-        vs = p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=inds, uvs=uvs,
-                                 normals=[[0, 0, 1]] * len(verts), physicsClientId=self._cid)
+        vs = self._mesh_shape(verts, inds, [[0, 0, 1]] * len(verts), uvs)
         body = p.createMultiBody(0, -1, vs, physicsClientId=self._cid)
         p.changeVisualShape(body, -1, textureUniqueId=tex_id, rgbaColor=[1, 1, 1, 1],
                             physicsClientId=self._cid)
         self._ground_bodies.append(body)
+
+    def _mesh_shape(self, verts: list, inds: list, normals: list,
+                    uvs: list | None = None) -> int:
+        """A visual mesh shape. TinyRenderer takes the arrays; the EGL plugin only reads
+        mesh files (it crashes on array meshes), so for it the mesh is written as OBJ."""
+        if self.backend == "tiny":
+            kw = {"uvs": uvs} if uvs is not None else {}
+            return p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=inds,
+                                       normals=normals, physicsClientId=self._cid, **kw)
+        self._n_meshes += 1
+        path = Path(self._mesh_dir.name) / f"mesh{self._n_meshes}.obj"
+        lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in verts]
+        lines += [f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in normals]
+        if uvs is not None:
+            lines += [f"vt {u:.6f} {v:.6f}" for u, v in uvs]
+
+        def corner(k: int) -> str:  # OBJ is 1-based: v/vt/vn
+            return f"{k + 1}/{k + 1 if uvs is not None else ''}/{k + 1}"
+
+        lines += [f"f {corner(a)} {corner(b)} {corner(c)}"
+                  for a, b, c in zip(inds[0::3], inds[1::3], inds[2::3])]
+        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        return p.createVisualShape(p.GEOM_MESH, fileName=str(path), physicsClientId=self._cid)
 
     # ------------------------------------------------------------------ chunks
     def _setup_chunks(self) -> None:
@@ -242,8 +304,7 @@ class Renderer:
                 pl: Plants = getattr(self.field, kind)
                 idx = np.flatnonzero(self._chunk_of[kind] == chunk)
                 v, ind, nrm = plant_mesh(pl, idx, chunk * 2 + (kind == "weeds"), self.detail)
-                ids.append(p.createVisualShape(p.GEOM_MESH, vertices=v, indices=ind, normals=nrm,
-                                               physicsClientId=self._cid) if v else -1)
+                ids.append(self._mesh_shape(v, ind, nrm) if v else -1)
             self._shapes[chunk] = ids
         return self._shapes[chunk]
 
@@ -376,7 +437,7 @@ class Renderer:
         V, P = self.matrices(c, R, rc)
         flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
         _, _, rgba, depth, seg = p.getCameraImage(
-            rc.W, rc.H, V, P, renderer=p.ER_TINY_RENDERER, flags=flags, shadow=0,
+            rc.W, rc.H, V, P, renderer=self._renderer_flag, flags=flags, shadow=0,
             lightDirection=app.light_direction, lightAmbientCoeff=app.ambient,
             lightDiffuseCoeff=app.diffuse, lightSpecularCoeff=0.0, physicsClientId=self._cid)
         rgb = cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(rc.H, rc.W, 4),

@@ -79,6 +79,8 @@ def test_out_of_bounds_action_is_clipped_and_reported() -> None:
 def test_bad_env_arguments_name_the_allowed_values() -> None:
     with pytest.raises(ValueError, match="obs_type"):
         gym.make("crowrow_env:CropRow-v0", obs_type="lidar")
+    with pytest.raises(ValueError, match="render_backend"):
+        gym.make("crowrow_env:CropRow-v0", obs_type="rgb", render_backend="gl")
     with pytest.raises(ValueError, match="render_scale"):
         gym.make("crowrow_env:CropRow-v0", obs_type="rgb", render_scale=0.0)
     with pytest.raises(ScenarioError, match="available"):

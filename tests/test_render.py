@@ -128,3 +128,45 @@ def test_ground_homography_matches_projection(bare_field):
     img = img[:, :2] / img[:, 2:]
     want = cam.project(ground, pose) + np.array([cam.W / 2, cam.H / 2]) - 0.5  # pixel index
     np.testing.assert_allclose(img, want, atol=1e-6)
+
+
+def test_unknown_backend_is_refused(bare_field):
+    with pytest.raises(ValueError, match="backend"):
+        Renderer(bare_field, backend="vulkan")
+
+
+_EGL_SCRIPT = """
+import ctypes.util, sys
+import numpy as np
+from crowrow_env.camera import CameraModel
+from crowrow_env.field import FieldConfig, generate_field
+from crowrow_env.render import Renderer
+f = generate_field(FieldConfig(row_length=20.0), np.random.default_rng(0))
+cam = CameraModel().with_resolution(160, 120)
+if ctypes.util.find_library("EGL") is None:
+    try:
+        Renderer(f, cam, backend="egl")
+    except RuntimeError as exc:
+        assert "libEGL" in str(exc), exc
+        print("NO-EGL")
+        sys.exit(0)
+    sys.exit("no libEGL, yet no clear error")
+imgs = [Renderer(f, cam, backend=b).render_pose((2.0, 0.05, 0.05)) for b in ("tiny", "egl")]
+d = np.abs(imgs[0].astype(int) - imgs[1].astype(int)).max(axis=2)
+print("DIFF", float((d > 40).mean()))
+"""
+
+
+def test_egl_backend_renders_like_tinyrenderer_or_refuses_clearly():
+    # in a subprocess: the EGL plugin lives in native code. Measured with Mesa llvmpipe:
+    # 2.8% of the pixels differ by more than 40 levels (plant edges and shading)
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _EGL_SCRIPT], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    if "NO-EGL" in out.stdout:
+        pytest.skip("no libEGL on this machine: the clear RuntimeError was checked")
+    frac = float(out.stdout.split("DIFF")[-1])
+    assert frac < 0.08
