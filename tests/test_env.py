@@ -271,3 +271,17 @@ def test_world_plain_float_reads_match_pybullet_and_numpy() -> None:
         assert world.tipped_over(limit) == world.planar_state(limit)[2]
     assert not tipped
     env.close()
+
+
+def test_subproc_vec_env_with_spawn() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = make_vec_env("crowrow_env:CropRow-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
+                        vec_env_kwargs={"start_method": "spawn"},
+                        env_kwargs={"dynamics": "kinematic", "scenario_overrides": SHORT})
+    obs = venv.reset()
+    assert obs.shape == (2, 4)
+    obs, rew, done, infos = venv.step(np.zeros((2, 1), np.float32))
+    assert obs.shape == (2, 4) and rew.shape == (2,) and "cross_track_error" in infos[0]
+    venv.close()
