@@ -98,25 +98,40 @@ def border_crossings(a: float, b: float, k: float, hw: float, hh: float) -> list
 def features_from_crossings(visible: list[Crossing]) -> LineFeatures:
     """P and theta_v (MATH.md) from the visible border crossings of the row line: P on
     the bottom row if crossed, else the lowest side-column crossing; theta_v the angle
-    from image-up to the direction from P to the farthest other crossing."""
+    from image-up to the direction from P to the farthest other crossing. (Plain loops:
+    this runs at every camera frame; ties go to the first crossing.)"""
     if len(visible) < 2:
         return INVALID
-    bottom = [cr for cr in visible if cr[0] == "bottom"]
-    if bottom:
-        P = bottom[0]
+    P = None
+    for cr in visible:
+        if cr[0] == "bottom":
+            P = cr
+            break
     else:
-        sides = [cr for cr in visible if cr[0] in ("left", "right")]
-        if not sides:
+        for cr in visible:
+            if cr[0] in ("left", "right") and (P is None or cr[2] > P[2]):
+                P = cr
+        if P is None:
             return INVALID
-        P = max(sides, key=lambda cr: cr[2])
-    others = [cr for cr in visible if (cr[1], cr[2]) != (P[1], P[2])]
-    if not others:
+    _, px, py = P
+    Q, best = None, -1.0
+    for cr in visible:
+        dx, dy = cr[1] - px, cr[2] - py
+        if (cr[1], cr[2]) != (px, py) and dx * dx + dy * dy > best:
+            Q, best = cr, dx * dx + dy * dy
+    if Q is None:
         return INVALID
-    Q = max(others, key=lambda cr: (cr[1] - P[1]) ** 2 + (cr[2] - P[2]) ** 2)
-    theta_v = math.atan2(Q[1] - P[1], -(Q[2] - P[2]))
+    theta_v = math.atan2(Q[1] - px, -(Q[2] - py))
     if theta_v <= -math.pi:
         theta_v += 2 * math.pi
-    return LineFeatures(P[1], P[2], theta_v, P[0], True)  # type: ignore[arg-type]
+    return LineFeatures(px, py, theta_v, P[0], True)  # type: ignore[arg-type]
+
+
+def _floats3(v: ArrayLike) -> tuple[float, float, float] | list[float]:
+    """A 3-vector as plain floats (``tolist`` for an array: the fast path)."""
+    if type(v) is np.ndarray:
+        return v.tolist()  # type: ignore[no-any-return]
+    return float(v[0]), float(v[1]), float(v[2])  # type: ignore[index]
 
 
 @dataclass(frozen=True)
@@ -199,6 +214,12 @@ class CameraModel:
         """
         s, c = np.sin(self.psi), np.cos(self.psi)
         return _frozen(np.array([[0.0, -1.0, 0.0], [-s, 0.0, -c], [c, 0.0, -s]]))
+
+    @cached_property
+    def R_cr_rows(self) -> tuple[tuple[float, float, float], ...]:
+        """:attr:`R_cr` as a tuple of rows of plain floats (for the per-frame float math
+        of the env's camera pose)."""
+        return tuple(tuple(float(v) for v in row) for row in self.R_cr)
 
     @cached_property
     def t_cr(self) -> NDArray[np.float64]:
@@ -284,11 +305,12 @@ class CameraModel:
         (world frame) for a camera at ``centre`` with rotation ``R_cw`` (world -> camera,
         rows are the camera axes): the camera's full 3-D pose, e.g. tilted by rough
         terrain, instead of the flat robot pose of :meth:`line_features`."""
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(
-            R_cw, dtype=float).tolist()  # plain floats: ~3x faster than 3x3 numpy here
-        cx, cy, cz = (float(v) for v in centre)  # type: ignore[union-attr]
-        qx, qy, qz = (float(v) for v in line_point)  # type: ignore[union-attr]
-        ux, uy, uz = (float(v) for v in line_direction)  # type: ignore[union-attr]
+        # plain floats: ~3x faster than 3x3 numpy here (lists pass as they are)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (
+            R_cw if type(R_cw) is list else np.asarray(R_cw, dtype=float).tolist())
+        cx, cy, cz = _floats3(centre)
+        qx, qy, qz = _floats3(line_point)
+        ux, uy, uz = _floats3(line_direction)
         qx, qy, qz = qx - cx, qy - cy, qz - cz
         pc0 = (r00 * qx + r01 * qy + r02 * qz, r10 * qx + r11 * qy + r12 * qz,
                r20 * qx + r21 * qy + r22 * qz)

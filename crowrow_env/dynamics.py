@@ -13,6 +13,7 @@ control rate) and the wheel-speed limit, and advance one control step.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,16 +26,26 @@ from crowrow_env.robot import RobotSpec
 
 
 class PyBulletDynamics:
-    """The PyBullet world (terrain, robot, wheel motors) stepped at the control rate."""
+    """The PyBullet world (terrain, robot, wheel motors) stepped at the control rate.
+
+    One control step is one motor command, ``physics_hz / control_hz`` physics steps and
+    ONE state read (base pose and wheel joints), kept for :meth:`state`,
+    :meth:`camera_pose` and the crop-damage sweep (every 20 ms, on the pose just read):
+    the PyBullet queries an env step needs, and no more."""
 
     def __init__(self, field: Field, spec: RobotSpec, physics_hz: int, control_hz: int,
-                 lag: float) -> None:
-        from crowrow_env.world import World  # PyBullet is loaded only when used
+                 lag: float, tilt_limit: float = math.radians(45)) -> None:
+        # PyBullet is loaded only when used
+        from crowrow_env.world import World, camera_pose_from_base
 
+        self._camera_pose_from_base = camera_pose_from_base
         self.world = World(field, spec, physics_hz=physics_hz)
         self.substeps = physics_hz // control_hz
         self.lag = FirstOrderLag(lag, 1.0 / control_hz)
         self.spec = spec
+        self.tilt_limit = tilt_limit
+        #: control steps between damage sweeps: the world's 20 ms at the control rate
+        self.damage_every = max(1, round(self.world.damage_every / self.substeps))
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         self.world.reset(pose)
@@ -51,23 +62,40 @@ class PyBulletDynamics:
         for j, w in zip(WHEEL_JOINTS, wheel_speeds):
             p.resetJointState(self.world.robot_id, j, 0.0, w,
                               physicsClientId=self.world.client_id)
+        self._steps = 0
+        self._read()
 
-    def step(self, omega_L: float, omega_R: float) -> None:
+    def step(self, omega_L: float, omega_R: float
+             ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """One control step; returns :meth:`state` after it."""
         wl, wr = self.lag.step2(omega_L, omega_R)
         world = self.world
         world.apply_wheel_speeds(wl, wr)
-        for _ in range(self.substeps):
-            world.step()
+        world.step(self.substeps, check_damage=False)
+        state = self._read()
+        self._steps += 1
+        if self._steps % self.damage_every == 0:
+            world.check_damage_at(*state[0])
+        return state
+
+    def _read(self) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """Read the state once (:meth:`World.base_state`); returns :meth:`state`."""
+        self._pos, self._q, self._state = self.world.base_state(self.tilt_limit)
+        return self._state
 
     def pose(self) -> tuple[float, float, float]:
-        return self.world.pose()
+        return self._state[0]
 
     def state(self) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
-        """(pose, wheel speeds, tipped over): :meth:`World.planar_state`."""
-        return self.world.planar_state()
+        """(pose, wheel speeds, tipped over) as read after the last step."""
+        return self._state
 
-    def camera_pose(self, camera: CameraModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        return self.world.camera_pose_world(camera)
+    def camera_pose(self, camera: CameraModel, as_arrays: bool = True) -> tuple[Any, Any]:
+        """(centre (3,), R_cw (3, 3)) of the camera on the full 3-D base pose read after
+        the last step; ``as_arrays=False`` gives plain float lists (the env's per-frame
+        path)."""
+        centre, R_cw = self._camera_pose_from_base(self._pos, self._q, camera)
+        return (np.array(centre), np.array(R_cw)) if as_arrays else (centre, R_cw)
 
     @property
     def plants_damaged(self) -> int:
@@ -97,11 +125,14 @@ class KinematicDynamics:
         self._damage.reset(*self.robot.xyth)
         self._steps = 0
 
-    def step(self, omega_L: float, omega_R: float) -> None:
+    def step(self, omega_L: float, omega_R: float
+             ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """One control step; returns :meth:`state` after it."""
         self.robot.step(omega_L, omega_R)
         self._steps += 1
         if self._steps % 2 == 0:  # every 20 ms, as the PyBullet world
             self._damage.check(*self.robot.xyth)
+        return self.state()
 
     def pose(self) -> tuple[float, float, float]:
         return self.robot.xyth  # type: ignore[return-value]
@@ -110,7 +141,9 @@ class KinematicDynamics:
         """(pose, wheel speeds, tipped over): never tipped on flat ground."""
         return self.robot.xyth, self.robot.wheels, False  # type: ignore[return-value]
 
-    def camera_pose(self, camera: CameraModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def camera_pose(self, camera: CameraModel, as_arrays: bool = True) -> tuple[Any, Any]:
+        """(centre (3,), R_cw (3, 3)) of the camera on the flat robot pose (arrays either
+        way)."""
         return camera.flat_pose(self.robot.xyth)
 
     @property

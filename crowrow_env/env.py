@@ -151,6 +151,10 @@ class CropRowEnv(gym.Env):
             self.action_space = spaces.Box(-wmax, wmax, (2,), np.float32)
         self._act_lo = self.action_space.low.astype(float).tolist()
         self._act_hi = self.action_space.high.astype(float).tolist()
+        self._act_shape = self.action_space.shape
+        self._act_omega = action_type == "omega"
+        self._r, self._d = self.spec_robot.wheel_radius, self.spec_robot.track
+        self._half_spacing = 0.5 * self.scenario.field.row_spacing
         cam = self.camera
         big = 4.0 * max(cam.W, cam.H)
         feat_space = spaces.Box(np.array([-big, -big, -math.pi, 0.0], np.float32),
@@ -256,12 +260,13 @@ class CropRowEnv(gym.Env):
     def _row_line(self, pose: tuple[float, float, float]) -> tuple[tuple, tuple]:
         assert self.field is not None
         p, d = self.field.row_line(pose, t_x=self.camera.t_x)
-        return (float(p[0]), float(p[1]), 0.0), (float(d[0]), float(d[1]), 0.0)
+        (px, py), (dx, dy) = p.tolist(), d.tolist()
+        return (px, py, 0.0), (dx, dy, 0.0)
 
     def _frame(self, pose: tuple[float, float, float]) -> None:
         """Take a camera frame: true features, the image if needed, measured features."""
         assert self._dyn is not None
-        centre, R_cw = self._dyn.camera_pose(self.camera)
+        centre, R_cw = self._dyn.camera_pose(self.camera, as_arrays=False)
         p0, d = self._row_line(pose)
         self._true = self.camera.line_features_3d(centre, R_cw, p0, d)
         if self._needs_image:
@@ -301,52 +306,59 @@ class CropRowEnv(gym.Env):
     def _wheel_commands(self, action: Any) -> tuple[float, float, bool]:
         """Wheel-speed commands for ``action`` (clipped to the Box), and whether it was
         clipped. Plain floats after one conversion: this runs every step."""
-        a = np.asarray(action, dtype=np.float64)
-        vals = a.reshape(-1).tolist()
-        lo, hi = self._act_lo, self._act_hi
-        if len(vals) != len(lo) or a.ndim > 1 and a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} for "
-                             f"action_type={self.action_type!r}, got {np.shape(action)}")
+        if type(action) is np.ndarray and action.shape == self._act_shape:
+            vals = action.tolist()  # the common case: the action space's own shape
+        else:
+            a = np.asarray(action, dtype=np.float64)
+            vals = a.reshape(-1).tolist()
+            if len(vals) != len(self._act_lo) or a.ndim > 1 and a.shape != self._act_shape:
+                raise ValueError(f"action must have shape {self._act_shape} for "
+                                 f"action_type={self.action_type!r}, got {np.shape(action)}")
+        if self._act_omega:
+            x = vals[0]
+            if not math.isfinite(x):
+                raise ValueError(f"action must be finite, got {vals}")
+            lo, hi = self._act_lo[0], self._act_hi[0]
+            w = lo if x < lo else (hi if x > hi else x)
+            wl, wr = unicycle_to_wheels(self.scenario.v_d, w, self._r, self._d)
+            return wl, wr, w != x
         if not all(map(math.isfinite, vals)):
             raise ValueError(f"action must be finite, got {vals}")
-        clipped = [min(max(x, l), h) for x, l, h in zip(vals, lo, hi)]
-        was_clipped = clipped != vals
-        spec = self.spec_robot
-        if self.action_type == "omega":
-            wl, wr = unicycle_to_wheels(self.scenario.v_d, clipped[0], spec.wheel_radius,
-                                        spec.track)
-        elif self.action_type == "unicycle":
-            wl, wr = unicycle_to_wheels(clipped[0], clipped[1], spec.wheel_radius, spec.track)
+        clipped = [min(max(x, lo), hi) for x, lo, hi in zip(vals, self._act_lo, self._act_hi)]
+        if self.action_type == "unicycle":
+            wl, wr = unicycle_to_wheels(clipped[0], clipped[1], self._r, self._d)
         else:
             wl, wr = clipped[0], clipped[1]
-        return wl, wr, was_clipped
+        return wl, wr, clipped != vals
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        if self._dyn is None or self.field is None:
+        # The hot path (~10k calls/s): plain floats and one dict per step, no numpy
+        # except the two feature copies (see benchmarks/bench_env.py).
+        dyn = self._dyn
+        if dyn is None or self.field is None:
             raise RuntimeError("call reset() before step()")
         wl_cmd, wr_cmd, was_clipped = self._wheel_commands(action)
-        dyn, sc, spec = self._dyn, self.scenario, self.spec_robot
-        dyn.step(wl_cmd, wr_cmd)
+        pose, wheels, tipped = dyn.step(wl_cmd, wr_cmd)
+        sc = self.scenario
         self._n_steps += 1
-        self.t = self._n_steps * self.dt  # no drift from summing dt
-        pose, wheels, tipped = dyn.state()
-        v, omega = wheels_to_unicycle(wheels[0], wheels[1], spec.wheel_radius, spec.track)
+        t = self.t = self._n_steps * self.dt  # no drift from summing dt
+        wl, wr = wheels
+        v, omega = wheels_to_unicycle(wl, wr, self._r, self._d)
         ct, row_heading, s = self.field.track(pose)
         ds, self._s = s - self._s, s
         self.distance += abs(v) * self.dt
         heading_error = wrap_angle(pose[2] - row_heading)
-        if self._clock.due(self.t):
+        if self._clock.due(t):
             self._frame(pose)
-        half = 0.5 * sc.field.row_spacing
+        half = self._half_spacing
         self._reached = self._reached or abs(ct) <= half
         limit = half if self._reached else self._ct_start + half
         terminated = abs(ct) > limit or tipped
         truncated = (not terminated) and (
-            self.t >= sc.duration - 1e-9 or s >= self.field.row_length - sc.end_margin)
+            t >= sc.duration - 1e-9 or s >= self.field.row_length - sc.end_margin)
         damaged = dyn.plants_damaged
         m = self._meas
-        e_x = m.x_v / (0.5 * self.camera.W) if m.valid else 1.0
-        e_th = m.theta_v if m.valid else 1.0
+        e_x, e_th = (m.x_v / (0.5 * self.camera.W), m.theta_v) if m.valid else (1.0, 1.0)
         terms = reward_terms(
             self.weights, h=self.dt, v_d=sc.v_d, ds=ds, e_x_norm=e_x, e_theta=e_th,
             ct_norm=ct / half, heading_error=heading_error, omega_norm=omega / self.omega_max,
@@ -356,15 +368,21 @@ class CropRowEnv(gym.Env):
         self._ct_history.append(ct)
         if self._n_steps % self._traj_every == 0:
             self._trajectory.append(pose[:2])
-        info = self._info(pose, ct, heading_error, s, self.distance, v, omega, wheels)
-        info.update(reward_terms=terms, action_clipped=was_clipped, tipped_over=tipped,
-                    wheel_commands=(wl_cmd, wr_cmd))
+        info = {
+            "t": t, "pose": pose, "cross_track_error": ct, "heading_error": heading_error,
+            "features_true": self._true_obs.copy(), "features_measured": self._meas_obs.copy(),
+            "primitive": self._primitive, "wheel_speeds": (wl, wr), "v": v, "omega": omega,
+            "plants_damaged": damaged, "distance": self.distance, "arc_length": s,
+            "reward_terms": terms, "action_clipped": was_clipped, "tipped_over": tipped,
+            "wheel_commands": (wl_cmd, wr_cmd),
+        }
         if terminated or truncated:
             n_last = int(round(10.0 / self.dt))
             tail = np.asarray(self._ct_history[-n_last:])
             info["is_success"] = bool(not terminated and self._reached
                                       and float(np.sqrt(np.mean(tail * tail))) < 0.1)
-        return self._obs(), float(sum(terms.values())), terminated, truncated, info
+        obs = self._meas_obs.copy() if self.obs_type == "features" else self._obs()
+        return obs, sum(terms.values()), terminated, truncated, info
 
     def _info(self, pose: tuple[float, float, float], ct: float, heading_error: float,
               s: float, distance: float, v: float, omega: float,

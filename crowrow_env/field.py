@@ -303,7 +303,7 @@ class Field:
         least-squares line through centre-line samples between ``near`` and ``far``
         metres ahead of the camera ground footprint (``t_x`` ahead of the axle). The
         direction points along increasing arc length."""
-        x, y, th = (float(v) for v in pose)  # type: ignore[union-attr]
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])  # type: ignore[index]
         off = self._offset(row)
         if self.cfg.shape == "straight" or (self.cfg.shape == "arc" and self.cfg.curvature == 0):
             return np.array([x, off]), np.array([1.0, 0.0])

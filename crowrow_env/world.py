@@ -52,6 +52,27 @@ def _tilted(q: tuple[float, float, float, float], limit: float) -> bool:
     return abs(roll) > limit or abs(pitch) > limit
 
 
+def camera_pose_from_base(
+    pos: tuple[float, float, float], q: tuple[float, float, float, float],
+    cam: CameraModel,
+) -> tuple[list[float], list[list[float]]]:
+    """(centre [3], R_cw [3][3]) of ``cam`` on a base at ``pos`` with orientation ``q``
+    (x, y, z, w), the camera at ``t_cr = (t_x, 0, t_z)`` in the base frame, as plain
+    float lists (~3x faster than numpy at this size: the env runs it at every frame;
+    :meth:`CameraModel.line_features_3d` takes them as they are)."""
+    qx, qy, qz, qw = q
+    # R_wb (world from base), row-major, of the unit quaternion
+    a, b, c = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+    d, e, f = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+    g, h, i = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+    tx, tz = cam.t_x, cam.t_z
+    centre = [pos[0] + a * tx + c * tz, pos[1] + d * tx + f * tz, pos[2] + g * tx + i * tz]
+    # R_cw = R_cr R_wb^T: entry (k, m) is row k of R_cr dotted with row m of R_wb
+    R_cw = [[k0 * a + k1 * b + k2 * c, k0 * d + k1 * e + k2 * f, k0 * g + k1 * h + k2 * i]
+            for k0, k1, k2 in cam.R_cr_rows]
+    return centre, R_cw
+
+
 @dataclass(frozen=True)
 class RobotState:
     """Full measured state: base position (axle midpoint, ground level, m), roll-pitch-
@@ -222,12 +243,22 @@ class World:
                                     targetVelocities=(wl, wr), forces=self._forces,
                                     physicsClientId=self._cid)
 
-    def step(self) -> None:
-        """One physics step (``1 / physics_hz`` s), with the periodic damage check."""
-        p.stepSimulation(physicsClientId=self._cid)
-        self._n_steps += 1
-        if self._n_steps % self.damage_every == 0:
+    def step(self, n: int = 1, check_damage: bool = True) -> None:
+        """``n`` physics steps (``1 / physics_hz`` s each), with the crop-damage check
+        every ``damage_every`` physics steps. ``check_damage=False`` leaves the check to
+        the caller (:class:`~crowrow_env.dynamics.PyBulletDynamics` runs it on the pose
+        it reads anyway, saving a query)."""
+        cid = self._cid
+        for _ in range(n):
+            p.stepSimulation(physicsClientId=cid)
+        before, self._n_steps = self._n_steps, self._n_steps + n
+        if check_damage and before // self.damage_every != self._n_steps // self.damage_every:
             self._check_damage()
+
+    def check_damage_at(self, x: float, y: float, th: float) -> int:
+        """Sweep the wheel contacts to planar pose (x, y, th) (the robot's current pose);
+        returns the number of plants newly damaged."""
+        return self._damage.check(x, y, th)
 
     # ------------------------------------------------------------------ state
     def pose(self) -> tuple[float, float, float]:
@@ -235,14 +266,21 @@ class World:
         pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
         return pos[0], pos[1], _yaw(q)
 
-    def planar_state(self, tilt_limit: float = math.radians(45)
-                     ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
-        """(:meth:`pose`, wheel speeds (omega_L, omega_R), :meth:`tipped_over`) from one
+    def base_state(self, tilt_limit: float = math.radians(45)) -> tuple[
+        tuple[float, float, float], tuple[float, float, float, float],
+        tuple[tuple[float, float, float], tuple[float, float], bool]
+    ]:
+        """(base position, base quaternion (x, y, z, w), :meth:`planar_state`) from one
         base query and one joint query: the env's per-step read."""
         cid, rid = self._cid, self.robot_id
         pos, q = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
         (_, wl, _, _), (_, wr, _, _) = p.getJointStates(rid, WHEEL_JOINTS, physicsClientId=cid)
-        return (pos[0], pos[1], _yaw(q)), (wl, wr), _tilted(q, tilt_limit)
+        return pos, q, ((pos[0], pos[1], _yaw(q)), (wl, wr), _tilted(q, tilt_limit))
+
+    def planar_state(self, tilt_limit: float = math.radians(45)
+                     ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
+        """(:meth:`pose`, wheel speeds (omega_L, omega_R), :meth:`tipped_over`)."""
+        return self.base_state(tilt_limit)[2]
 
     def full_state(self) -> RobotState:
         """The full measured state (see :class:`RobotState`)."""
@@ -284,15 +322,8 @@ class World:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(centre (3,), R_cw (3, 3)) of the camera from the full 3-D base pose; ``R_cw``
         takes world vectors to camera-frame vectors (rows: camera axes in world)."""
-        cam = camera or self.camera
         pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
-        a, b, c, d, e, f, g, h, i = p.getMatrixFromQuaternion(q)  # R_wb, row-major
-        tx, tz = cam.t_x, cam.t_z  # t_cr = (t_x, 0, t_z)
-        centre = [pos[0] + a * tx + c * tz, pos[1] + d * tx + f * tz, pos[2] + g * tx + i * tz]
-        # R_cw = R_cr R_wb^T: entry (k, m) is row k of R_cr dotted with row m of R_wb
-        # (plain floats: ~3x faster than the numpy products at this size, 30 times a second)
-        R_cw = [[k0 * a + k1 * b + k2 * c, k0 * d + k1 * e + k2 * f, k0 * g + k1 * h + k2 * i]
-                for k0, k1, k2 in cam.R_cr.tolist()]
+        centre, R_cw = camera_pose_from_base(pos, q, camera or self.camera)
         return np.array(centre), np.array(R_cw)
 
     # ------------------------------------------------------------------ damage
