@@ -6,8 +6,9 @@ The camera image is composited from two parts:
   DIRECT client. Plants are merged into one mesh per row and ``chunk_length`` metres of
   arc length (plants and weeds as two meshes); only the chunks whose bounding box meets
   the camera's ground footprint (the view frustum between z = 0 and the highest plant
-  top, cut at ``max_range``) are present as bodies, so the rasteriser never sees the
-  rest of the field;
+  top, cut at ``max_range``) are drawn, so the rasteriser never sees the rest of the
+  field (a chunk's bodies are created on first sight and hidden, not removed, when it
+  leaves the view: TinyRenderer skips transparent bodies);
 * the ground, NOT rasterised: a tiling soil texture (4 x 4 tiles, re-anchored on the
   view each frame) is mapped onto the plane z = 0 by the exact ground-to-image
   homography ``K [r1 r2 t]`` with ``cv2.warpPerspective``, and fills every pixel the
@@ -141,7 +142,8 @@ class Renderer:
             self._mesh_dir = tempfile.TemporaryDirectory(prefix="crowrow-egl-")
             self._n_meshes = 0
         self._shapes: dict[int, list[int]] = {}  # chunk -> visual shape ids (lazy)
-        self._active: dict[int, list[int]] = {}  # chunk -> body ids present
+        self._bodies: dict[int, list[int]] = {}  # chunk -> body ids (created lazily)
+        self._active: dict[int, list[int]] = {}  # chunk -> body ids drawn (visible)
         self._ground_bodies: list[int] = []
         self._markers: list[int] = []
         self._setup_chunks()
@@ -189,10 +191,11 @@ class Renderer:
         self.detail = detail
 
     def _drop_chunks(self) -> None:
-        for bodies in self._active.values():
+        for bodies in self._bodies.values():
             for b in bodies:
                 if b >= 0:
                     p.removeBody(b, physicsClientId=self._cid)
+        self._bodies.clear()
         self._active.clear()
         self._shapes.clear()
 
@@ -291,9 +294,10 @@ class Renderer:
             np.maximum.at(box[:, 2], ch, pl.x + pl.radius)
             np.maximum.at(box[:, 3], ch, pl.y + pl.radius)
         self._chunk_box = box
-        self._chunk_corners = np.ascontiguousarray(np.stack(
-            [box[:, [0, 1]], box[:, [2, 1]], box[:, [2, 3]], box[:, [0, 3]]], axis=1))
         self._chunk_nonempty = np.isfinite(box[:, 0])
+        fin = np.where(self._chunk_nonempty[:, None], box, 0.0)  # empty chunks: never drawn
+        self._chunk_mid = 0.5 * (fin[:, :2] + fin[:, 2:])
+        self._chunk_half = 0.5 * (fin[:, 2:] - fin[:, :2])
         tops = [getattr(fld, k).z + getattr(fld, k).height for k in ("plants", "weeds")]
         self._z_top = float(max([t.max() for t in tops if len(t)] + [0.0]))
 
@@ -311,65 +315,83 @@ class Renderer:
     def footprint(self, centre: NDArray[np.float64], R: NDArray[np.float64]) -> NDArray:
         """(9, 2) points whose convex hull contains every ground point between z = 0 and
         the highest plant top that the camera sees, cut at ``max_range``: the corner
-        rays' crossings of both planes, and the camera's own ground point."""
+        rays' crossings of both planes, and the camera's own ground point.
+
+        Plain-float arithmetic on the four rays (numpy's per-call overhead dominated the
+        vectorised form on arrays this small)."""
         cam = self.camera
-        key = (cam.W, cam.H, cam.K.tobytes())
-        if getattr(self, "_fp_key", None) != key:  # corner pixels through K^-1, cached
+        if getattr(self, "_fp_cam", None) is not cam:  # corner pixels through K^-1, cached
             px = np.array([[0, 0, 1], [cam.W, 0, 1], [cam.W, cam.H, 1], [0, cam.H, 1]], float)
-            self._fp_key, self._fp_rays_cam = key, px @ np.linalg.inv(cam.K).T
-        rays = self._fp_rays_cam @ R  # world directions of the corner rays (R^T r)
-        horiz = np.maximum(np.hypot(rays[:, 0], rays[:, 1]), 1e-9)
-        rz = rays[:, 2]
-        down = rz < -1e-9
-        t = np.full((4, 2), np.inf)
-        if down.any():
-            t[down, 0] = -centre[2] / rz[down]
-            t[down, 1] = (self._z_top - centre[2]) / rz[down]
-        t = np.minimum(t, (self.max_range / horiz)[:, None])  # (4, 2)
-        out = np.empty((9, 2))
-        out[:8] = (centre[None, None, :2] + t[..., None] * rays[:, None, :2]).reshape(-1, 2)
-        out[8] = centre[:2]
-        return out
+            self._fp_cam, self._fp_rays_cam = cam, px @ np.linalg.inv(cam.K).T
+        cx, cy, cz = (float(v) for v in centre[:3])
+        z_top, max_range = self._z_top, self.max_range
+        pts = []
+        for rx, ry, rz in (self._fp_rays_cam @ R).tolist():  # world directions (R^T r)
+            t_max = max_range / max(math.hypot(rx, ry), 1e-9)
+            if rz < -1e-9:
+                t0, t1 = min(-cz / rz, t_max), min((z_top - cz) / rz, t_max)
+            else:
+                t0 = t1 = t_max
+            pts += [(cx + t0 * rx, cy + t0 * ry), (cx + t1 * rx, cy + t1 * ry)]
+        pts.append((cx, cy))
+        return np.array(pts)
 
     def _update_chunks(self, centre: NDArray[np.float64], R: NDArray[np.float64]) -> None:
-        """Keep only the chunks whose bounding box meets the view footprint's convex
-        hull (separating-axis test on the hull's edges)."""
+        """Draw only the chunks whose bounding box meets the view footprint's convex
+        hull (separating-axis test: the boxes' axes, then the hull's edge normals)."""
         pts = self.footprint(centre, R)
         box = self._chunk_box
         lo, hi = pts.min(axis=0), pts.max(axis=0)
-        cand = self._chunk_nonempty & (box[:, 0] <= hi[0]) & (box[:, 2] >= lo[0]) & (
-            box[:, 1] <= hi[1]) & (box[:, 3] >= lo[1])
-        idx = np.flatnonzero(cand)
+        idx = np.flatnonzero(self._chunk_nonempty & (box[:, 0] <= hi[0]) & (box[:, 2] >= lo[0])
+                             & (box[:, 1] <= hi[1]) & (box[:, 3] >= lo[1]))
         if len(idx):
-            hull = cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2).astype(float)
+            # counter-clockwise (cv2's convention: x right, y up), so (e_y, -e_x) points out
+            hull = cv2.convexHull(pts.astype(np.float32), clockwise=False).reshape(-1, 2)
             if len(hull) >= 3:
-                corners = self._chunk_corners[idx]  # (n, 4, 2)
-                nxt = np.roll(hull, -1, axis=0)
-                e = nxt - hull
-                area = float(np.sum(hull[:, 0] * nxt[:, 1] - nxt[:, 0] * hull[:, 1]))
-                nrm = np.empty_like(e)
-                nrm[:, 0], nrm[:, 1] = e[:, 1], -e[:, 0]
-                if area <= 0:
-                    nrm *= -1.0
-                # side[n, j, k] <= 0: corner j of box n is inside edge k's half-plane
-                side = corners @ nrm.T - np.einsum("kd,kd->k", hull, nrm)
-                idx = idx[(side <= 0).any(axis=1).all(axis=1)]
+                h = hull.tolist()
+                nrm = [(y1 - y0, x0 - x1) for (x0, y0), (x1, y1) in zip(h, h[1:] + h[:1])]
+                off = [nx * x0 + ny * y0 for (nx, ny), (x0, y0) in zip(nrm, h)]
+                N = np.array(nrm)
+                # a box lies outside edge k iff its nearest corner does: centre . n_k -
+                # half-size . |n_k| > offset_k
+                side = (self._chunk_mid[idx] @ N.T - self._chunk_half[idx] @ np.abs(N).T
+                        - np.array(off))
+                idx = idx[(side <= 0).all(axis=1)]
         want = set(idx.tolist())
-        for chunk in list(self._active):
-            if chunk not in want:
-                for b in self._active.pop(chunk):
-                    if b >= 0:
-                        p.removeBody(b, physicsClientId=self._cid)
-        for chunk in want - self._active.keys():
+        for chunk in [c for c in self._active if c not in want]:
+            self._hide(chunk)
+        for chunk in want.difference(self._active):
+            self._show(chunk)
+
+    def _show(self, chunk: int) -> None:
+        """Make a chunk's bodies visible, creating them on first use."""
+        bodies = self._bodies.get(chunk)
+        if bodies is None:
             bodies = []
-            for vs, kind in zip(self._chunk_shapes(chunk), ("plants", "weeds"), strict=True):
-                if vs < 0:
-                    bodies.append(-1)
-                    continue
-                b = p.createMultiBody(0, -1, vs, physicsClientId=self._cid)
+            for vs in self._chunk_shapes(chunk):
+                bodies.append(p.createMultiBody(0, -1, vs, physicsClientId=self._cid)
+                              if vs >= 0 else -1)
+            self._bodies[chunk] = bodies
+        for b, kind in zip(bodies, ("plants", "weeds"), strict=True):
+            if b >= 0:
                 p.changeVisualShape(b, -1, rgbaColor=self._rgba(kind), physicsClientId=self._cid)
-                bodies.append(b)
-            self._active[chunk] = bodies
+        self._active[chunk] = bodies
+
+    def _hide(self, chunk: int) -> None:
+        """Take a chunk out of the picture. TinyRenderer skips a body whose alpha is 0
+        (it costs nothing, and it is absent from the segmentation mask), and toggling the
+        colour costs ~10 us where creating a body costs ~200 us; the EGL plugin would
+        still rasterise it, so there the bodies are removed."""
+        bodies = self._active.pop(chunk)
+        for b in bodies:
+            if b >= 0:
+                if self.backend == "tiny":
+                    p.changeVisualShape(b, -1, rgbaColor=[0.0, 0.0, 0.0, 0.0],
+                                        physicsClientId=self._cid)
+                else:
+                    p.removeBody(b, physicsClientId=self._cid)
+        if self.backend != "tiny":
+            del self._bodies[chunk]
 
     # ------------------------------------------------------------------ markers
     def add_marker(self, xyz: ArrayLike, radius: float = 0.02,
