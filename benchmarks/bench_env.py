@@ -19,6 +19,7 @@ import numpy as np
 import pybullet as p
 
 import crowrow_env  # noqa: F401
+from crowrow_env.world import WHEEL_JOINTS
 
 CENTRED = {"start": {"y": 0.0, "theta": 0.0, "jitter_y": 0.0, "jitter_theta": 0.0}}
 
@@ -59,6 +60,31 @@ def bare_physics_steps_per_s(n: int, driven: bool = True) -> float:
     return n / dt
 
 
+def io_floor_steps_per_s(n: int) -> float:
+    """The PyBullet work an env step cannot avoid, and nothing else: one wheel-motor
+    command, ``substeps`` physics steps and one state read (base pose and wheel joints),
+    in a bare loop. Its ratio to :func:`bare_physics_steps_per_s` is the floor of the
+    env's cost ratio."""
+    env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED)
+    env.reset(seed=0)
+    u = env.unwrapped
+    world = u._dyn.world
+    cid, rid, sub = world.client_id, world.robot_id, u._dyn.substeps
+    w = u.scenario.v_d / u.spec_robot.wheel_radius
+    joints, forces = WHEEL_JOINTS, [u.spec_robot.torque_limit] * 2
+    t0 = time.perf_counter()
+    for _ in range(n):
+        p.setJointMotorControlArray(rid, joints, p.VELOCITY_CONTROL, targetVelocities=(w, w),
+                                    forces=forces, physicsClientId=cid)
+        for _ in range(sub):
+            p.stepSimulation(physicsClientId=cid)
+        p.getBasePositionAndOrientation(rid, physicsClientId=cid)
+        p.getJointStates(rid, joints, physicsClientId=cid)
+    dt = time.perf_counter() - t0
+    env.close()
+    return n / dt
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=3000)
@@ -70,6 +96,7 @@ def main() -> None:
         "bare PyBullet physics, driven (2 substeps)": lambda: bare_physics_steps_per_s(n),
         "bare PyBullet physics, at rest (2 substeps)": lambda: bare_physics_steps_per_s(
             n, driven=False),
+        "PyBullet I/O floor (command, 2 steps, read)": lambda: io_floor_steps_per_s(n),
         "features, geometry, pybullet": lambda: steps_per_s(n),
         "features, geometry, kinematic": lambda: steps_per_s(n, dynamics="kinematic"),
         "rgb 84x84, pybullet": lambda: steps_per_s(n // 4, obs_type="rgb",
@@ -87,7 +114,10 @@ def main() -> None:
         print(f"{name:42s} {med[name]:9.0f} steps/s", flush=True)
     ratio = med["bare PyBullet physics, driven (2 substeps)"] / med[
         "features, geometry, pybullet"]
+    floor = med["bare PyBullet physics, driven (2 substeps)"] / med[
+        "PyBullet I/O floor (command, 2 steps, read)"]
     print(f"cost ratio features-pybullet step / bare physics: {ratio:.2f}")
+    print(f"cost ratio PyBullet I/O floor / bare physics:     {floor:.2f}")
 
 
 if __name__ == "__main__":

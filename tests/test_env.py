@@ -270,7 +270,36 @@ def test_world_plain_float_reads_match_pybullet_and_numpy() -> None:
         assert world.planar_state(limit)[2] == (abs(roll) > limit or abs(pitch) > limit)
         assert world.tipped_over(limit) == world.planar_state(limit)[2]
     assert not tipped
+    # the dynamics' once-per-step read is the world's state now
+    assert env._dyn.state() == world.planar_state()
+    c2, R2 = env._dyn.camera_pose(env.camera, as_arrays=False)
+    np.testing.assert_allclose(c2, centre, atol=1e-12)
+    np.testing.assert_allclose(R2, R_cw, atol=1e-12)
     env.close()
+
+
+def test_pybullet_dynamics_damage_on_its_own_read_matches_the_world() -> None:
+    # PyBulletDynamics runs the damage sweep on the pose it reads once per control step;
+    # the same commands through World.step's own periodic check must damage the same plants
+    from crowrow_env.dynamics import PyBulletDynamics
+    from crowrow_env.field import FieldConfig, generate_field
+    from crowrow_env.robot import RobotSpec
+
+    field = generate_field(FieldConfig(row_length=20.0), np.random.default_rng(4))
+    a, b = (PyBulletDynamics(field, RobotSpec(), 200, 100, lag=0.0) for _ in range(2))
+    pose, w0 = (0.0, 0.3, 0.35), (7.5, 7.5)  # heading across the rows
+    for dyn in (a, b):
+        dyn.reset(pose, w0)
+    for k in range(300):
+        wl, wr = 7.5 - 0.5 * math.sin(0.02 * k), 7.5 + 0.5 * math.sin(0.02 * k)
+        state = a.step(wl, wr)
+        b.world.apply_wheel_speeds(wl, wr)
+        b.world.step(b.substeps)  # World.step's own damage check
+    assert state == a.state() == b.world.planar_state()
+    assert a.plants_damaged >= 3
+    assert a.plants_damaged == b.plants_damaged
+    np.testing.assert_array_equal(a.damaged, b.damaged)
+    a.close(), b.close()
 
 
 def test_subproc_vec_env_with_spawn() -> None:
