@@ -28,6 +28,7 @@ Pixel convention: F_v as in MATH.md, pixel column ``i`` has its centre at
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import cv2
@@ -64,19 +65,30 @@ def features_from_image_line(
     return LineFeatures(float(f.x_v), float(f.y_v), float(f.theta_v), f.border, f.valid)
 
 
+_NO_POINTS = np.zeros((0, 2))
+_NO_POINTS.setflags(write=False)
+
+
 @dataclass
 class DetectionDebug:
-    """What the last :meth:`RowDetector.detect` saw, for drawing and diagnostics (F_v px)."""
+    """What the last :meth:`RowDetector.detect` saw, for drawing and diagnostics (F_v px).
+
+    ``roi`` (the RoI polygon) is computed on first access: only drawing needs it."""
 
     mode: str = "none"  # "search" (Hough seeded) or "track" (RoI around the last line)
-    roi: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
-    points: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
-    inliers: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    points: NDArray[np.float64] = field(default_factory=lambda: _NO_POINTS)
+    inliers: NDArray[np.float64] = field(default_factory=lambda: _NO_POINTS)
     line: Line | None = None
     confidence: float = 0.0
     coverage: float = 0.0
     inlier_fraction: float = 0.0
     mask: NDArray[np.uint8] | None = None  # working-resolution vegetation mask
+    roi_of: Callable[[], NDArray[np.float64]] | None = field(default=None, repr=False)
+
+    @property
+    def roi(self) -> NDArray[np.float64]:
+        """The RoI polygon (4 x 2, F_v px) around the prior line; empty if none."""
+        return _NO_POINTS if self.roi_of is None else self.roi_of()
 
 
 @dataclass
@@ -257,11 +269,13 @@ class RowDetector:
         step = max(1, Hw // self.scan_rows)
         self._scale, self._row_pitch = sx, step * sy
         rows = np.arange(step // 2, Hw, step)
-        m = np.zeros((len(rows), Ww + 2), np.int8)
+        # runs of plant pixels: the scanlines, zero-padded at both ends, laid end to end;
+        # value changes alternate run start, run end (never across two scanlines)
+        m = np.zeros((len(rows), Ww + 2), np.uint8)
         m[:, 1:-1] = mask[rows]
-        dm = np.diff(m, axis=1)
-        rs, cs = np.nonzero(dm == 1)
-        _, ce = np.nonzero(dm == -1)
+        flat = m.reshape(-1)
+        rs, col = np.divmod(np.flatnonzero(flat[1:] != flat[:-1]), Ww + 2)
+        rs, cs, ce = rs[0::2], col[0::2], col[1::2]
         u = (cs + ce) * 0.5 * sx - W / 2.0
         v = (rows[rs] + 0.5) * sy - H / 2.0
         width = (ce - cs) * sx
@@ -282,7 +296,8 @@ class RowDetector:
         # a cut run weighs as a whole plant's run would (its visible width understates it)
         cut = (cut_r | cut_l)[keep]
         w[cut] = 1.0
-        return self._height_correct(cam, uv), w, self._height_correct(cam, uv_far)
+        both = self._height_correct(cam, np.concatenate([uv, uv_far]))
+        return both[: len(uv)], w, both[len(uv):]
 
     @staticmethod
     def _seg_project(a: NDArray, b: NDArray, line: Line) -> tuple[NDArray, NDArray]:
@@ -377,9 +392,13 @@ class RowDetector:
         i = self._rng.integers(0, N, self.ransac_iters)
         j = self._rng.integers(0, N, self.ransac_iters)
         ok = i != j
-        p0, d = uv[i[ok]], uv[j[ok]] - uv[i[ok]]
+        i, j = i[ok], j[ok]
+        k = int(prior is not None)
+        p0, d = np.empty((len(i) + k, 2)), np.empty((len(i) + k, 2))
+        p0[k:] = uv[i]
+        np.subtract(uv[j], p0[k:], out=d[k:])
         if prior is not None:
-            p0, d = np.vstack([prior[0][None], p0]), np.vstack([prior[1][None], d])
+            p0[0], d[0] = prior
         nrm = np.hypot(d[:, 0], d[:, 1])
         good = nrm > 1e-9
         p0, d = p0[good], d[good] / nrm[good, None]
@@ -417,7 +436,7 @@ class RowDetector:
         self.debug.mode = mode
         if prior is None:
             return self._miss()
-        self.debug.roi = self._roi_polygon(cam, prior, self.track_halfwidth_m)
+        self.debug.roi_of = lambda: self._roi_polygon(cam, prior, self.track_halfwidth_m)
         ppm = self._px_per_m(cam, uv[:, 1])
         _, d_prior = self._seg_project(uv, uv_far, prior)
         in_roi = d_prior <= self.track_halfwidth_m * ppm
@@ -454,7 +473,7 @@ class RowDetector:
         extent = float(t.max() - t.min())
         seg = _crossings(line[0], line[1], W / 2.0, H / 2.0)
         span_v = abs(seg[0][2] - seg[-1][2]) if len(seg) >= 2 else 0.0
-        n_rows = len(np.unique(np.round(uv_r[inl, 1], 3)))
+        n_rows = len(set(np.round(uv_r[inl, 1], 3).tolist()))
         coverage = min(1.0, n_rows / max(1.0, span_v / self._row_pitch))
         frac = float(w_r[inl].sum() / max(w_r.sum(), 1e-9))
         conf = coverage * frac

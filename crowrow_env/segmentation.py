@@ -16,6 +16,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+#: ExG at the centre of each of the 256 histogram bins of :meth:`Segmenter.threshold`.
+_BIN_CENTRES = np.arange(256) / 85.0 - 1.0
+_BIN_CENTRES.setflags(write=False)
+
 
 @dataclass(frozen=True)
 class Segmenter:
@@ -60,7 +64,7 @@ class Segmenter:
         t_q, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
         t = max((float(t_q) + 0.5) / 85.0 - 1.0, self.min_threshold)
         hist = cv2.calcHist([q], [0], None, [256], [0, 256]).ravel()
-        centres = np.arange(256) / 85.0 - 1.0
+        centres = _BIN_CENTRES
         fg = centres > t
         n_fg = float(hist[fg].sum())
         if n_fg < max(1, self.min_fraction * exg.size) or n_fg >= exg.size:
@@ -73,7 +77,9 @@ class Segmenter:
         """Binary vegetation mask (uint8, 1 = plant) of an HxWx3 uint8 image."""
         if rgb.size == 0:
             return np.zeros(rgb.shape[:2], np.uint8)
-        if float(rgb.mean()) < self.min_mean:
+        # the exact mean (integer sums are exact in float64), ~15x faster than ndarray.mean
+        sums = cv2.sumElems(rgb) if rgb.ndim == 3 and rgb.shape[2] <= 4 else (float(rgb.sum()),)
+        if sum(sums) / rgb.size < self.min_mean:
             return np.zeros(rgb.shape[:2], np.uint8)
         exg = self.excess_green(rgb)
         if min(exg.shape) >= 100:  # average out sensor noise (3x3) before thresholding
