@@ -84,6 +84,8 @@ class Appearance:
 #: Renderer backends: PyBullet's TinyRenderer (CPU, always there) or its EGL plugin.
 BACKENDS = ("tiny", "egl")
 
+_GL_FLIP = np.array([[1.0], [-1.0], [-1.0]])  # diag(1, -1, -1) as a row scaling
+
 def default_render_scale(width: int) -> float:
     """The default ``render_scale`` for an image ``width`` px wide: 0.5 above 400 px
     (640x480 is composed at 320x240), else 1."""
@@ -146,6 +148,8 @@ class Renderer:
         self._active: dict[int, list[int]] = {}  # chunk -> body ids drawn (visible)
         self._ground_bodies: list[int] = []
         self._markers: list[int] = []
+        self._proj_cache: dict[int, tuple[CameraModel, list[float]]] = {}
+        self._kinv_cache: dict[int, tuple[CameraModel, NDArray[np.float64]]] = {}
         self._setup_chunks()
         self.set_appearance(appearance or Appearance())
 
@@ -410,10 +414,17 @@ class Renderer:
         """(view, projection) matrices, column-major as PyBullet expects."""
         cam = camera or self.camera
         c = np.asarray(centre, dtype=float)
-        R = np.diag([1.0, -1.0, -1.0]) @ np.asarray(R_cw, dtype=float)  # camera -> OpenGL eye
+        R = np.asarray(R_cw, dtype=float) * _GL_FLIP  # camera -> OpenGL eye: y, z negated
         V = np.eye(4)
         V[:3, :3] = R
         V[:3, 3] = -R @ c
+        cached = self._proj_cache.get(id(cam))
+        if cached is None or cached[0] is not cam:
+            cached = self._proj_cache[id(cam)] = (cam, self._projection(cam))
+        return V.T.reshape(-1).tolist(), cached[1]
+
+    def _projection(self, cam: CameraModel) -> list[float]:
+        """The OpenGL projection matrix of ``cam`` (column-major list)."""
         W, H = cam.W, cam.H
         # TinyRenderer samples pixel (col j, row i) at (j, i + 1) of the continuous image;
         # shift by half a pixel so that it samples at the pixel centre (j + 0.5, i + 0.5)
@@ -425,7 +436,7 @@ class Renderer:
             [0.0, 0.0, -(f + n) / (f - n), -2 * f * n / (f - n)],
             [0.0, 0.0, -1.0, 0.0],
         ])
-        return V.T.reshape(-1).tolist(), P.T.reshape(-1).tolist()
+        return P.T.reshape(-1).tolist()
 
     def ground_homography(self, centre: ArrayLike, R_cw: ArrayLike,
                           origin: tuple[float, float] = (0.0, 0.0),
@@ -478,7 +489,9 @@ class Renderer:
         if segmentation:
             seg = np.asarray(seg, np.int32).reshape(rc.H, rc.W)
             if rc is not cam:
-                seg = cv2.resize(seg, (cam.W, cam.H), interpolation=cv2.INTER_NEAREST)
+                # pixel-centre aligned (INTER_NEAREST is biased by up to half a raster
+                # pixel at non-integer scales; the two agree at 0.5)
+                seg = cv2.resize(seg, (cam.W, cam.H), interpolation=cv2.INTER_NEAREST_EXACT)
             return img, seg
         return img
 
@@ -497,7 +510,7 @@ class Renderer:
                                   borderMode=cv2.BORDER_CONSTANT,
                                   borderValue=tuple(int(v) for v in self.appearance.soil_rgb))
         # world-z of the pixel rays: linear in (col, row); sky where it is not < 0
-        a = (R.T @ np.linalg.inv(cam.K))[2]  # dz = a . (col + 0.5, row + 0.5, 1)
+        a = R[:, 2] @ self._K_inv(cam)  # dz = a . (col + 0.5, row + 0.5, 1)
         corners = np.array([[0.5, 0.5, 1], [cam.W - 0.5, 0.5, 1], [0.5, cam.H - 0.5, 1],
                             [cam.W - 0.5, cam.H - 0.5, 1]]) @ a
         if np.all(corners < -c[2] / self.far):
@@ -516,6 +529,13 @@ class Renderer:
         # far ground (beyond the far plane) is also hidden as sky
         img[r0:r1][dz > thr] = self.appearance.sky_rgb
         return img
+
+    def _K_inv(self, cam: CameraModel) -> NDArray[np.float64]:
+        """K^-1 of ``cam``, cached (cameras are immutable)."""
+        cached = self._kinv_cache.get(id(cam))
+        if cached is None or cached[0] is not cam:
+            cached = self._kinv_cache[id(cam)] = (cam, np.linalg.inv(cam.K))
+        return cached[1]
 
     def render_pose(self, pose: ArrayLike, segmentation: bool = False):  # noqa: ANN201
         """Render from the flat, level robot pose (x, y, theta) with the camera model's
