@@ -16,8 +16,9 @@ The camera image is composited from two parts:
   horizon, or beyond the far plane) get the sky colour.
 
 The frame is composed at ``render_scale`` x the camera's resolution (default 0.5 for
-images wider than 400 px, so 640x480 is composed at 320x240: TinyRenderer's cost, even
-for an empty scene, grows with the pixel count) and upscaled once. Meshes and the soil
+images wider than 400 px, so 640x480 is composed at 320x240, and 0.75 from 101 to 400
+px, so 160x120 is composed at 120x90: TinyRenderer costs ~200 ns per plant pixel, and
+~25 ns per pixel even for an empty scene) and upscaled once. Meshes and the soil
 texture are built by :mod:`crowrow_env.meshes`; :func:`top_down` lives in
 :mod:`crowrow_env.topdown` and is re-exported here.
 
@@ -88,8 +89,9 @@ _GL_FLIP = np.array([[1.0], [-1.0], [-1.0]])  # diag(1, -1, -1) as a row scaling
 
 def default_render_scale(width: int) -> float:
     """The default ``render_scale`` for an image ``width`` px wide: 0.5 above 400 px
-    (640x480 is composed at 320x240), else 1."""
-    return 0.5 if width > 400 else 1.0
+    (640x480 is composed at 320x240), 0.75 above 100 px (160x120 at 120x90), else 1
+    (tiny images keep every pixel)."""
+    return 0.5 if width > 400 else 0.75 if width > 100 else 1.0
 
 
 class Renderer:
@@ -104,8 +106,8 @@ class Renderer:
         rasterize_ground: draw the ground with TinyRenderer instead of compositing it.
         render_scale: compose the frame at this fraction of the resolution and upscale
             it once; None (default) picks :func:`default_render_scale` (0.5 for images
-            wider than 400 px: TinyRenderer's cost grows with the pixel count, and the
-            perception works at 320 px wide anyway).
+            wider than 400 px, 0.75 above 100 px: TinyRenderer's cost grows with the
+            pixel count, and the perception works at 320 px wide anyway).
         detail: plant mesh detail, "high" (24 triangles) or "low" (10); default "high"
             when the raster is wider than 200 px.
         backend: ``"tiny"`` (TinyRenderer, the default: needs nothing) or ``"egl"``

@@ -9,7 +9,7 @@ import pytest
 
 from crowrow_env.camera import CameraModel
 from crowrow_env.field import FieldConfig, generate_field
-from crowrow_env.render import Appearance, Renderer, top_down
+from crowrow_env.render import Appearance, Renderer, default_render_scale, top_down
 
 
 @pytest.fixture(scope="module")
@@ -102,6 +102,11 @@ def test_render_scale_and_detail():
     assert np.mean(green_full != green_half) < 0.05
     with pytest.raises(ValueError, match="render_scale"):
         Renderer(f, cam, render_scale=0.0)
+    # defaults: 640x480 composed at 320x240, 160x120 at 120x90, tiny images at full size
+    assert [default_render_scale(w) for w in (640, 160, 84)] == [0.5, 0.75, 1.0]
+    small = Renderer(f, cam.with_resolution(160, 120))
+    assert (small._raster_cam.W, small._raster_cam.H) == (120, 90) and small.detail == "low"
+    assert small.render_pose((3.0, 0.0, 0.0)).shape == (120, 160, 3)
 
 
 def test_top_down():
