@@ -110,7 +110,10 @@ class RowDetector:
             the robot (cross-track), else nothing is detected.
         inlier_tol_m, min_tol_px: RANSAC tolerance, a ground width (m) and a floor (px).
         min_confidence, min_inliers, min_extent: validity gates (extent along the line
-            as a fraction of the image height).
+            as a fraction of the image height). The confidence is scanline coverage x
+            inlier fraction, and a sparse row's gaps lower its coverage: 0.18 keeps
+            the ``paper`` and ``sparse`` rows (0.35 lost the ``sparse`` row in closed loop
+            and 5% of the ``paper`` frames; ``benchmarks/perception_accuracy.py``).
         max_lost: consecutive misses before the RoI widens back to a search.
         cut_centre_m, plant_radius: a run cut by the image's left/right border (a row
             at the image edge) has its visible midpoint biased inward; its plant's centre
@@ -132,7 +135,7 @@ class RowDetector:
     inlier_tol_m: float = 0.06
     min_tol_px: float = 1.0
     ransac_iters: int = 48
-    min_confidence: float = 0.35
+    min_confidence: float = 0.18
     min_inliers: int = 6
     min_extent: float = 0.25
     max_lost: int = 3
