@@ -25,8 +25,9 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``reward_weights``: a :class:`~crowrow_env.rewards.RewardWeights`.
 * ``render_mode``: ``"rgb_array"`` or None.
 * ``render_scale``: the camera frame is composed at this fraction of ``image_size`` and
-  upscaled (None: :func:`~crowrow_env.render.default_render_scale`, 0.5 above 400 px
-  wide; 1.0 for full-resolution plant rasterisation).
+  upscaled (None: :func:`~crowrow_env.render.default_render_scale`: 0.5 above 400 px
+  wide, so 640x480 is composed at 320x240; 0.75 from 101 to 400 px, so 160x120 at
+  120x90; 1.0 below; pass 1.0 for full-resolution plant rasterisation).
 * ``render_backend``: ``"tiny"`` (PyBullet's TinyRenderer, the default) or ``"egl"``
   (its EGL plugin where the machine has libEGL; a clear RuntimeError otherwise).
 
