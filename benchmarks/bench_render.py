@@ -76,9 +76,12 @@ def _fps(fn: Any, n: int) -> float:
 
 
 def measure(render_mod: ModuleType, perc_mod: ModuleType, field: Any, cam: CameraModel,
-            qs: list, plant_height: float) -> dict[str, Any]:
-    """frames/s closures of one variant (warmed up)."""
-    r = render_mod.Renderer(field, cam)
+            qs: list, plant_height: float, render_scale: float | None = None
+            ) -> dict[str, Any]:
+    """frames/s closures of one variant (warmed up); ``render_scale`` None is the
+    variant's default."""
+    kw = {} if render_scale is None else {"render_scale": render_scale}
+    r = render_mod.Renderer(field, cam, **kw)
     det = perc_mod.RowDetector(camera=cam, plant_height=plant_height)
     frames = [r.render_pose(q) for q in qs]  # also builds every chunk mesh once
 
@@ -154,6 +157,8 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--sizes", default="640x480,160x120")
+    ap.add_argument("--render-scale", type=float, default=None,
+                    help="Renderer render_scale for every variant (default: each one's own)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     sc = load_scenario("nominal")
@@ -172,7 +177,8 @@ def main() -> None:
     for size in args.sizes.split(","):
         W, H = (int(v) for v in size.split("x"))
         cam = CameraModel().with_resolution(W, H)
-        vs = {k: measure(rm, pm, field, cam, qs, h) for k, (rm, pm) in variants.items()}
+        vs = {k: measure(rm, pm, field, cam, qs, h, args.render_scale)
+              for k, (rm, pm) in variants.items()}
         res: dict[str, dict[str, list[float]]] = {k: {} for k in vs}
         for _ in range(args.repeats):
             for key in ("render", "perception", "render+perception"):
