@@ -32,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401
 from crowrow_env.camera import LineFeatures  # noqa: E402
 from crowrow_env.evaluation import make_policy  # noqa: E402
+from crowrow_env.perception import RowDetector  # noqa: E402
 
 BORDERS = ("bottom", "left", "right")
 
@@ -56,9 +57,11 @@ def plant_line(u: Any) -> LineFeatures:
     return cam.line_features_3d(c, R, np.array([0.0, b, 0.0]), np.array([1.0, a, 0.0]))
 
 
-def _frames(env: Any, policy: str, seed: int, duration: float,
-            render_scale: float | None) -> list[tuple[LineFeatures, LineFeatures, LineFeatures]]:
-    """(true, measured, plant-line) features at every camera frame of one episode."""
+def _frames(env: Any, policy: str, seed: int, duration: float, render_scale: float | None,
+            true_camera: bool = False) -> list[tuple[LineFeatures, LineFeatures, LineFeatures]]:
+    """(true, measured, plant-line) features at every camera frame of one episode;
+    ``true_camera``: the detector believes the true camera, not the scenario's nominal
+    (possibly miscalibrated) one: an experiment, not the env's behaviour."""
     u = env.unwrapped
     log: list[tuple[LineFeatures, LineFeatures, LineFeatures]] = []
     orig = u._frame
@@ -72,6 +75,11 @@ def _frames(env: Any, policy: str, seed: int, duration: float,
         obs, _ = env.reset(seed=seed)
         if render_scale is not None:
             u._renderer.set_render_scale(render_scale)
+        if true_camera:
+            W, H = u.image_size
+            u._detector = RowDetector(camera=u.camera.with_resolution(W, H),
+                                      plant_height=u._detector.plant_height)
+            u._detector.seed_track(u._to_image(u._true))
         pol = make_policy(policy, env)
         start = np.array([True])
         done = False
@@ -133,6 +141,8 @@ def main() -> None:
     ap.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"))
     ap.add_argument("--render-scale", type=float, default=None,
                     help="override the Renderer's default render_scale")
+    ap.add_argument("--true-camera", action="store_true",
+                    help="experiment: the detector believes the true camera")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     rows = []
@@ -142,13 +152,16 @@ def main() -> None:
         t0 = time.perf_counter()
         log: list[tuple[LineFeatures, LineFeatures, LineFeatures]] = []
         for seed in range(args.seeds):
-            log += _frames(env, args.policy, seed, args.duration, args.render_scale)
+            log += _frames(env, args.policy, seed, args.duration, args.render_scale,
+                           args.true_camera)
         env.close()
         r = summarise(log)
         r["wall"] = time.perf_counter() - t0
         rows.append((name, r))
     W, H = args.size
-    print(f"Perception accuracy at {W}x{H}, {args.policy}, {args.dynamics}, first "
+    who = "the TRUE camera" if args.true_camera else "the nominal camera"
+    print(f"Perception accuracy at {W}x{H} (detector believes {who}), {args.policy}, "
+          f"{args.dynamics}, first "
           f"{args.seeds} test seeds x {args.duration:g} s; errors in the true camera's "
           "640x480 px (P on the same border)\n")
     print("| scenario | frames | detection (true valid) | false det. | border disagree "
