@@ -34,12 +34,14 @@ class PyBulletDynamics:
     the PyBullet queries an env step needs, and no more."""
 
     def __init__(self, field: Field, spec: RobotSpec, physics_hz: int, control_hz: int,
-                 lag: float, tilt_limit: float = math.radians(45)) -> None:
+                 lag: float, tilt_limit: float = math.radians(45),
+                 terrain_corridor: float | None = None) -> None:
         # PyBullet is loaded only when used
         from crowrow_env.world import World, camera_pose_from_base
 
         self._camera_pose_from_base = camera_pose_from_base
-        self.world = World(field, spec, physics_hz=physics_hz)
+        self.world = World(field, spec, physics_hz=physics_hz,
+                           terrain_corridor=terrain_corridor)
         self.substeps = physics_hz // control_hz
         self.lag = FirstOrderLag(lag, 1.0 / control_hz)
         self.spec = spec

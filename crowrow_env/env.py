@@ -201,9 +201,14 @@ class CropRowEnv(gym.Env):
                 st.theta + r["start"].uniform(-st.jitter_theta, st.jitter_theta))
         spec = self.spec_robot
         w0 = unicycle_to_wheels(sc.v_d, 0.0, spec.wheel_radius, spec.track)
+        ct0, _, self._s = self.field.track(pose[:2])
         if self.dynamics_name == "pybullet":
+            # the ground under every place the robot can reach before it is terminated
+            # (|cross-track| beyond |ct0| + half the spacing), with a margin
+            corridor = abs(ct0) + self._half_spacing + spec.length + 1.0
             self._dyn = PyBulletDynamics(self.field, spec, sc.rates.physics_hz,
-                                         sc.rates.control_hz, self.lag)
+                                         sc.rates.control_hz, self.lag,
+                                         terrain_corridor=corridor)
         else:
             self._dyn = KinematicDynamics(self.field, spec, sc.rates.control_hz, self.lag)
         self._dyn.reset(pose, w0)
@@ -220,7 +225,6 @@ class CropRowEnv(gym.Env):
         self._omega_prev = 0.0
         self._damage_prev = 0
         self._reached = False
-        ct0, _, self._s = self.field.track(pose[:2])
         self._ct_start = abs(ct0)
         self._ct_history: list[float] = []
         self._trajectory: list[tuple[float, float]] = [pose[:2]]

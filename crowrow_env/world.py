@@ -96,6 +96,13 @@ class World:
         seed: reserved for physics randomisation; the world itself is deterministic.
         damage_every: physics steps between crop-damage checks (swept segments, so
             exact at any rate); default ``physics_hz // 50`` (every 20 ms).
+        terrain_corridor: if given, the physics heightfield covers only the bounding box
+            of the followed row's centre-line widened by this many metres (the same
+            heights, cropped on the grid), instead of the whole field's terrain. Building
+            a heightfield costs about 6 ms per metre of width for a 100 m row, so a
+            corridor cuts a rough field's reset from ~1.2 s to ~0.4 s. The robot must
+            stay inside it: beyond its edge there is no ground. The env passes one
+            wider than its termination band plus the robot's size.
     """
 
     def __init__(
@@ -106,6 +113,7 @@ class World:
         camera: CameraModel | None = None,
         seed: int | None = None,
         damage_every: int | None = None,
+        terrain_corridor: float | None = None,
     ) -> None:
         if physics_hz < 200:
             raise ValueError(f"physics_hz must be >= 200, got {physics_hz!r}")
@@ -120,6 +128,9 @@ class World:
         self.dt = 1.0 / self.physics_hz
         self.seed = seed
         self.damage_every = int(damage_every)
+        if terrain_corridor is not None and not (terrain_corridor > 0):
+            raise ValueError(f"terrain_corridor must be > 0 or None, got {terrain_corridor!r}")
+        self.terrain_corridor = terrain_corridor
         self._cid = cid = p.connect(p.DIRECT)
         # this client never renders (the renderer has its own): drop the built-in
         # TinyRenderer plugin, which would mesh every collision shape (0.25 s for the
@@ -184,17 +195,35 @@ class World:
         if t.flat:
             shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
             return p.createMultiBody(0, shape, physicsClientId=cid)
-        nx, ny = t.shape
-        h = t.heights
+        i0, i1, j0, j1 = self._terrain_window()
+        h = t.heights[i0:i1 + 1, j0:j1 + 1]
+        nx, ny = h.shape
         data = h.T.reshape(-1).tolist()  # index i + j * nx, i along x
         shape = p.createCollisionShape(
             p.GEOM_HEIGHTFIELD, meshScale=[t.res, t.res, 1.0], heightfieldData=data,
             flags=HEIGHTFIELD_FLAGS,
             numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid)
-        x0, x1, y0, y1 = t.extent
+        x0, x1 = t.x0 + i0 * t.res, t.x0 + i1 * t.res
+        y0, y1 = t.y0 + j0 * t.res, t.y0 + j1 * t.res
         # Bullet centres a heightfield on its bounding box, heights included.
         centre = [(x0 + x1) / 2, (y0 + y1) / 2, (float(h.min()) + float(h.max())) / 2]
         return p.createMultiBody(0, shape, basePosition=centre, physicsClientId=cid)
+
+    def _terrain_window(self) -> tuple[int, int, int, int]:
+        """Grid index bounds (i0, i1, j0, j1), inclusive, of the physics heightfield:
+        the whole terrain, or the :attr:`terrain_corridor` box around the followed row."""
+        t = self.field.terrain
+        nx, ny = t.shape
+        if self.terrain_corridor is None:
+            return 0, nx - 1, 0, ny - 1
+        line = self.field.centerlines[self.field.followed_row]
+        lo = line.min(axis=0) - self.terrain_corridor
+        hi = line.max(axis=0) + self.terrain_corridor
+        i0 = max(0, int(math.floor((lo[0] - t.x0) / t.res)))
+        i1 = min(nx - 1, int(math.ceil((hi[0] - t.x0) / t.res)))
+        j0 = max(0, int(math.floor((lo[1] - t.y0) / t.res)))
+        j1 = min(ny - 1, int(math.ceil((hi[1] - t.y0) / t.res)))
+        return i0, i1, j0, j1
 
     def _setup_damage(self) -> None:
         self._damage = DamageCounter(self.field, self.spec.track, self.spec.castor_x,

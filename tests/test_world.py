@@ -133,6 +133,40 @@ def test_rough_terrain_reset_and_drive():
     w.close()
 
 
+def test_terrain_corridor_is_the_same_ground_cropped():
+    # a corridor crops the physics heightfield on its grid: inside it, the ground is the
+    # full terrain's to float precision; the crop is much narrower than the field
+    f = generate_field(FieldConfig(row_length=20.0, terrain_roughness=0.04),
+                       np.random.default_rng(5))
+    full, band = World(f), World(f, terrain_corridor=2.0)
+    i0, i1, j0, j1 = band._terrain_window()
+    nx, ny = f.terrain.shape
+    assert (j1 - j0 + 1) * f.terrain.res < 4.0 + 3 * f.terrain.res < 0.5 * ny * f.terrain.res
+    rng = np.random.default_rng(0)
+    xs = rng.uniform(0.0, 20.0, 100)
+    ys = f.row_offsets[f.followed_row] + rng.uniform(-1.9, 1.9, 100)
+
+    def ground(w):
+        p.resetBasePositionAndOrientation(w.robot_id, [0, 0, 50], [0, 0, 0, 1],
+                                          physicsClientId=w.client_id)  # off the rays
+        res = p.rayTestBatch([[x, y, 1.0] for x, y in zip(xs, ys)],
+                             [[x, y, -1.0] for x, y in zip(xs, ys)],
+                             physicsClientId=w.client_id)
+        assert all(r[0] == w.terrain_id for r in res)
+        return np.array([r[3][2] for r in res])
+
+    np.testing.assert_allclose(ground(band), ground(full), atol=1e-8)
+    np.testing.assert_allclose(ground(band), f.terrain.heights_at(xs, ys), atol=2e-3)
+    # outside the corridor there is no ground
+    y_out = f.row_offsets[f.followed_row] + 3.0
+    out = p.rayTest([5.0, y_out, 1.0], [5.0, y_out, -1.0],
+                    physicsClientId=band.client_id)[0]
+    assert out[0] == -1
+    with pytest.raises(ValueError, match="terrain_corridor"):
+        World(f, terrain_corridor=0.0)
+    full.close(), band.close()
+
+
 def test_determinism_and_isolation():
     f = generate_field(FieldConfig(row_length=20.0, terrain_roughness=0.03),
                        np.random.default_rng(1))
