@@ -85,6 +85,18 @@ def io_floor_steps_per_s(n: int) -> float:
     return n / dt
 
 
+def reset_seconds(scenario: str, n: int = 4) -> float:
+    """Median wall time (s) of ``env.reset`` over seeds 0..n-1 (a new field each)."""
+    env = gym.make("crowrow_env:CropRow-v0", scenario=scenario)
+    ts = []
+    for seed in range(n):
+        t0 = time.perf_counter()
+        env.reset(seed=seed)
+        ts.append(time.perf_counter() - t0)
+    env.close()
+    return statistics.median(ts)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=3000)
@@ -118,6 +130,8 @@ def main() -> None:
         "PyBullet I/O floor (command, 2 steps, read)"]
     print(f"cost ratio features-pybullet step / bare physics: {ratio:.2f}")
     print(f"cost ratio PyBullet I/O floor / bare physics:     {floor:.2f}")
+    for name in ("nominal", "paper"):
+        print(f"reset, {name} (pybullet, median of 4 seeds): {reset_seconds(name):.3f} s")
 
 
 if __name__ == "__main__":
