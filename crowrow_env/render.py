@@ -44,6 +44,7 @@ import numpy as np
 import pybullet as p
 from numpy.typing import ArrayLike, NDArray
 
+from crowrow_env.bullet import BulletClient
 from crowrow_env.camera import CameraModel
 from crowrow_env.field import Field, Plants
 from crowrow_env.meshes import BUSHES, plant_mesh, soil_texture
@@ -94,7 +95,7 @@ def default_render_scale(width: int) -> float:
     return 0.5 if width > 400 else 0.75 if width > 100 else 1.0
 
 
-class Renderer:
+class Renderer(BulletClient):
     """Renders the robot camera view of a field (see the module docstring).
 
     Args:
@@ -137,7 +138,7 @@ class Renderer:
         self._detail_arg = detail
         self.set_render_scale(render_scale)
         self.near, self.far = 0.05, 20.0
-        self._cid = p.connect(p.DIRECT)
+        self._connect()
         self.backend = backend
         self._renderer_flag = (p.ER_BULLET_HARDWARE_OPENGL if backend == "egl"
                                else p.ER_TINY_RENDERER)
@@ -172,8 +173,7 @@ class Renderer:
         except p.error:
             plugin = -1
         if plugin < 0:
-            p.disconnect(physicsClientId=self._cid)
-            self._cid = -1
+            self.close()
             raise RuntimeError("backend='egl': PyBullet's EGL renderer plugin could not be "
                                "loaded (is libEGL installed? e.g. apt-get install libegl1 "
                                "libegl-mesa0 libgl1-mesa-dri); use backend='tiny'")
@@ -544,18 +544,3 @@ class Renderer:
         mount (as ``CameraModel.project`` assumes)."""
         centre, R_cw = self.camera.flat_pose(pose)
         return self.render(centre, R_cw, segmentation=segmentation)
-
-    def close(self) -> None:
-        """Disconnect the render client (idempotent)."""
-        if self._cid >= 0:
-            try:
-                p.disconnect(physicsClientId=self._cid)
-            except p.error:
-                pass
-            self._cid = -1
-
-    def __del__(self) -> None:  # pragma: no cover - best effort
-        try:
-            self.close()
-        except Exception:
-            pass

@@ -27,6 +27,7 @@ import numpy as np
 import pybullet as p
 from numpy.typing import NDArray
 
+from crowrow_env.bullet import BulletClient
 from crowrow_env.camera import CameraModel
 from crowrow_env.damage import DamageCounter
 from crowrow_env.field import Field
@@ -85,7 +86,7 @@ class RobotState:
     wheel_speeds: tuple[float, float]
 
 
-class World:
+class World(BulletClient):
     """Terrain + robot in a private PyBullet DIRECT client.
 
     Args:
@@ -131,7 +132,7 @@ class World:
         if terrain_corridor is not None and not (terrain_corridor > 0):
             raise ValueError(f"terrain_corridor must be > 0 or None, got {terrain_corridor!r}")
         self.terrain_corridor = terrain_corridor
-        self._cid = cid = p.connect(p.DIRECT)
+        cid = self._connect()
         # this client never renders (the renderer has its own): drop the built-in
         # TinyRenderer plugin, which would mesh every collision shape (0.25 s for the
         # terrain) as a visual shape
@@ -368,24 +369,3 @@ class World:
 
     def _check_damage(self) -> None:
         self._damage.check(*self.pose())
-
-    # ------------------------------------------------------------------ lifetime
-    @property
-    def client_id(self) -> int:
-        """The PyBullet physics client id."""
-        return self._cid
-
-    def close(self) -> None:
-        """Disconnect the physics client (idempotent)."""
-        if self._cid >= 0:
-            try:
-                p.disconnect(physicsClientId=self._cid)
-            except p.error:
-                pass
-            self._cid = -1
-
-    def __del__(self) -> None:  # pragma: no cover - best effort
-        try:
-            self.close()
-        except Exception:
-            pass
