@@ -140,10 +140,12 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
 
 
 def aggregate(results: Sequence[EpisodeResult]) -> dict[str, dict[str, float]]:
-    """Per metric: mean, 95% CI half-width and n over episodes."""
+    """Per metric: mean, 95% CI half-width and n, over the episodes where it is finite
+    (a phase metric is NaN in an episode that never reached the row)."""
     keys = results[0].metrics.keys() if results else []
     out = {}
     for k in keys:
-        m, ci = mean_ci95([r.metrics[k] for r in results])
-        out[k] = {"mean": m, "ci95": ci, "n": len(results)}
+        vals = [r.metrics[k] for r in results]
+        m, ci = mean_ci95(vals)
+        out[k] = {"mean": m, "ci95": ci, "n": sum(math.isfinite(v) for v in vals)}
     return out

@@ -46,6 +46,12 @@ TASK_ROWS = (("rms_cross_track", "RMS cross-track", "m"),
              ("plants_damaged", "plants damaged", "count"),
              ("detection_rate", "valid features", "fraction"),
              ("is_success", "success", "fraction"))
+#: The run split where the row primitive first acts (:func:`~crowrow_env.metrics.phase_metrics`).
+PHASE_ROWS = (("reach_time", "reach time (first row primitive)", "s"),
+              ("follow_rmse_x_v", "RMSE x_v, following", "px"),
+              ("follow_rmse_theta_v", "RMSE θ_v, following", "rad"),
+              ("follow_mad_omega", "MAD ω, following", "rad/s"),
+              ("follow_mad_omega_wheels", "MAD ω_L, ω_R, following", "rad/s"))
 
 _STAT = {"type": "object", "required": ["mean", "ci95", "n"],
          "properties": {"mean": {"type": ["number", "null"]},
@@ -169,14 +175,18 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     return table
 
 
-def _fmt(stat: dict[str, Any] | None) -> str:
+def _fmt(stat: dict[str, Any] | None, n_seeds: int | None = None) -> str:
+    """``mean ± ci``; with ``n_seeds``, ``(n of N)`` where fewer episodes had a value."""
     if stat is None:
         return "n/a"
     m, ci = stat["mean"], stat["ci95"]
     if m is None:
         return "n/a"
     digits = 2 if abs(m) >= 10 else 4
-    return f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
+    text = f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
+    if n_seeds is not None and stat["n"] < n_seeds:
+        text += f" ({stat['n']} of {n_seeds})"
+    return text
 
 
 def table_markdown(table: dict[str, Any]) -> str:
@@ -199,6 +209,12 @@ def table_markdown(table: dict[str, Any]) -> str:
               "| metric | unit | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
     for key, label, unit in TASK_ROWS:
         cells = [_fmt(table["controllers"][n]["metrics"].get(key)) for n in names]
+        lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
+    n_seeds = len(table["seeds"])
+    lines += ["", "## Reaching and following phases (split at the first row primitive)", "",
+              "| metric | unit | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for key, label, unit in PHASE_ROWS:
+        cells = [_fmt(table["controllers"][n]["metrics"].get(key), n_seeds) for n in names]
         lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
     lines += ["", f"Seeds: {table['seeds']}. Wall time: {table['elapsed_s']:.0f} s.", ""]
     for e in table.get("errors", []):

@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from crowrow_env.metrics import episode_metrics, image_errors, mad, rmse, table1, task_metrics
+from crowrow_env.metrics import (
+    episode_metrics,
+    image_errors,
+    mad,
+    phase_metrics,
+    rmse,
+    table1,
+    task_metrics,
+)
 
 H = 480
 
@@ -124,3 +132,29 @@ def test_episode_metrics_combines():
     assert m["true_rmse_y_v"] == pytest.approx(1.5)
     assert "true_mad_omega" not in m
     assert m["rms_cross_track"] == pytest.approx(0.25)
+
+
+def test_phase_metrics_split_at_first_row_primitive():
+    tr = _trace()
+    tr["t"] = np.array([0.01, 0.02, 0.03, 0.04])
+    tr["primitive"] = np.array(["column", "row", "column", "row"])
+    m = phase_metrics(tr, H)
+    assert m["reach_time"] == pytest.approx(0.02)
+    # rows 1..3; row 2 invalid: e_x = (-4, 0), theta = (-0.1, 0.2)
+    assert m["follow_rmse_x_v"] == pytest.approx(math.sqrt(8.0))
+    assert m["follow_rmse_theta_v"] == pytest.approx(math.sqrt(0.025))
+    # omega (.3, .5, .1), mean .3: (0 + .2 + .2) / 3
+    assert m["follow_mad_omega"] == pytest.approx(0.4 / 3.0)
+    # omega_L (2, 3, 6), mean 11/3: MAD 14/9; omega_R constant
+    assert m["follow_mad_omega_wheels"] == pytest.approx(0.5 * 14.0 / 9.0)
+    assert episode_metrics(tr, H)["reach_time"] == pytest.approx(0.02)
+
+
+def test_phase_metrics_never_reached_is_nan():
+    tr = _trace()
+    tr["t"] = np.array([0.01, 0.02, 0.03, 0.04])
+    tr["primitive"] = np.array(["column"] * 4)
+    m = phase_metrics(tr, H)
+    assert set(m) == {"reach_time", "follow_rmse_x_v", "follow_rmse_theta_v",
+                      "follow_mad_omega", "follow_mad_omega_wheels"}
+    assert all(math.isnan(v) for v in m.values())
