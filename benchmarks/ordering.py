@@ -1,12 +1,16 @@
 """Why the paper's ordering does or does not hold: the study's metrics under one change
-at a time (Jacobian rows, actuator lag, miscalibration, speed), for each controller.
+at a time (Jacobian rows, actuator lag, miscalibration, feed-forward, feature source),
+for each controller.
 
     python benchmarks/ordering.py --seeds 10 --dynamics kinematic --out results/ordering
     python benchmarks/ordering.py --seeds 5 --dynamics pybullet --experiments rows
+    python benchmarks/ordering.py --seeds 5 --dynamics pybullet --experiments sources
 
-Every run uses the ``paper`` scenario's test seeds and geometry features (the
-perception column is ``crowrow reproduce`` itself), so that the differences come from
-the control loop. Writes ``ordering.md`` and ``ordering.json`` under ``--out``.
+Every run uses the ``paper`` scenario's test seeds. All experiments but ``sources`` use
+geometry features (the perception column is ``crowrow reproduce`` itself), so that the
+differences come from the control loop; ``sources`` removes the feature errors one at a
+time, from 640x480 perception down to noise-free geometry on flat ground. Writes
+``ordering.md`` and ``ordering.json`` under ``--out``.
 """
 
 from __future__ import annotations
@@ -27,15 +31,24 @@ from crowrow_env.scenario import load_scenario  # noqa: E402
 
 CONTROLLERS = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
 METRICS = (("rmse_x_v", "RMSE x_v (px)"), ("rmse_theta_v", "RMSE θ_v (rad)"),
-           ("mad_omega", "MAD ω (rad/s)"), ("is_success", "success"))
+           ("mad_omega", "MAD ω (rad/s)"), ("steady_mad_omega", "MAD ω, 2nd half (rad/s)"),
+           ("is_success", "success"))
 
-#: experiment -> variant -> (scenario overrides, policy kwargs)
-EXPERIMENTS: dict[str, dict[str, tuple[dict[str, Any], dict[str, Any]]]] = {
+_QUIET = {"noise": {"px": 0.0, "rad": 0.0}}
+#: experiment -> variant -> (scenario overrides, policy kwargs[, env kwargs])
+EXPERIMENTS: dict[str, dict[str, tuple[dict[str, Any], ...]]] = {
     "rows": {"exact rows": ({}, {}), "classic rows": ({}, {"rows": "classic"})},
     "lag": {f"λ = {lam:g} s": ({"lag": [lam, lam]}, {}) for lam in (0.0, 0.1, 0.3, 0.5)},
     "miscalibration": {"true camera": ({"miscalibration": 0.0}, {}),
                        "20% miscalibrated": ({}, {})},
     "feedforward": {"with J_v v_d": ({}, {}), "Eq. (13), without": ({}, {"feedforward": False})},
+    "sources": {
+        "perception, 640×480": ({}, {}, {"feature_source": "perception"}),
+        "geometry, 2 px / 0.01 rad noise": ({}, {}),
+        "geometry, no noise": (_QUIET, {}),
+        "geometry, no noise, flat ground": ({**_QUIET, "field": {"terrain_roughness": 0.0}},
+                                            {}),
+    },
 }
 
 
@@ -60,9 +73,10 @@ def main() -> None:
     seeds = test_seeds(load_scenario("paper"), args.seeds)
     jobs = []
     for exp in args.experiments:
-        for variant, (over, pk) in EXPERIMENTS[exp].items():
+        for variant, (over, pk, *extra) in EXPERIMENTS[exp].items():
             env_kwargs = {"scenario": "paper", "scenario_overrides": over or None,
-                          "feature_source": "geometry", "dynamics": args.dynamics}
+                          "feature_source": "geometry", "dynamics": args.dynamics,
+                          **(extra[0] if extra else {})}
             jobs += [(exp, variant, spec, s, env_kwargs, pk) for spec in CONTROLLERS
                      for s in seeds]
     results: dict[tuple[str, str, str], list] = {}
@@ -71,7 +85,8 @@ def main() -> None:
             res.trace = {}
             results.setdefault((exp, variant, spec), []).append(res)
     rows = []
-    lines = [f"Paper scenario, geometry features, {args.dynamics} dynamics, "
+    lines = [f"Paper scenario, {args.dynamics} dynamics, geometry features unless the "
+             "variant says otherwise, "
              f"{len(seeds)} test seeds (mean ± 95% CI).", ""]
     for exp in args.experiments:
         lines += [f"### {exp}", "", "| variant | controller | " +

@@ -95,7 +95,7 @@ def run_episode(env: gym.Env, policy: str | Any, seed: int,
     trace = recorder.arrays()
     trace["is_success"] = np.array([float(info.get("is_success", False))])
     H = env.unwrapped.camera.H
-    m = episode_metrics(trace, H)
+    m = episode_metrics(trace, H, steady_from=0.5 * env.unwrapped.scenario.duration)
     m["terminated"] = float(terminated)
     m["duration"] = float(trace["t"][-1]) if len(trace.get("t", [])) else 0.0
     return EpisodeResult(int(seed), m, trace, bool(terminated), steps)

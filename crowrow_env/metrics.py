@@ -12,11 +12,12 @@ Table I (Sec. VI) reports the RMSE of the image errors e_x, e_y, e_theta and the
 Task metrics use the true row geometry: the signed cross-track error (m) and the
 heading error (rad) of the robot against the followed row.
 
-Phase metrics (beyond the paper) split the run where the row primitive first acts
-(Sec. IV-B: the column primitive steers P down the image side until it reaches the
-bottom row): ``reach_time`` is the time of the first step whose primitive is ``"row"``,
-and the ``follow_`` metrics are Table I's over that step and every later one. A run that
-never reaches the row primitive has NaN phase metrics.
+Phase metrics (beyond the paper): ``reach_time`` is the time of the first step whose
+primitive is ``"row"`` (Sec. IV-B: the column primitive steers P down the image side
+until it reaches the bottom row; NaN if it never does), and the ``steady_`` metrics are
+Table I's over the steps at or after ``steady_from`` (the harness uses the second half
+of the scenario's duration). They separate the reaching transient from the steady
+following; a run that ends before ``steady_from`` has NaN ``steady_`` metrics.
 """
 
 from __future__ import annotations
@@ -87,30 +88,35 @@ def task_metrics(trace: Mapping[str, NDArray]) -> dict[str, float]:
     return out
 
 
-#: The Table I metrics that :func:`phase_metrics` repeats over the following phase.
-FOLLOW_KEYS = ("rmse_x_v", "rmse_theta_v", "mad_omega", "mad_omega_wheels")
+#: The Table I metrics that :func:`phase_metrics` repeats over the steady phase.
+STEADY_KEYS = ("rmse_x_v", "rmse_theta_v", "mad_omega", "mad_omega_wheels")
 
 
-def phase_metrics(trace: Mapping[str, NDArray], H: int) -> dict[str, float]:
-    """``reach_time`` (s) and Table I over the following phase (``follow_`` prefix)."""
-    prim = np.asarray(trace.get("primitive", []))
-    hits = np.flatnonzero(prim == "row")
-    if hits.size == 0:
-        return {"reach_time": float("nan"), **{f"follow_{k}": float("nan") for k in FOLLOW_KEYS}}
-    i = int(hits[0])
-    tail = {k: np.asarray(trace[k])[i:] for k in
-            ("features_measured", "features_true", "omega", "omega_L", "omega_R")}
-    follow = table1(tail, H, "measured")
-    return {"reach_time": float(np.asarray(trace["t"])[i]),
-            **{f"follow_{k}": follow[k] for k in FOLLOW_KEYS}}
+def phase_metrics(trace: Mapping[str, NDArray], H: int,
+                  steady_from: float) -> dict[str, float]:
+    """``reach_time`` (s) and Table I over ``t >= steady_from`` (``steady_`` prefix)."""
+    t = np.asarray(trace.get("t", []), dtype=float)
+    hits = np.flatnonzero(np.asarray(trace.get("primitive", [])) == "row")
+    out = {"reach_time": float(t[hits[0]]) if hits.size else float("nan")}
+    tail = t >= steady_from - 1e-9
+    if tail.any():
+        cols = {k: np.asarray(trace[k])[tail] for k in
+                ("features_measured", "features_true", "omega", "omega_L", "omega_R")}
+        steady = table1(cols, H, "measured")
+        out.update({f"steady_{k}": steady[k] for k in STEADY_KEYS})
+    else:
+        out.update({f"steady_{k}": float("nan") for k in STEADY_KEYS})
+    return out
 
 
-def episode_metrics(trace: Mapping[str, NDArray], H: int) -> dict[str, float]:
+def episode_metrics(trace: Mapping[str, NDArray], H: int,
+                    steady_from: float | None = None) -> dict[str, float]:
     """Table I (measured features), Table I on the true features (``true_`` prefix),
-    the task metrics and the phase metrics, in one flat dict."""
+    the task metrics and, with ``steady_from``, the phase metrics, in one flat dict."""
     out = table1(trace, H, "measured")
     out.update({f"true_{k}": v for k, v in table1(trace, H, "true").items()
                 if k.startswith("rmse")})
     out.update(task_metrics(trace))
-    out.update(phase_metrics(trace, H))
+    if steady_from is not None:
+        out.update(phase_metrics(trace, H, steady_from))
     return out

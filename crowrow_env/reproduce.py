@@ -46,12 +46,12 @@ TASK_ROWS = (("rms_cross_track", "RMS cross-track", "m"),
              ("plants_damaged", "plants damaged", "count"),
              ("detection_rate", "valid features", "fraction"),
              ("is_success", "success", "fraction"))
-#: The run split where the row primitive first acts (:func:`~crowrow_env.metrics.phase_metrics`).
+#: The reaching transient and the steady following (:func:`~crowrow_env.metrics.phase_metrics`).
 PHASE_ROWS = (("reach_time", "reach time (first row primitive)", "s"),
-              ("follow_rmse_x_v", "RMSE x_v, following", "px"),
-              ("follow_rmse_theta_v", "RMSE θ_v, following", "rad"),
-              ("follow_mad_omega", "MAD ω, following", "rad/s"),
-              ("follow_mad_omega_wheels", "MAD ω_L, ω_R, following", "rad/s"))
+              ("steady_rmse_x_v", "RMSE x_v, second half", "px"),
+              ("steady_rmse_theta_v", "RMSE θ_v, second half", "rad"),
+              ("steady_mad_omega", "MAD ω, second half", "rad/s"),
+              ("steady_mad_omega_wheels", "MAD ω_L, ω_R, second half", "rad/s"))
 
 _STAT = {"type": "object", "required": ["mean", "ci95", "n"],
          "properties": {"mean": {"type": ["number", "null"]},
@@ -211,7 +211,7 @@ def table_markdown(table: dict[str, Any]) -> str:
         cells = [_fmt(table["controllers"][n]["metrics"].get(key)) for n in names]
         lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
     n_seeds = len(table["seeds"])
-    lines += ["", "## Reaching and following phases (split at the first row primitive)", "",
+    lines += ["", "## Reaching and steady following (the run's second half)", "",
               "| metric | unit | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
     for key, label, unit in PHASE_ROWS:
         cells = [_fmt(table["controllers"][n]["metrics"].get(key), n_seeds) for n in names]

@@ -134,27 +134,29 @@ def test_episode_metrics_combines():
     assert m["rms_cross_track"] == pytest.approx(0.25)
 
 
-def test_phase_metrics_split_at_first_row_primitive():
+def test_phase_metrics_reach_time_and_steady_half():
     tr = _trace()
     tr["t"] = np.array([0.01, 0.02, 0.03, 0.04])
     tr["primitive"] = np.array(["column", "row", "column", "row"])
-    m = phase_metrics(tr, H)
+    m = phase_metrics(tr, H, steady_from=0.02)
     assert m["reach_time"] == pytest.approx(0.02)
     # rows 1..3; row 2 invalid: e_x = (-4, 0), theta = (-0.1, 0.2)
-    assert m["follow_rmse_x_v"] == pytest.approx(math.sqrt(8.0))
-    assert m["follow_rmse_theta_v"] == pytest.approx(math.sqrt(0.025))
+    assert m["steady_rmse_x_v"] == pytest.approx(math.sqrt(8.0))
+    assert m["steady_rmse_theta_v"] == pytest.approx(math.sqrt(0.025))
     # omega (.3, .5, .1), mean .3: (0 + .2 + .2) / 3
-    assert m["follow_mad_omega"] == pytest.approx(0.4 / 3.0)
+    assert m["steady_mad_omega"] == pytest.approx(0.4 / 3.0)
     # omega_L (2, 3, 6), mean 11/3: MAD 14/9; omega_R constant
-    assert m["follow_mad_omega_wheels"] == pytest.approx(0.5 * 14.0 / 9.0)
-    assert episode_metrics(tr, H)["reach_time"] == pytest.approx(0.02)
+    assert m["steady_mad_omega_wheels"] == pytest.approx(0.5 * 14.0 / 9.0)
+    assert episode_metrics(tr, H, steady_from=0.02)["steady_mad_omega"] == m["steady_mad_omega"]
+    assert "reach_time" not in episode_metrics(tr, H)
 
 
-def test_phase_metrics_never_reached_is_nan():
+def test_phase_metrics_nan_when_never_reached_or_ended_early():
     tr = _trace()
     tr["t"] = np.array([0.01, 0.02, 0.03, 0.04])
     tr["primitive"] = np.array(["column"] * 4)
-    m = phase_metrics(tr, H)
-    assert set(m) == {"reach_time", "follow_rmse_x_v", "follow_rmse_theta_v",
-                      "follow_mad_omega", "follow_mad_omega_wheels"}
+    m = phase_metrics(tr, H, steady_from=0.05)  # the run ended before its second half
+    assert set(m) == {"reach_time", "steady_rmse_x_v", "steady_rmse_theta_v",
+                      "steady_mad_omega", "steady_mad_omega_wheels"}
     assert all(math.isnan(v) for v in m.values())
+    assert not math.isnan(phase_metrics(tr, H, steady_from=0.04)["steady_mad_omega"])

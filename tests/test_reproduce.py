@@ -40,7 +40,7 @@ def test_table1_json_matches_its_schema_and_content(short_run: Path) -> None:
         assert c["metrics"]["rmse_x_v"]["n"] == 2
         assert c["metrics"]["rmse_x_v"]["mean"] > 0
         assert 0 <= c["metrics"]["reach_time"]["n"] <= 2  # NaN where the row is not reached
-        assert "follow_mad_omega" in c["metrics"]
+        assert c["metrics"]["steady_mad_omega"]["n"] >= 1  # the run's second half
 
 
 def test_schema_rejects_a_malformed_table(short_run: Path) -> None:
@@ -54,7 +54,7 @@ def test_markdown_table_has_ours_beside_the_papers(short_run: Path) -> None:
     md = (short_run / "table1.md").read_text()
     assert "| RMSE x_v | px |" in md and "76.92" in md and "RIBVS (paper)" in md
     assert "plants damaged" in md
-    assert "| reach time (first row primitive) | s |" in md and "MAD ω, following" in md
+    assert "| reach time (first row primitive) | s |" in md and "MAD ω, second half" in md
 
 
 def exploding_policy(env, **kwargs):  # noqa: ANN001, ANN201 - a policy factory that fails
