@@ -89,8 +89,14 @@ TABLE1_SCHEMA: dict[str, Any] = {
 }
 
 
-def _name(spec: str) -> str:
-    return spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1]
+def _names(specs: tuple[str, ...]) -> dict[str, str]:
+    """Column name per spec: its last name (``baselines:RIBVS`` -> ``RIBVS``), or the
+    whole spec where two specs share a last name, so that no column overwrites another."""
+    short = {spec: spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1] for spec in specs}
+    counts: dict[str, int] = {}
+    for name in short.values():
+        counts[name] = counts.get(name, 0) + 1
+    return {spec: (name if counts[name] == 1 else spec) for spec, name in short.items()}
 
 
 def _job(args: tuple[str, int, dict[str, Any], bool]
@@ -125,6 +131,8 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         overrides["duration"] = float(duration)
     if v_d is not None:
         overrides["v_d"] = float(v_d)
+    policies = tuple(dict.fromkeys(policies))  # a spec given twice runs once
+    names = _names(policies)
     sc = load_scenario(scenario, overrides or None)
     seeds = test_seeds(sc, n_seeds)
     env_kwargs = {"scenario": scenario, "scenario_overrides": overrides or None,
@@ -161,7 +169,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         "dynamics": dynamics, "v_d": sc.v_d, "duration": sc.duration, "seeds": seeds,
         "elapsed_s": elapsed, "paper": PAPER_TABLE1, "errors": errors,
         "controllers": {
-            _name(spec): {
+            names[spec]: {
                 "spec": spec,
                 "metrics": {k: {"mean": _clean(v["mean"]), "ci95": _clean(v["ci95"]),
                                 "n": int(v["n"])} for k, v in aggregate(res).items()},
@@ -170,7 +178,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
             } for spec, res in results.items()},
     }
     if out is not None:
-        write_outputs(table, {_name(s): r[0].trace for s, r in results.items()
+        write_outputs(table, {names[s]: r[0].trace for s, r in results.items()
                               if r and r[0].seed == seeds[0]}, Path(out))
     return table
 

@@ -9,7 +9,7 @@ import jsonschema
 import pytest
 
 from crowrow_env.cli import main
-from crowrow_env.reproduce import PAPER_TABLE1, TABLE1_SCHEMA
+from crowrow_env.reproduce import PAPER_TABLE1, TABLE1_SCHEMA, _names
 
 
 @pytest.fixture(scope="module")
@@ -87,3 +87,10 @@ def test_short_sweep_writes_plot_and_json(tmp_path: Path) -> None:
     assert sorted({(r["v_d"], r["controller"]) for r in rows}) == sorted(
         (v, c) for v in (1.0, 2.5) for c in ("IBVS", "RIBVS", "UVC"))
     assert all(r["rmse_x_v"]["mean"] > 0 and r["rmse_x_v"]["n"] == 1 for r in rows)
+
+
+def test_column_names_never_collide() -> None:
+    names = _names(("baselines:UVC", "agents.ppo:Policy", "agents.sac:Policy",
+                    "pkg.mod:Outer.Inner"))
+    assert names == {"baselines:UVC": "UVC", "agents.ppo:Policy": "agents.ppo:Policy",
+                     "agents.sac:Policy": "agents.sac:Policy", "pkg.mod:Outer.Inner": "Inner"}
