@@ -10,29 +10,52 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+
+def _at_least(lo: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        value = int(text)
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {value}")
+        return value
+    parse.__name__ = f"integer >= {lo}"
+    return parse
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return value
 
 
 def _common(p: argparse.ArgumentParser, scenario: str, out: str) -> None:
     p.add_argument("--policies", nargs="+", default=None,
                    help="policy specs 'package.module:Name' (default: the three baselines)")
     p.add_argument("--scenario", default=scenario)
-    p.add_argument("--seeds", type=int, default=5, help="number of test seeds")
-    p.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    p.add_argument("--seeds", type=_at_least(1), default=5, help="number of test seeds")
+    p.add_argument("--duration", type=_positive_float, default=None,
+                   help="simulated seconds")
     p.add_argument("--feature-source", default="perception",
                    choices=["geometry", "perception"])
     p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"])
-    p.add_argument("--image-size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"))
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--image-size", type=_at_least(8), nargs=2, default=(640, 480),
+                   metavar=("W", "H"))
+    p.add_argument("--workers", type=_at_least(1), default=2)
     p.add_argument("--out", type=Path, default=Path(out))
     p.add_argument("--no-progress", action="store_true")
 
 
 def main(argv: list[str] | None = None) -> int:
+    from crowrow_env.evaluation import resolve, test_seeds
     from crowrow_env.reproduce import DEFAULT_POLICIES, run_study, table_markdown
+    from crowrow_env.scenario import load_scenario
 
     parser = argparse.ArgumentParser(prog="crowrow", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -43,11 +66,19 @@ def main(argv: list[str] | None = None) -> int:
     _common(ev, "paper", "results/evaluate")
     sw = sub.add_parser("sweep", help="RMSE of e_x against v_d")
     _common(sw, "paper", "results/paper")
-    sw.add_argument("--speeds", type=float, nargs="+",
+    sw.add_argument("--speeds", type=_positive_float, nargs="+",
                     default=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
     sw.set_defaults(feature_source="geometry", seeds=3)  # 6 speeds: keep it minutes
     args = parser.parse_args(argv)
     policies = tuple(args.policies) if args.policies else DEFAULT_POLICIES
+    try:  # fail before any episode runs: unknown specs, scenarios, seed counts
+        for spec in policies:
+            resolve(spec)
+        sc = load_scenario(args.scenario, {"duration": args.duration}
+                           if args.duration is not None else None)
+        test_seeds(sc, args.seeds)
+    except ValueError as exc:
+        parser.error(str(exc))
     kw = dict(policies=policies, scenario=args.scenario, n_seeds=args.seeds,
               duration=args.duration, feature_source=args.feature_source,
               dynamics=args.dynamics, image_size=tuple(args.image_size),

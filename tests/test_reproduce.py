@@ -94,3 +94,24 @@ def test_column_names_never_collide() -> None:
                     "pkg.mod:Outer.Inner"))
     assert names == {"baselines:UVC": "UVC", "agents.ppo:Policy": "agents.ppo:Policy",
                      "agents.sac:Policy": "agents.sac:Policy", "pkg.mod:Outer.Inner": "Inner"}
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--seeds", "0"], "--seeds: must be >= 1"),
+    (["--duration", "-1"], "--duration: must be finite and > 0"),
+    (["--duration", "nan"], "--duration: must be finite and > 0"),
+    (["--image-size", "0", "0"], "--image-size: must be >= 8"),
+    (["--workers", "0"], "--workers: must be >= 1"),
+    (["--scenario", "nope"], "unknown scenario 'nope'"),
+    (["--policies", "nope"], "policy spec must look like"),
+    (["--policies", "baselines:Nope"], "'baselines' has no 'Nope'"),
+    (["--seeds", "100000000"], "only 1000 test seeds"),
+])
+def test_bad_arguments_fail_before_any_episode(args: list[str], message: str, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", *args, "--out", str(out), "--no-progress"])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
