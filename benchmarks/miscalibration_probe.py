@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401  (registers the ids)
 from baselines import IBVS  # noqa: E402
 from baselines.controller import Memory  # noqa: E402
-from crowrow_env.evaluation import evaluate, resolve, run_episode, test_seeds  # noqa: E402
+from crowrow_env.evaluation import resolve, run_episode, test_seeds  # noqa: E402
 
 NAMES = ("f", "alpha_x", "alpha_y", "t_x", "t_z", "psi")
 
@@ -98,21 +98,21 @@ def main() -> None:
               f"{m['steady_rmse_x_v']:.1f} | {m['plants_damaged']:.0f} | "
               f"{'yes' if m['is_success'] else 'no'} |")
     lag = float(env.unwrapped.lag)
+    seeds = test_seeds(env.unwrapped.scenario, args.other_seeds) if args.other_seeds else []
     env.close()
-    if args.other_seeds:
-        seeds = test_seeds(env.unwrapped.scenario, args.other_seeds)
+    if seeds:
         kwargs = {**env_kwargs, "scenario_overrides": {"lag": [lag, lag]}}
         print(f"\n{args.policy}, each seed's drawn camera, λ = {lag:.3f} s\n")
         print("| seed | loop gain, e_x | loop gain, e_θ | MAD ω, 2nd half (rad/s) | "
               "plants damaged |\n|---|---|---|---|---|")
-        probe = gym.make("crowrow_env:CropRow-v0", **kwargs)
-        for r in evaluate(args.policy, seeds=seeds, env_kwargs=kwargs):
-            probe.reset(seed=r.seed)
-            gx, gt = gain_ratio(probe.unwrapped.nominal_camera, probe.unwrapped.camera,
-                                probe.unwrapped.scenario.v_d)
-            print(f"| {r.seed} | ×{gx:.2f} | ×{gt:.2f} | {r.metrics['steady_mad_omega']:.3f} | "
-                  f"{r.metrics['plants_damaged']:.0f} |")
-        probe.close()
+        other = gym.make("crowrow_env:CropRow-v0", **kwargs)
+        for seed in seeds:
+            m = run_episode(other, args.policy, seed).metrics  # resets ``other``
+            u = other.unwrapped
+            gx, gt = gain_ratio(u.nominal_camera, u.camera, u.scenario.v_d)
+            print(f"| {seed} | ×{gx:.2f} | ×{gt:.2f} | {m['steady_mad_omega']:.3f} | "
+                  f"{m['plants_damaged']:.0f} |")
+        other.close()
 
 
 if __name__ == "__main__":

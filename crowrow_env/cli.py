@@ -53,9 +53,7 @@ def _common(p: argparse.ArgumentParser, scenario: str, out: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from crowrow_env.evaluation import resolve, test_seeds
-    from crowrow_env.reproduce import DEFAULT_POLICIES, run_study, table_markdown
-    from crowrow_env.scenario import load_scenario
+    from crowrow_env.reproduce import StudySetupError
 
     parser = argparse.ArgumentParser(prog="crowrow", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -70,15 +68,16 @@ def main(argv: list[str] | None = None) -> int:
                     default=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
     sw.set_defaults(feature_source="geometry", seeds=3)  # 6 speeds: keep it minutes
     args = parser.parse_args(argv)
-    policies = tuple(args.policies) if args.policies else DEFAULT_POLICIES
-    try:  # fail before any episode runs: unknown specs, scenarios, seed counts
-        for spec in policies:
-            resolve(spec)
-        sc = load_scenario(args.scenario, {"duration": args.duration}
-                           if args.duration is not None else None)
-        test_seeds(sc, args.seeds)
-    except ValueError as exc:
+    try:
+        return _command(args)
+    except StudySetupError as exc:  # raised before any episode runs
         parser.error(str(exc))
+
+
+def _command(args: argparse.Namespace) -> int:
+    from crowrow_env.reproduce import DEFAULT_POLICIES, run_study, table_markdown
+
+    policies = tuple(args.policies) if args.policies else DEFAULT_POLICIES
     kw = dict(policies=policies, scenario=args.scenario, n_seeds=args.seeds,
               duration=args.duration, feature_source=args.feature_source,
               dynamics=args.dynamics, image_size=tuple(args.image_size),

@@ -17,13 +17,14 @@ import json
 import multiprocessing as mp
 import time
 import traceback
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from crowrow_env.evaluation import EpisodeResult, aggregate, evaluate, test_seeds
+from crowrow_env.evaluation import EpisodeResult, aggregate, evaluate, resolve, test_seeds
 from crowrow_env.scenario import load_scenario
 
 DEFAULT_POLICIES = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
@@ -89,13 +90,15 @@ TABLE1_SCHEMA: dict[str, Any] = {
 }
 
 
+class StudySetupError(ValueError):
+    """A study that cannot start: an unknown policy spec or scenario, too many seeds."""
+
+
 def _names(specs: tuple[str, ...]) -> dict[str, str]:
     """Column name per spec: its last name (``baselines:RIBVS`` -> ``RIBVS``), or the
     whole spec where two specs share a last name, so that no column overwrites another."""
     short = {spec: spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1] for spec in specs}
-    counts: dict[str, int] = {}
-    for name in short.values():
-        counts[name] = counts.get(name, 0) + 1
+    counts = Counter(short.values())
     return {spec: (name if counts[name] == 1 else spec) for spec, name in short.items()}
 
 
@@ -133,8 +136,13 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         overrides["v_d"] = float(v_d)
     policies = tuple(dict.fromkeys(policies))  # a spec given twice runs once
     names = _names(policies)
-    sc = load_scenario(scenario, overrides or None)
-    seeds = test_seeds(sc, n_seeds)
+    try:  # fail before any episode runs, not once per episode
+        for spec in policies:
+            resolve(spec)
+        sc = load_scenario(scenario, overrides or None)
+        seeds = test_seeds(sc, n_seeds)
+    except ValueError as exc:
+        raise StudySetupError(str(exc)) from exc
     env_kwargs = {"scenario": scenario, "scenario_overrides": overrides or None,
                   "feature_source": feature_source, "dynamics": dynamics,
                   "image_size": image_size}
