@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from baselines.jacobians import Rows, image_jacobians
 from baselines.switching import Mode, clamp_to_mode, next_mode
-from crowrow_env.camera import CameraModel
+from crowrow_env.vision.camera import CameraModel
 
 
 @dataclass

@@ -1,7 +1,7 @@
 """Interaction-matrix rows and the image Jacobians J_v, J_omega (Eqs. 4-8, 10, 11).
 
 Everything here is what a controller *believes*: it is evaluated at the measured
-features with the nominal (possibly miscalibrated) :class:`~crowrow_env.camera.CameraModel`.
+features with the nominal (possibly miscalibrated) :class:`~crowrow_env.vision.camera.CameraModel`.
 
 The rows follow ``shared/MATH.md``. P is re-defined in every frame as a border
 crossing, so it slides along the line; the exact rate of its free coordinate is
@@ -20,7 +20,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.camera import CameraModel
+from crowrow_env.vision.camera import CameraModel
 
 Rows = Literal["exact", "classic"]
 Primitive = Literal["row", "column"]

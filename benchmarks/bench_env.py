@@ -19,7 +19,7 @@ import numpy as np
 import pybullet as p
 
 import crowrow_env  # noqa: F401
-from crowrow_env.world import WHEEL_JOINTS
+from crowrow_env.sim.world import WHEEL_JOINTS
 
 CENTRED = {"start": {"y": 0.0, "theta": 0.0, "jitter_y": 0.0, "jitter_theta": 0.0}}
 

@@ -1,4 +1,4 @@
-"""Per-frame time and accuracy of crowrow_env.perception on synthetic frames.
+"""Per-frame time and accuracy of crowrow_env.vision.perception on synthetic frames.
 
 Run: ``.venv/bin/python benchmarks/bench_perception.py [--n 200]`` (one core,
 cv2.setNumThreads(1)). "search" is a first frame (Hough seeding), "track" a frame with
@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from crowrow_env.camera import CameraModel  # noqa: E402
-from crowrow_env.perception import RowDetector  # noqa: E402
+from crowrow_env.vision.camera import CameraModel  # noqa: E402
+from crowrow_env.vision.perception import RowDetector  # noqa: E402
 from tests.synthetic import random_pose, render_synthetic  # noqa: E402
 
 

@@ -31,11 +31,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-import crowrow_env.render as new_render  # noqa: E402
+import crowrow_env.vision.render as new_render  # noqa: E402
 from crowrow_env import perception as new_perception  # noqa: E402
-from crowrow_env.camera import CameraModel  # noqa: E402
-from crowrow_env.field import generate_field  # noqa: E402
 from crowrow_env.scenario import load_scenario  # noqa: E402
+from crowrow_env.sim.field import generate_field  # noqa: E402
+from crowrow_env.vision.camera import CameraModel  # noqa: E402
 
 MINE = ("render", "perception", "segmentation")
 

@@ -26,7 +26,7 @@ import pybullet as p
 import crowrow_env  # noqa: F401
 from crowrow_env import env as env_mod
 from crowrow_env import world as world_mod
-from crowrow_env.world import WHEEL_JOINTS
+from crowrow_env.sim.world import WHEEL_JOINTS
 
 CENTRED = {"start": {"y": 0.0, "theta": 0.0, "jitter_y": 0.0, "jitter_theta": 0.0}}
 

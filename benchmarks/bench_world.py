@@ -24,11 +24,11 @@ import time
 import numpy as np
 import pybullet as p
 
-from crowrow_env.camera import CameraModel
-from crowrow_env.field import FieldConfig, generate_field
-from crowrow_env.render import Renderer
-from crowrow_env.robot import RobotSpec
-from crowrow_env.world import World
+from crowrow_env.sim.field import FieldConfig, generate_field
+from crowrow_env.sim.robot import RobotSpec
+from crowrow_env.sim.world import World
+from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.render import Renderer
 
 LEGACY = {"rear_pivot": False, "tyre_stiffness": 0.0, "tyre_damping": 0.0,
           "castor_stiffness": 0.0, "castor_damping": 0.0}

@@ -12,10 +12,10 @@ import argparse
 import numpy as np
 
 from baselines import IBVS, RIBVS, UVC
-from crowrow_env.camera import CameraModel
-from crowrow_env.evaluation import mean_ci95
-from crowrow_env.harness import HarnessConfig, run_closed_loop
-from crowrow_env.metrics import episode_metrics
+from crowrow_env.study.evaluation import mean_ci95
+from crowrow_env.study.harness import HarnessConfig, run_closed_loop
+from crowrow_env.study.metrics import episode_metrics
+from crowrow_env.vision.camera import CameraModel
 
 KEYS = ("rmse_x_v", "rmse_y_v", "rmse_theta_v", "mad_omega", "mad_omega_wheels",
         "rms_cross_track")

@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401  (registers the ids)
 from baselines import IBVS  # noqa: E402
 from baselines.controller import Memory  # noqa: E402
-from crowrow_env.evaluation import resolve, run_episode, test_seeds  # noqa: E402
+from crowrow_env.study.evaluation import resolve, run_episode, test_seeds  # noqa: E402
 
 NAMES = ("f", "alpha_x", "alpha_y", "t_x", "t_z", "psi")
 

@@ -26,8 +26,8 @@ from typing import Any
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from crowrow_env.evaluation import aggregate, evaluate, test_seeds  # noqa: E402
 from crowrow_env.scenario import load_scenario  # noqa: E402
+from crowrow_env.study.evaluation import aggregate, evaluate, test_seeds  # noqa: E402
 
 CONTROLLERS = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
 METRICS = (("rmse_x_v", "RMSE x_v (px)"), ("rmse_theta_v", "RMSE θ_v (rad)"),

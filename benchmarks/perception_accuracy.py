@@ -30,9 +30,9 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401
-from crowrow_env.camera import LineFeatures  # noqa: E402
-from crowrow_env.evaluation import make_policy  # noqa: E402
-from crowrow_env.perception import RowDetector  # noqa: E402
+from crowrow_env.study.evaluation import make_policy  # noqa: E402
+from crowrow_env.vision.camera import LineFeatures  # noqa: E402
+from crowrow_env.vision.perception import RowDetector  # noqa: E402
 
 BORDERS = ("bottom", "left", "right")
 

@@ -58,7 +58,7 @@ def robot_spec(track: float, robot: str, overrides: dict[str, Any]) -> Any:
     fields = {**ROBOTS[robot], **overrides}
     if not fields:
         return None
-    from crowrow_env.robot import RobotSpec
+    from crowrow_env.sim.robot import RobotSpec
 
     return RobotSpec(track=track, **fields)
 
@@ -99,8 +99,8 @@ class ContactProbe(gym.Wrapper):
 def run_one(job: tuple[str, str, int, str, dict[str, Any]]) -> dict[str, Any]:
     """One episode: (terrain, controller, test seed index, robot ablation, spec
     overrides) -> its figures."""
-    from crowrow_env.evaluation import run_episode
     from crowrow_env.scenario import load_scenario
+    from crowrow_env.study.evaluation import run_episode
 
     terrain, ctrl, seed, robot, overrides = job
     spacing = load_scenario("paper").field.row_spacing

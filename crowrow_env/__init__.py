@@ -4,8 +4,8 @@ Importing the package registers the Gymnasium ids (see :mod:`crowrow_env.registr
 so ``gymnasium.make("crowrow_env:CropRow-v0")`` works in a fresh (spawned) process.
 """
 
-from crowrow_env.camera import CameraModel, LineFeatures
 from crowrow_env.registration import ENV_IDS, register_envs
+from crowrow_env.vision.camera import CameraModel, LineFeatures
 
 register_envs()
 

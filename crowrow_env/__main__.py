@@ -2,6 +2,6 @@
 
 import sys
 
-from crowrow_env.cli import main
+from crowrow_env.study.cli import main
 
 sys.exit(main())

@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.camera import CameraModel
-from crowrow_env.damage import DamageCounter
-from crowrow_env.field import Field
-from crowrow_env.kinematics import FirstOrderLag, KinematicRobot
-from crowrow_env.robot import RobotSpec
+from crowrow_env.sim.damage import DamageCounter
+from crowrow_env.sim.field import Field
+from crowrow_env.sim.kinematics import FirstOrderLag, KinematicRobot
+from crowrow_env.sim.robot import RobotSpec
+from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 
 
 class PyBulletDynamics:
@@ -37,7 +37,7 @@ class PyBulletDynamics:
                  lag: float, tilt_limit: float = math.radians(45),
                  terrain_corridor: float | None = None) -> None:
         # PyBullet is loaded only when used
-        from crowrow_env.world import World, camera_pose_from_base
+        from crowrow_env.sim.world import World
 
         self._camera_pose_from_base = camera_pose_from_base
         self.world = World(field, spec, physics_hz=physics_hz,
@@ -57,7 +57,7 @@ class PyBulletDynamics:
         v = 0.5 * self.spec.wheel_radius * (wheel_speeds[0] + wheel_speeds[1])
         import pybullet as p
 
-        from crowrow_env.world import WHEEL_JOINTS
+        from crowrow_env.sim.world import WHEEL_JOINTS
 
         p.resetBaseVelocity(self.world.robot_id, [v * math.cos(th), v * math.sin(th), 0.0],
                             [0.0, 0.0, 0.0], physicsClientId=self.world.client_id)

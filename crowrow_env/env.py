@@ -12,7 +12,7 @@ Arguments (all keyword; ``scenario`` fills the rest):
   (both, keys ``"features"`` and ``"rgb"``).
 * ``feature_source``: ``"geometry"`` (the exact projection of the true row line by the
   true camera at its actual 3-D pose, plus the scenario's noise) or ``"perception"``
-  (:class:`~crowrow_env.perception.RowDetector` on the rendered image).
+  (:class:`~crowrow_env.vision.perception.RowDetector` on the rendered image).
 * ``action_type``: ``"omega"`` ([omega] rad/s, v = v_d), ``"unicycle"`` ([v, omega]) or
   ``"wheels"`` ([omega_L, omega_R] rad/s). Actions outside the Box are clipped to it
   (``info["action_clipped"]`` says so); a NaN or infinite action raises ValueError.
@@ -25,7 +25,7 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``reward_weights``: a :class:`~crowrow_env.rewards.RewardWeights`.
 * ``render_mode``: ``"rgb_array"`` or None.
 * ``render_scale``: the camera frame is composed at this fraction of ``image_size`` and
-  upscaled (None: :func:`~crowrow_env.render.default_render_scale`: 0.5 above 400 px
+  upscaled (None: :func:`~crowrow_env.vision.render.default_render_scale`: 0.5 above 400 px
   wide, so 640x480 is composed at 320x240; 0.75 from 101 to 400 px, so 160x120 at
   120x90; 1.0 below; pass 1.0 for full-resolution plant rasterisation).
 * ``render_backend``: ``"tiny"`` (PyBullet's TinyRenderer, the default) or ``"egl"``
@@ -59,15 +59,14 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from crowrow_env.camera import INVALID, CameraModel, LineFeatures
 from crowrow_env.dynamics import KinematicDynamics, PyBulletDynamics
-from crowrow_env.field import Field, generate_field
-from crowrow_env.harness import wrap_angle
-from crowrow_env.kinematics import unicycle_to_wheels, wheels_to_unicycle
 from crowrow_env.rewards import RewardWeights, reward_terms
-from crowrow_env.robot import RobotSpec
 from crowrow_env.scenario import Scenario, load_scenario
-from crowrow_env.sensing import SampleAndHold, noisy_features
+from crowrow_env.sim.field import Field, generate_field
+from crowrow_env.sim.kinematics import unicycle_to_wheels, wheels_to_unicycle, wrap_angle
+from crowrow_env.sim.robot import RobotSpec
+from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.vision.sensing import SampleAndHold, noisy_features
 
 OBS_TYPES = ("features", "rgb", "dict")
 FEATURE_SOURCES = ("geometry", "perception")
@@ -125,7 +124,7 @@ class CropRowEnv(gym.Env):
         if render_scale is not None and not (0.0 < float(render_scale) <= 1.0):
             raise ValueError(f"render_scale must lie in (0, 1] or be None, got {render_scale!r}")
         self.render_scale = render_scale
-        from crowrow_env.render import BACKENDS
+        from crowrow_env.vision.render import BACKENDS
 
         self.render_backend = _choice("render_backend", render_backend, BACKENDS)
         self.spec_robot = robot or RobotSpec(track=self.scenario.field.row_spacing)
@@ -236,7 +235,7 @@ class CropRowEnv(gym.Env):
         return self._obs(), info
 
     def _make_renderer(self, rng: np.random.Generator) -> None:
-        from crowrow_env.render import Appearance, Renderer
+        from crowrow_env.vision.render import Appearance, Renderer
 
         app = Appearance()
         ar = self.scenario.appearance
@@ -255,7 +254,7 @@ class CropRowEnv(gym.Env):
                                   backend=self.render_backend)
 
     def _make_detector(self) -> None:
-        from crowrow_env.perception import RowDetector
+        from crowrow_env.vision.perception import RowDetector
 
         W, H = self.image_size
         self._detector = RowDetector(camera=self.nominal_camera.with_resolution(W, H),
@@ -416,8 +415,8 @@ class CropRowEnv(gym.Env):
             return None
         import cv2
 
-        from crowrow_env.perception import draw_overlay
-        from crowrow_env.render import top_down
+        from crowrow_env.vision.perception import draw_overlay
+        from crowrow_env.vision.render import top_down
 
         W, H = self.image_size
         img = self._image if self._needs_image else self._renderer.render(

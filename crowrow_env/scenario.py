@@ -21,7 +21,7 @@ from typing import Any
 
 import yaml
 
-from crowrow_env.field import FieldConfig
+from crowrow_env.sim.field import FieldConfig
 
 #: Where the named scenarios live (the repository's ``configs/scenarios``).
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "configs" / "scenarios"

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from crowrow_env.camera import CameraModel
+from crowrow_env.vision.camera import CameraModel
 
 _CANDIDATES = (
     Path(__file__).resolve().parents[1] / "shared" / "vectors" / "line_features.json",

@@ -3,10 +3,10 @@
 The followed row is the world line y = 0 (direction +x); neighbouring rows lie at
 y = k * spacing. Plants are clusters of spheres standing on the ground (so their image
 lies above their ground base, as with real plants), drawn as the filled convex hull of
-the projected sphere points, with :class:`crowrow_env.camera.CameraModel`. The ground
+the projected sphere points, with :class:`crowrow_env.vision.camera.CameraModel`. The ground
 truth is ``CameraModel.line_features`` of the row centre-line on the ground.
 
-Pixel convention (shared with :mod:`crowrow_env.perception`): pixel column ``i`` covers
+Pixel convention (shared with :mod:`crowrow_env.vision.perception`): pixel column ``i`` covers
 F_v ``u`` in ``[i - W/2, i + 1 - W/2]``, i.e. its centre is at ``u = i + 0.5 - W/2``.
 """
 
@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.camera import CameraModel, LineFeatures
+from crowrow_env.vision.camera import CameraModel, LineFeatures
 
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
 

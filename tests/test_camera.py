@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from crowrow_env.camera import CameraModel
+from crowrow_env.vision.camera import CameraModel
 
 NOMINAL = CameraModel()
 
@@ -238,7 +238,7 @@ def test_T_cr_is_the_camera_twist():
     pr = cam.R_cr.T @ p_c + cam.t_cr
     pw = np.array([pose[0] + c * pr[0] - s * pr[1], pose[1] + s * pr[0] + c * pr[1], pr[2]])
     h = 1e-6
-    from crowrow_env.kinematics import integrate_unicycle
+    from crowrow_env.sim.kinematics import integrate_unicycle
 
     for k, (v, w) in enumerate([(1.0, 0.0), (0.0, 1.0)]):
         plus = cam.world_to_camera(pw[None], integrate_unicycle(*pose, v, w, h))[0]

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from baselines import IBVS, RIBVS, UVC
-from crowrow_env.camera import CameraModel
-from crowrow_env.harness import HarnessConfig, run_closed_loop
+from crowrow_env.study.harness import HarnessConfig, run_closed_loop
+from crowrow_env.vision.camera import CameraModel
 
 TRUE_CAM = CameraModel()
 W, H = TRUE_CAM.W, TRUE_CAM.H

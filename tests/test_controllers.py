@@ -9,7 +9,7 @@ import pytest
 
 from baselines import IBVS, RIBVS, UVC
 from baselines.switching import clamp_to_mode, measured_border, next_mode
-from crowrow_env.camera import CameraModel
+from crowrow_env.vision.camera import CameraModel
 
 CAM = CameraModel()
 W, H = CAM.W, CAM.H

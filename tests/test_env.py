@@ -14,8 +14,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import crowrow_env
-from crowrow_env.evaluation import make_policy, resolve, run_episode
 from crowrow_env.scenario import ScenarioError, available_scenarios, load_scenario
+from crowrow_env.study.evaluation import make_policy, resolve, run_episode
+from crowrow_env.vision.camera import camera_pose_from_base
 
 SHORT = {"duration": 2.0}
 
@@ -249,14 +250,15 @@ def test_record_video_writes_an_mp4(tmp_path) -> None:  # noqa: ANN001
 
 
 def test_world_plain_float_reads_match_pybullet_and_numpy() -> None:
-    # World.planar_state / camera_pose_world use plain floats on the hot path; check them
+    # World.planar_state / camera_pose_from_base use plain floats on the hot path; check them
     # against PyBullet's Euler angles and the numpy form of the mount transform
     env = gym.make("crowrow_env:CropRow-v0", scenario="rough").unwrapped
     env.reset(seed=3)
     for _ in range(150):
         env.step(np.array([0.4], np.float32))
     world = env._dyn.world
-    centre, R_cw = world.camera_pose_world(env.camera)
+    centre, R_cw = map(np.array, camera_pose_from_base(*world.base_position_orientation(),
+                                                       env.camera))
     pos, R_wb = world.base_pose_3d()
     np.testing.assert_allclose(centre, pos + R_wb @ env.camera.t_cr, atol=1e-12)
     np.testing.assert_allclose(R_cw, env.camera.R_cr @ R_wb.T, atol=1e-12)
@@ -282,8 +284,8 @@ def test_pybullet_dynamics_damage_on_its_own_read_matches_the_world() -> None:
     # PyBulletDynamics runs the damage sweep on the pose it reads once per control step;
     # the same commands through World.step's own periodic check must damage the same plants
     from crowrow_env.dynamics import PyBulletDynamics
-    from crowrow_env.field import FieldConfig, generate_field
-    from crowrow_env.robot import RobotSpec
+    from crowrow_env.sim.field import FieldConfig, generate_field
+    from crowrow_env.sim.robot import RobotSpec
 
     field = generate_field(FieldConfig(row_length=20.0), np.random.default_rng(4))
     a, b = (PyBulletDynamics(field, RobotSpec(), 200, 100, lag=0.0) for _ in range(2))

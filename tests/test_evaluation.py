@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crowrow_env.evaluation import EpisodeResult, aggregate, mean_ci95
+from crowrow_env.study.evaluation import EpisodeResult, aggregate, mean_ci95
 
 
 def test_mean_ci95_hand_values():

@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from crowrow_env.camera import CameraModel
-from crowrow_env.field import FieldConfig, generate_field
+from crowrow_env.sim.field import FieldConfig, generate_field
+from crowrow_env.vision.camera import CameraModel
 
 
 def test_seeded_determinism():

@@ -15,8 +15,8 @@ from baselines.jacobians import (
     normalized_angle,
     point_rows,
 )
-from crowrow_env.camera import CameraModel
-from crowrow_env.kinematics import integrate_unicycle
+from crowrow_env.sim.kinematics import integrate_unicycle
+from crowrow_env.vision.camera import CameraModel
 from tests.conftest import sample_line
 
 NOMINAL = CameraModel()

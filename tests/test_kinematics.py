@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crowrow_env.kinematics import (
+from crowrow_env.sim.kinematics import (
     FirstOrderLag,
     KinematicRobot,
     integrate_unicycle,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crowrow_env.metrics import (
+from crowrow_env.study.metrics import (
     episode_metrics,
     image_errors,
     mad,

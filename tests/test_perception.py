@@ -1,4 +1,4 @@
-"""Tests of crowrow_env.perception on synthetic frames (tests/synthetic.py) and, when the
+"""Tests of crowrow_env.vision.perception on synthetic frames (tests/synthetic.py) and, when the
 PyBullet renderer is available, on rendered frames."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crowrow_env.camera import CameraModel
-from crowrow_env.perception import RowDetector, draw_overlay, features_from_image_line
-from crowrow_env.segmentation import Segmenter
+from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.perception import RowDetector, draw_overlay, features_from_image_line
+from crowrow_env.vision.segmentation import Segmenter
 from tests.synthetic import FieldSpec, random_pose, random_spec, render_synthetic
 
 #: Effective plant height of the synthetic sphere plants (measured best, see bench).
@@ -175,8 +175,8 @@ def test_draw_overlay() -> None:
 
 
 def test_rendered_frames() -> None:
-    render = pytest.importorskip("crowrow_env.render")
-    field_mod = pytest.importorskip("crowrow_env.field")
+    render = pytest.importorskip("crowrow_env.vision.render")
+    field_mod = pytest.importorskip("crowrow_env.sim.field")
     cam = CameraModel().with_resolution(160, 120)
     rng = np.random.default_rng(0)
     fld = field_mod.generate_field(field_mod.FieldConfig(weed_density=0.3), rng)
@@ -202,8 +202,8 @@ def test_rendered_frames_640_default_scale() -> None:
     one fresh detector per frame (Hough search), weeds present. Measured on this seed:
     all 20 valid, median |x_v err| 3.32 px, max 7.57 px, median |theta_v err| 0.0084 rad
     (seeds 1, 2: medians 2.9 / 4.4 px); bounds ~1.35x the measured values."""
-    from crowrow_env.field import FieldConfig, generate_field
-    from crowrow_env.render import Renderer
+    from crowrow_env.sim.field import FieldConfig, generate_field
+    from crowrow_env.vision.render import Renderer
 
     cam = CameraModel()
     rng = np.random.default_rng(0)
@@ -231,8 +231,8 @@ def test_rendered_frames_640_default_scale() -> None:
 def test_rendered_frame_without_plants_is_invalid(size: tuple[int, int]) -> None:
     """A rendered view of bare soil (the row starts 20 m ahead) gives valid = 0, from a
     search and from a seeded track."""
-    from crowrow_env.field import FieldConfig, generate_field
-    from crowrow_env.render import Renderer
+    from crowrow_env.sim.field import FieldConfig, generate_field
+    from crowrow_env.vision.render import Renderer
 
     cam = CameraModel().with_resolution(*size)
     fld = generate_field(FieldConfig(n_rows=3, row_length=30.0), np.random.default_rng(0))

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import crowrow_env  # noqa: F401
-from crowrow_env.evaluation import make_policy
+from crowrow_env.study.evaluation import make_policy
 
 DURATION = 18.0
 TAIL_S = 8.0

@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from crowrow_env.camera import CameraModel
-from crowrow_env.field import FieldConfig, generate_field
-from crowrow_env.render import Appearance, Renderer, default_render_scale, top_down
+from crowrow_env.sim.field import FieldConfig, generate_field
+from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.render import Appearance, Renderer, default_render_scale, top_down
 
 
 @pytest.fixture(scope="module")
@@ -143,9 +143,9 @@ def test_unknown_backend_is_refused(bare_field):
 _EGL_SCRIPT = """
 import ctypes.util, sys
 import numpy as np
-from crowrow_env.camera import CameraModel
-from crowrow_env.field import FieldConfig, generate_field
-from crowrow_env.render import Renderer
+from crowrow_env.vision.camera import CameraModel
+from crowrow_env.sim.field import FieldConfig, generate_field
+from crowrow_env.vision.render import Renderer
 f = generate_field(FieldConfig(row_length=20.0), np.random.default_rng(0))
 cam = CameraModel().with_resolution(160, 120)
 if ctypes.util.find_library("EGL") is None:

@@ -8,8 +8,8 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from crowrow_env.cli import main
-from crowrow_env.reproduce import PAPER_TABLE1, TABLE1_SCHEMA, _names
+from crowrow_env.study.cli import main
+from crowrow_env.study.reproduce import PAPER_TABLE1, TABLE1_SCHEMA, _names
 
 
 @pytest.fixture(scope="module")

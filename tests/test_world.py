@@ -8,10 +8,10 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from crowrow_env.camera import CameraModel
-from crowrow_env.field import FieldConfig, Plants, generate_field
-from crowrow_env.robot import RobotSpec, urdf_string
-from crowrow_env.world import World
+from crowrow_env.sim.field import FieldConfig, Plants, generate_field
+from crowrow_env.sim.robot import RobotSpec, urdf_string
+from crowrow_env.sim.world import World
+from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 
 SPEC = RobotSpec()
 
@@ -107,10 +107,10 @@ def test_tipped_over():
 
 def test_camera_pose_level():
     cam = CameraModel()
-    w = World(_field_with([[50.0, 5.0]]), camera=cam)
+    w = World(_field_with([[50.0, 5.0]]))
     pose = (1.0, -0.5, 0.7)
     w.reset(pose)
-    centre, R_cw = w.camera_pose_world()
+    centre, R_cw = map(np.array, camera_pose_from_base(*w.base_position_orientation(), cam))
     c, s = math.cos(pose[2]), math.sin(pose[2])
     R_wr = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
     want_c = np.array([pose[0], pose[1], 0.0]) + R_wr @ cam.t_cr
@@ -192,7 +192,7 @@ def test_validation_and_asset():
         World(f, physics_hz=100)
     with pytest.raises(ValueError, match="RobotSpec.track"):
         RobotSpec(track=1.2)
-    from crowrow_env.robot import ASSETS
+    from crowrow_env.sim.robot import ASSETS
 
     assert (ASSETS / "soybot.urdf").read_text() == urdf_string(RobotSpec())
 

@@ -53,7 +53,7 @@ def _common(p: argparse.ArgumentParser, scenario: str, out: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from crowrow_env.reproduce import StudySetupError
+    from crowrow_env.study.reproduce import StudySetupError
 
     parser = argparse.ArgumentParser(prog="crowrow", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from crowrow_env.reproduce import DEFAULT_POLICIES, run_study, table_markdown
+    from crowrow_env.study.reproduce import DEFAULT_POLICIES, run_study, table_markdown
 
     policies = tuple(args.policies) if args.policies else DEFAULT_POLICIES
     kw = dict(policies=policies, scenario=args.scenario, n_seeds=args.seeds,
@@ -92,7 +92,7 @@ def _command(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 1
         return 0
-    from crowrow_env.figures import speed_sweep
+    from crowrow_env.study.figures import speed_sweep
 
     rows: dict[str, tuple[list[float], list[float]]] = {}
     success: dict[str, list[float]] = {}

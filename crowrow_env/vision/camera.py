@@ -358,3 +358,23 @@ class CameraModel:
     def depth_inverse(self, Y: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
         """1/Z of the ground point seen at normalized image ordinate Y (MATH.md)."""
         return (np.sin(self.psi) + Y * np.cos(self.psi)) / self.t_z
+
+def camera_pose_from_base(
+    pos: tuple[float, float, float], q: tuple[float, float, float, float],
+    cam: CameraModel,
+) -> tuple[list[float], list[list[float]]]:
+    """(centre [3], R_cw [3][3]) of ``cam`` on a base at ``pos`` with orientation ``q``
+    (x, y, z, w), the camera at ``t_cr = (t_x, 0, t_z)`` in the base frame, as plain
+    float lists (~3x faster than numpy at this size: the env runs it at every frame;
+    :meth:`CameraModel.line_features_3d` takes them as they are)."""
+    qx, qy, qz, qw = q
+    # R_wb (world from base), row-major, of the unit quaternion
+    a, b, c = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+    d, e, f = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+    g, h, i = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+    tx, tz = cam.t_x, cam.t_z
+    centre = [pos[0] + a * tx + c * tz, pos[1] + d * tx + f * tz, pos[2] + g * tx + i * tz]
+    # R_cw = R_cr R_wb^T: entry (k, m) is row k of R_cr dotted with row m of R_wb
+    R_cw = [[k0 * a + k1 * b + k2 * c, k0 * d + k1 * e + k2 * f, k0 * g + k1 * h + k2 * i]
+            for k0, k1, k2 in cam.R_cr_rows]
+    return centre, R_cw

@@ -33,7 +33,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowrow_env.terrain import Terrain, generate_terrain
+from crowrow_env.sim.terrain import Terrain, generate_terrain
 
 Shape = Literal["straight", "arc", "sinusoid"]
 

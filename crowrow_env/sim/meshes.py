@@ -1,5 +1,5 @@
 """Geometry and textures the renderer draws: the low-poly bush meshes (levels of detail)
-and the tiling soil texture (split out of :mod:`crowrow_env.render`)."""
+and the tiling soil texture (split out of :mod:`crowrow_env.vision.render`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.field import Plants
+from crowrow_env.sim.field import Plants
 
 
 def soil_texture(app: Any, size: int = 512) -> NDArray[np.uint8]:

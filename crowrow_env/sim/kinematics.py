@@ -114,3 +114,8 @@ class KinematicRobot:
         v, w = wheels_to_unicycle(wl, wr, self.wheel_radius, self.track)
         self.xyth = integrate_unicycle(*self.xyth, v, w, self.dt)
         return v, w
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped into (-pi, pi]."""
+    w = math.atan2(math.sin(a), math.cos(a))
+    return w + 2 * math.pi if w <= -math.pi else w

@@ -19,7 +19,7 @@ from bisect import bisect_left, bisect_right
 
 import numpy as np
 
-from crowrow_env.field import Field
+from crowrow_env.sim.field import Field
 
 
 class DamageCounter:

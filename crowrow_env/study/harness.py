@@ -16,10 +16,10 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.camera import CameraModel
-from crowrow_env.kinematics import KinematicRobot, unicycle_to_wheels
-from crowrow_env.sensing import SampleAndHold, noisy_features
-from crowrow_env.trace import TraceRecorder
+from crowrow_env.sim.kinematics import KinematicRobot, unicycle_to_wheels, wrap_angle
+from crowrow_env.study.trace import TraceRecorder
+from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.sensing import SampleAndHold, noisy_features
 
 
 class PolicyPredictor(Protocol):
@@ -48,10 +48,6 @@ class HarnessConfig:
     wheel_speed_max: float = 20.0
 
 
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped into (-pi, pi]."""
-    w = math.atan2(math.sin(a), math.cos(a))
-    return w + 2 * math.pi if w <= -math.pi else w
 
 
 def run_closed_loop(
@@ -65,7 +61,7 @@ def run_closed_loop(
     """Run ``policy`` on a straight row seen by the TRUE ``camera``; returns the trace.
 
     The policy's action is ``[omega]``; v = v_d. The trace has the env's ``info`` keys
-    plus t, x, y, theta, omega_L, omega_R (see :mod:`crowrow_env.trace`).
+    plus t, x, y, theta, omega_L, omega_R (see :mod:`crowrow_env.study.trace`).
     """
     cam = camera if camera is not None else CameraModel()
     cfg = config if config is not None else HarnessConfig()

@@ -1,5 +1,5 @@
 """Per-step records of an episode, collected from the env's ``info`` (or the harness's)
-into arrays that :mod:`crowrow_env.metrics` and the figures read."""
+into arrays that :mod:`crowrow_env.study.metrics` and the figures read."""
 
 from __future__ import annotations
 

@@ -24,8 +24,8 @@ from typing import Any
 
 from tqdm import tqdm
 
-from crowrow_env.evaluation import EpisodeResult, aggregate, evaluate, resolve, test_seeds
 from crowrow_env.scenario import load_scenario
+from crowrow_env.study.evaluation import EpisodeResult, aggregate, evaluate, resolve, test_seeds
 
 DEFAULT_POLICIES = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
 
@@ -47,7 +47,8 @@ TASK_ROWS = (("rms_cross_track", "RMS cross-track", "m"),
              ("plants_damaged", "plants damaged", "count"),
              ("detection_rate", "valid features", "fraction"),
              ("is_success", "success", "fraction"))
-#: The reaching transient and the steady following (:func:`~crowrow_env.metrics.phase_metrics`).
+#: The reaching transient and the steady following
+#: (:func:`~crowrow_env.study.metrics.phase_metrics`).
 PHASE_ROWS = (("reach_time", "reach time (first row primitive)", "s"),
               ("steady_rmse_x_v", "RMSE x_v, second half", "px"),
               ("steady_rmse_theta_v", "RMSE θ_v, second half", "rad"),
@@ -241,7 +242,7 @@ def table_markdown(table: dict[str, Any]) -> str:
 
 def write_outputs(table: dict[str, Any], traces: dict[str, dict[str, Any]], out: Path) -> None:
     """Write table1.md, table1.json and fig6-8.png under ``out``."""
-    from crowrow_env.figures import fig6, fig7, fig8
+    from crowrow_env.study.figures import fig6, fig7, fig8
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "table1.json").write_text(json.dumps(table, indent=2), encoding="utf-8")

@@ -1,5 +1,5 @@
 """A top-down (bird's-eye) view of a field and a trajectory, drawn with OpenCV (split out
-of :mod:`crowrow_env.render`, which re-exports :func:`top_down`)."""
+of :mod:`crowrow_env.vision.render`, which re-exports :func:`top_down`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowrow_env.field import Field
+from crowrow_env.sim.field import Field
 
 
 def top_down(

@@ -19,10 +19,10 @@ The frame is composed at ``render_scale`` x the camera's resolution (default 0.5
 images wider than 400 px, so 640x480 is composed at 320x240, and 0.75 from 101 to 400
 px, so 160x120 is composed at 120x90: TinyRenderer costs ~200 ns per plant pixel, and
 ~25 ns per pixel even for an empty scene) and upscaled once. Meshes and the soil
-texture are built by :mod:`crowrow_env.meshes`; :func:`top_down` lives in
-:mod:`crowrow_env.topdown` and is re-exported here.
+texture are built by :mod:`crowrow_env.sim.meshes`; :func:`top_down` lives in
+:mod:`crowrow_env.vision.topdown` and is re-exported here.
 
-The view and projection matrices are built from :class:`~crowrow_env.camera.CameraModel`
+The view and projection matrices are built from :class:`~crowrow_env.vision.camera.CameraModel`
 so that a 3-D point lands where ``CameraModel.project`` puts it (non-square pixels and
 the principal point included). ``rasterize_ground=True`` instead adds the ground as
 textured mesh tiles, for the cost comparison in ``benchmarks/bench_world.py``.
@@ -44,11 +44,11 @@ import numpy as np
 import pybullet as p
 from numpy.typing import ArrayLike, NDArray
 
-from crowrow_env.bullet import BulletClient
-from crowrow_env.camera import CameraModel
-from crowrow_env.field import Field, Plants
-from crowrow_env.meshes import BUSHES, plant_mesh, soil_texture
-from crowrow_env.topdown import top_down
+from crowrow_env.sim.bullet import BulletClient
+from crowrow_env.sim.field import Field, Plants
+from crowrow_env.sim.meshes import BUSHES, plant_mesh, soil_texture
+from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.topdown import top_down
 
 __all__ = ["BACKENDS", "BUSHES", "Appearance", "Renderer", "default_render_scale", "soil_texture",
            "top_down"]

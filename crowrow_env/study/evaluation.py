@@ -25,8 +25,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.metrics import episode_metrics
-from crowrow_env.trace import TraceRecorder
+from crowrow_env.study.metrics import episode_metrics
+from crowrow_env.study.trace import TraceRecorder
 
 #: Two-sided 95% Student-t quantiles for 1..30 degrees of freedom.
 _T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,

@@ -1,5 +1,5 @@
-"""One private PyBullet DIRECT client per owner: the physics :class:`~crowrow_env.world.World`
-and each :class:`~crowrow_env.render.Renderer` connect their own, so several coexist."""
+"""One private PyBullet DIRECT client per owner: the physics :class:`~crowrow_env.sim.world.World`
+and each :class:`~crowrow_env.vision.render.Renderer` connect their own, so several coexist."""
 
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from crowrow_env.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
 
 
 def noisy_features(

@@ -1,7 +1,7 @@
 """Figures 6, 7 and 8 of the paper, and the speed sweep, with matplotlib (Agg).
 
 Each takes ``{controller name: trace}`` (one seed) with the trace arrays of
-:mod:`crowrow_env.trace`, and writes a PNG.
+:mod:`crowrow_env.study.trace`, and writes a PNG.
 """
 
 from __future__ import annotations

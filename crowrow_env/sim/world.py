@@ -3,11 +3,11 @@
 Each :class:`World` owns its own ``p.connect(p.DIRECT)`` client (several may coexist;
 every call passes ``physicsClientId``). The physics client holds only the terrain and the
 robot: plants are visual-only and live in the renderer's client
-(:mod:`crowrow_env.render`); crop damage is counted geometrically.
+(:mod:`crowrow_env.vision.render`); crop damage is counted geometrically.
 
 Physics rate: 200 Hz by default, an integer multiple of the 100 Hz control rate.
 
-Robot (:mod:`crowrow_env.robot`): the castors ride on a rocking rear axle (a passive
+Robot (:mod:`crowrow_env.sim.robot`): the castors ride on a rocking rear axle (a passive
 revolute joint about the robot's x axis, :attr:`World.pivot_joint`) and every wheel
 contact is a compliant spring-damper, so all four wheels stay loaded on rough ground
 (:meth:`World.wheel_loads`). The terrain heightfield uses Bullet's internal-edge
@@ -15,7 +15,7 @@ correction, and only penetrating points of the compliant contacts are solved
 (``contactProcessingThreshold`` 0), which keeps the solver to the real contacts.
 
 Crop damage: every ``damage_every`` physics steps the wheel contacts are swept by
-:class:`~crowrow_env.damage.DamageCounter` (the rule both dynamics share).
+:class:`~crowrow_env.sim.damage.DamageCounter` (the rule both dynamics share).
 """
 
 from __future__ import annotations
@@ -27,11 +27,10 @@ import numpy as np
 import pybullet as p
 from numpy.typing import NDArray
 
-from crowrow_env.bullet import BulletClient
-from crowrow_env.camera import CameraModel
-from crowrow_env.damage import DamageCounter
-from crowrow_env.field import Field
-from crowrow_env.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path
+from crowrow_env.sim.bullet import BulletClient
+from crowrow_env.sim.damage import DamageCounter
+from crowrow_env.sim.field import Field
+from crowrow_env.sim.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path
 
 WHEEL_JOINTS = (LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL)
 #: Heightfield flags: internal-edge contact correction (no spurious sideways normals where
@@ -53,25 +52,6 @@ def _tilted(q: tuple[float, float, float, float], limit: float) -> bool:
     return abs(roll) > limit or abs(pitch) > limit
 
 
-def camera_pose_from_base(
-    pos: tuple[float, float, float], q: tuple[float, float, float, float],
-    cam: CameraModel,
-) -> tuple[list[float], list[list[float]]]:
-    """(centre [3], R_cw [3][3]) of ``cam`` on a base at ``pos`` with orientation ``q``
-    (x, y, z, w), the camera at ``t_cr = (t_x, 0, t_z)`` in the base frame, as plain
-    float lists (~3x faster than numpy at this size: the env runs it at every frame;
-    :meth:`CameraModel.line_features_3d` takes them as they are)."""
-    qx, qy, qz, qw = q
-    # R_wb (world from base), row-major, of the unit quaternion
-    a, b, c = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
-    d, e, f = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
-    g, h, i = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
-    tx, tz = cam.t_x, cam.t_z
-    centre = [pos[0] + a * tx + c * tz, pos[1] + d * tx + f * tz, pos[2] + g * tx + i * tz]
-    # R_cw = R_cr R_wb^T: entry (k, m) is row k of R_cr dotted with row m of R_wb
-    R_cw = [[k0 * a + k1 * b + k2 * c, k0 * d + k1 * e + k2 * f, k0 * g + k1 * h + k2 * i]
-            for k0, k1, k2 in cam.R_cr_rows]
-    return centre, R_cw
 
 
 @dataclass(frozen=True)
@@ -93,7 +73,6 @@ class World(BulletClient):
         field: the generated field (terrain heightmap, plants).
         robot_spec: robot geometry and limits.
         physics_hz: physics rate (>= 200 Hz).
-        camera: the mounted camera (for :meth:`camera_pose_world`).
         seed: reserved for physics randomisation; the world itself is deterministic.
         damage_every: physics steps between crop-damage checks (swept segments, so
             exact at any rate); default ``physics_hz // 50`` (every 20 ms).
@@ -111,7 +90,6 @@ class World(BulletClient):
         field: Field,
         robot_spec: RobotSpec | None = None,
         physics_hz: int = 200,
-        camera: CameraModel | None = None,
         seed: int | None = None,
         damage_every: int | None = None,
         terrain_corridor: float | None = None,
@@ -124,7 +102,6 @@ class World(BulletClient):
             raise ValueError(f"damage_every must be >= 1, got {damage_every!r}")
         self.field = field
         self.spec = robot_spec or RobotSpec()
-        self.camera = camera or CameraModel()
         self.physics_hz = int(physics_hz)
         self.dt = 1.0 / self.physics_hz
         self.seed = seed
@@ -342,19 +319,18 @@ class World(BulletClient):
         R = np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
         return np.array(pos), R
 
+    def base_position_orientation(
+        self,
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+        """PyBullet's (position, quaternion (x, y, z, w)) of the base, as plain floats
+        (:func:`crowrow_env.vision.camera.camera_pose_from_base` takes them)."""
+        return p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
+
     def tipped_over(self, limit: float = math.radians(45)) -> bool:
         """Whether |roll| or |pitch| exceeds ``limit``."""
         _, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
         return _tilted(q, limit)
 
-    def camera_pose_world(
-        self, camera: CameraModel | None = None
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(centre (3,), R_cw (3, 3)) of the camera from the full 3-D base pose; ``R_cw``
-        takes world vectors to camera-frame vectors (rows: camera axes in world)."""
-        pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
-        centre, R_cw = camera_pose_from_base(pos, q, camera or self.camera)
-        return np.array(centre), np.array(R_cw)
 
     # ------------------------------------------------------------------ damage
     @property

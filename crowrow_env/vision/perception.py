@@ -3,7 +3,7 @@
 Pipeline (per frame), see :class:`RowDetector`:
 
 1. downsample to a working width (``work_width``, INTER_AREA) and segment vegetation
-   with Excess Green + guarded Otsu + morphology (:mod:`crowrow_env.segmentation`);
+   with Excess Green + guarded Otsu + morphology (:mod:`crowrow_env.vision.segmentation`);
 2. candidate points: the midpoint of every run of plant pixels on sampled scanlines
    (one point per plant/row crossing of a scanline, works for separate blobs and for
    merged rows alike; a run cut by the left/right border, whose visible midpoint is
@@ -19,7 +19,7 @@ Pipeline (per frame), see :class:`RowDetector`:
    least-squares refinement of the inliers (cv2.fitLine, Huber);
 5. confidence = scanline coverage of the visible line x inlier weight fraction;
    ``valid`` needs enough inliers, extent along the line and confidence;
-6. features with the border logic of :class:`crowrow_env.camera.CameraModel`.
+6. features with the border logic of :class:`crowrow_env.vision.camera.CameraModel`.
 
 Pixel convention: F_v as in MATH.md, pixel column ``i`` has its centre at
 ``u = i + 0.5 - W/2`` (row ``j`` at ``v = j + 0.5 - H/2``).
@@ -35,14 +35,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.camera import (
+from crowrow_env.vision.camera import (
     INVALID,
     CameraModel,
     LineFeatures,
     border_crossings,
     features_from_crossings,
 )
-from crowrow_env.segmentation import Segmenter
+from crowrow_env.vision.segmentation import Segmenter
 
 Line = tuple[NDArray[np.float64], NDArray[np.float64]]  # (point, unit direction), F_v px
 
@@ -57,7 +57,7 @@ def features_from_image_line(
     point: NDArray[np.float64], direction: NDArray[np.float64], W: int, H: int
 ) -> LineFeatures:
     """Features (x_v, y_v, theta_v) of an image line (F_v px), with CameraModel's border
-    logic (:func:`crowrow_env.camera.features_from_crossings`)."""
+    logic (:func:`crowrow_env.vision.camera.features_from_crossings`)."""
     p, d = np.asarray(point, float), np.asarray(direction, float)
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(d))) or np.hypot(*d) < 1e-12:
         return INVALID
