@@ -1,8 +1,9 @@
 """Scenarios: validated YAML descriptions of a field, its perturbations and its timing.
 
-A scenario is chosen by name (a file ``configs/scenarios/<name>.yaml``) or by a path to
-a YAML file. Every key is checked on load: an unknown key, a wrong type or a bad value
-raises :class:`ScenarioError` naming the key and the allowed keys or values.
+A scenario is chosen by name (a file ``configs/scenarios/<name>.yaml``, shipped in the
+package, see :data:`SCENARIO_DIR`) or by a path to a YAML file. Every key is checked on
+load: an unknown key, a wrong type or a bad value raises :class:`ScenarioError` naming
+the key and the allowed keys or values.
 
 Seeds. Training and test fields come from disjoint seed ranges (``seeds.train`` and
 ``seeds.test``); the env's ``split`` argument maps any reset seed into one of them, and
@@ -12,6 +13,7 @@ the evaluation harness draws its seeds from ``seeds.test`` only.
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
 import types
 import typing
@@ -23,8 +25,26 @@ import yaml
 
 from crowrow_env.sim.field import FieldConfig
 
-#: Where the named scenarios live (the repository's ``configs/scenarios``).
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "configs" / "scenarios"
+
+
+def _config_dir() -> Path:
+    """The folder of the shipped configuration files.
+
+    In a source checkout (and an editable install) it is the repository's ``configs/``,
+    where these files are edited; an installed wheel holds a copy of it as the package
+    data ``crowrow_env/configs/`` (see ``setup.py``).
+    """
+    package = Path(__file__).resolve().parent
+    checkout = package.parent
+    if (checkout / "pyproject.toml").is_file() and (checkout / "configs").is_dir():
+        return checkout / "configs"
+    return Path(str(importlib.resources.files("crowrow_env") / "configs"))
+
+
+#: The shipped configuration files: ``scenarios/*.yaml`` and ``agents/*.yaml``.
+CONFIG_DIR = _config_dir()
+#: Where the named scenarios live (``configs/scenarios`` of the repository).
+SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
 
 class ScenarioError(ValueError):
