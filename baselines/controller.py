@@ -96,23 +96,58 @@ class FeatureController:
         if not (0.0 <= enter_px <= exit_px):
             raise ValueError(f"need 0 <= enter_px <= exit_px, got {enter_px}, {exit_px}")
         self.enter_px, self.exit_px = float(enter_px), float(exit_px)
+        self.hold_tau = float(hold_tau)
         self.hold_decay = math.exp(-dt / hold_tau) if hold_tau > 0 else 0.0
         self.feedforward = self.feedforward_default if feedforward is None else bool(feedforward)
         self._memories: list[Memory] = []
         self.last_mode: Mode | None = None
+        self._env: object | None = None  # set by from_env: re-read on each episode start
+        self._fixed: frozenset[str] = frozenset()
+        self._synced = True
 
     @classmethod
     def from_env(cls, env: object, **kwargs: object) -> FeatureController:
-        """Build for a :class:`~crowrow_env.env.CropRowEnv` (after its reset): with its
-        NOMINAL camera, control period and v_d, which ``kwargs`` may override."""
-        base = {"camera": env.nominal_camera, "dt": env.dt,  # type: ignore[attr-defined]
-                "v_d": env.scenario.v_d}  # type: ignore[attr-defined]
-        return cls(**{**base, **kwargs})  # type: ignore[arg-type]
+        """A controller bound to a crop-row env, for any loop that calls ``predict``.
+
+        ``env`` is a :class:`~crowrow_env.env.CropRowEnv`, the same wrapped (e.g. by
+        ``gymnasium.make``; its ``unwrapped`` is used), or a one-env SB3 ``DummyVecEnv``
+        of one. The controller reads the env's NOMINAL camera (``nominal_camera``), its
+        control period (``dt``, s) and ``scenario.v_d`` (m/s) now, and reads them again
+        on the first ``predict`` call and on every call whose ``episode_start`` is true,
+        because each reset draws its own miscalibrated nominal camera. So one controller
+        serves a plain ``reset``/``step`` loop (pass ``episode_start=True`` on the first
+        step after each reset) and SB3's ``evaluate_policy``, which passes
+        ``episode_start`` after every (automatic) reset. ``kwargs`` override any
+        argument of the constructor; an overridden camera, dt or v_d is kept fixed.
+        """
+        target = _unwrap(env)
+        ctrl = cls(**{**_env_settings(target), **kwargs})  # type: ignore[arg-type]
+        ctrl._env = target
+        ctrl._fixed = frozenset(kwargs)
+        ctrl._synced = False
+        return ctrl
+
+    def sync_with_env(self) -> None:
+        """Re-read the bound env's nominal camera, dt and v_d (no-op if not bound)."""
+        if self._env is None:
+            return
+        settings = {k: v for k, v in _env_settings(self._env).items() if k not in self._fixed}
+        if "camera" in settings:
+            self.camera = settings["camera"]  # type: ignore[assignment]
+        if "dt" in settings:
+            self.dt = float(settings["dt"])  # type: ignore[arg-type]
+            self.hold_decay = (math.exp(-self.dt / self.hold_tau) if self.hold_tau > 0
+                               else 0.0)
+        if "v_d" in settings:
+            self.v_d = float(settings["v_d"])  # type: ignore[arg-type]
+        self._synced = True
 
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
-        """Forget all per-env memory (integrators, primitive, last omega)."""
+        """Forget all per-env memory (integrators, primitive, last omega); a controller
+        bound by :meth:`from_env` re-reads its env on the next ``predict``."""
         self._memories = []
+        self._synced = self._env is None
 
     def predict(
         self,
@@ -131,6 +166,13 @@ class FeatureController:
                 f"got {obs.shape}"
             )
         n = batch.shape[0]
+        if self._env is not None:
+            if n != 1:
+                raise ValueError(f"a controller bound to one env by from_env takes one "
+                                 f"observation per call, got a batch of {n}")
+            start = episode_start is not None and bool(np.asarray(episode_start).any())
+            if start or not self._synced:
+                self.sync_with_env()
         while len(self._memories) < n:
             self._memories.append(Memory())
         starts = np.zeros(n, bool)
@@ -180,3 +222,26 @@ class FeatureController:
 
     def integrate(self, e: NDArray[np.float64], mode: Mode, mem: Memory) -> None:
         """Advance the subclass's integrators by one period ``dt`` (none by default)."""
+
+
+def _unwrap(env: object) -> object:
+    """The crop-row env inside ``env``: a Gymnasium wrapper's ``unwrapped``, or the one
+    env of an SB3 ``DummyVecEnv`` (duck-typed: no import of either library)."""
+    envs = getattr(env, "envs", None)
+    if envs is not None and not hasattr(env, "nominal_camera"):
+        if len(envs) != 1:
+            raise ValueError(f"from_env needs one env, got a vectorised env of {len(envs)}; "
+                             f"build one controller per env")
+        env = envs[0]
+    inner = getattr(env, "unwrapped", env)
+    missing = [a for a in ("nominal_camera", "dt", "scenario") if not hasattr(inner, a)]
+    if missing:
+        raise ValueError(f"from_env needs a crowrow env (with nominal_camera, dt and "
+                         f"scenario.v_d); {type(inner).__name__} has no {missing}")
+    return inner
+
+
+def _env_settings(env: object) -> dict[str, object]:
+    """The controller arguments an env fixes: its nominal camera, dt (s) and v_d (m/s)."""
+    return {"camera": env.nominal_camera, "dt": env.dt,  # type: ignore[attr-defined]
+            "v_d": env.scenario.v_d}  # type: ignore[attr-defined]

@@ -26,7 +26,6 @@ import yaml
 from crowrow_env.sim.field import FieldConfig
 
 
-
 def _config_dir() -> Path:
     """The folder of the shipped configuration files.
 

@@ -10,28 +10,18 @@ import pytest
 
 from crowrow_env.vision.camera import CameraModel
 
-_CANDIDATES = (
-    Path(__file__).resolve().parents[1] / "shared" / "vectors" / "line_features.json",
-    Path(__file__).resolve().parents[2] / "shared" / "vectors" / "line_features.json",
-    Path("/work/shared/vectors/line_features.json"),
-)
-
-
-def _vectors_path() -> Path | None:
-    for p in _CANDIDATES:
-        if p.is_file():
-            return p
-    return None
+#: The reference vectors, kept with the tests (60 cases: camera, pose, line, features).
+VECTORS = Path(__file__).resolve().parent / "data" / "line_features.json"
 
 
 @pytest.fixture(scope="session")
 def reference_vectors() -> dict:
-    """The 60 reference cases of ``shared/vectors/line_features.json``."""
-    path = _vectors_path()
-    if path is None:
-        pytest.skip("shared/vectors/line_features.json not found")
-    with path.open() as fh:
-        return json.load(fh)
+    """The 60 reference cases of ``tests/data/line_features.json``; a missing file is an
+    error, never a skip."""
+    with VECTORS.open(encoding="utf-8") as fh:
+        data = json.load(fh)
+    assert len(data["cases"]) >= 60, f"{VECTORS}: expected >= 60 cases"
+    return data
 
 
 def sample_line(

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from crowrow_env.study.metrics import (
+    STEADY_KEYS,
     episode_metrics,
     image_errors,
     mad,
@@ -159,4 +160,13 @@ def test_phase_metrics_nan_when_never_reached_or_ended_early():
     assert set(m) == {"reach_time", "steady_rmse_x_v", "steady_rmse_theta_v",
                       "steady_mad_omega", "steady_mad_omega_wheels"}
     assert all(math.isnan(v) for v in m.values())
-    assert not math.isnan(phase_metrics(tr, H, steady_from=0.04)["steady_mad_omega"])
+    # The second half is covered, but the row primitive was never reached: still NaN.
+    m = phase_metrics(tr, H, steady_from=0.02)
+    assert all(math.isnan(v) for v in m.values()), m
+    # Reached at the last step: the steady metrics exist.
+    tr["primitive"] = np.array(["column"] * 3 + ["row"])
+    m = phase_metrics(tr, H, steady_from=0.02)
+    assert m["reach_time"] == pytest.approx(0.04)
+    assert all(math.isfinite(m[f"steady_{k}"]) for k in STEADY_KEYS)
+    with pytest.raises(ValueError, match="steady_from"):
+        phase_metrics(tr, H, steady_from=float("nan"))

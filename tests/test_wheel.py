@@ -82,8 +82,8 @@ def wheel_venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp / "venv"
     venv.EnvBuilder(with_pip=False, symlinks=os.name != "nt").create(root)
     py = root / ("Scripts" if os.name == "nt" else "bin") / "python"
-    purelib = Path(_run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                        cwd=tmp).stdout.strip())
+    where = "import sysconfig; print(sysconfig.get_paths()['purelib'])"
+    purelib = Path(_run([str(py), "-c", where], cwd=tmp).stdout.strip())
     deps = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"],
             *site.getsitepackages()}
     (purelib / "_crowrow_test_deps.pth").write_text(

@@ -71,6 +71,9 @@ class EpisodeResult:
     trace: dict[str, NDArray] = field(repr=False)
     terminated: bool = False
     steps: int = 0
+    #: The sum of the env's rewards over the episode (what SB3's ``evaluate_policy``
+    #: reports per episode).
+    episode_return: float = 0.0
 
 
 def run_episode(env: gym.Env, policy: str | Any, seed: int,
@@ -83,11 +86,13 @@ def run_episode(env: gym.Env, policy: str | Any, seed: int,
     start = np.array([True])
     terminated = truncated = False
     steps = 0
+    total = 0.0
     while not (terminated or truncated):
         action, _ = pol.predict(obs, None, start, True)
         start = np.array([False])
         action = np.asarray(action, dtype=np.float32).reshape(env.action_space.shape)
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += float(reward)
         recorder.add(info["t"], info["pose"], info)
         steps += 1
         if max_steps is not None and steps >= max_steps:
@@ -98,7 +103,7 @@ def run_episode(env: gym.Env, policy: str | Any, seed: int,
     m = episode_metrics(trace, H, steady_from=0.5 * env.unwrapped.scenario.duration)
     m["terminated"] = float(terminated)
     m["duration"] = float(trace["t"][-1]) if len(trace.get("t", [])) else 0.0
-    return EpisodeResult(int(seed), m, trace, bool(terminated), steps)
+    return EpisodeResult(int(seed), m, trace, bool(terminated), steps, total)
 
 
 def evaluate(policy: str | Any, env_id: str = "crowrow_env:CropRow-v0",

@@ -17,7 +17,9 @@ primitive is ``"row"`` (Sec. IV-B: the column primitive steers P down the image 
 until it reaches the bottom row; NaN if it never does), and the ``steady_`` metrics are
 Table I's over the steps at or after ``steady_from`` (the harness uses the second half
 of the scenario's duration). They separate the reaching transient from the steady
-following; a run that ends before ``steady_from`` has NaN ``steady_`` metrics.
+following. The ``steady_`` metrics are NaN for an episode that never reaches the row
+primitive (``reach_time`` NaN: there is no steady following to measure) and for one that
+ends before ``steady_from``.
 """
 
 from __future__ import annotations
@@ -94,12 +96,18 @@ STEADY_KEYS = ("rmse_x_v", "rmse_theta_v", "mad_omega", "mad_omega_wheels")
 
 def phase_metrics(trace: Mapping[str, NDArray], H: int,
                   steady_from: float) -> dict[str, float]:
-    """``reach_time`` (s) and Table I over ``t >= steady_from`` (``steady_`` prefix)."""
+    """``reach_time`` (s) and Table I over ``t >= steady_from`` (s) (``steady_`` prefix).
+
+    The ``steady_`` metrics are NaN where ``reach_time`` is NaN (the row primitive was
+    never reached) or no step lies at or after ``steady_from``.
+    """
+    if not np.isfinite(steady_from):
+        raise ValueError(f"steady_from must be finite (s), got {steady_from!r}")
     t = np.asarray(trace.get("t", []), dtype=float)
     hits = np.flatnonzero(np.asarray(trace.get("primitive", [])) == "row")
     out = {"reach_time": float(t[hits[0]]) if hits.size else float("nan")}
     tail = t >= steady_from - 1e-9
-    if tail.any():
+    if hits.size and tail.any():
         cols = {k: np.asarray(trace[k])[tail] for k in
                 ("features_measured", "features_true", "omega", "omega_L", "omega_R")}
         steady = table1(cols, H, "measured")
