@@ -55,8 +55,7 @@ class PyBulletDynamics:
         # start rolling: the paper's robot is already at v_d when the experiment starts
         x, y, th = pose
         v = 0.5 * self.spec.wheel_radius * (wheel_speeds[0] + wheel_speeds[1])
-        import pybullet as p
-
+        from crowrow_env.sim.bullet import p
         from crowrow_env.sim.world import WHEEL_JOINTS
 
         p.resetBaseVelocity(self.world.robot_id, [v * math.cos(th), v * math.sin(th), 0.0],

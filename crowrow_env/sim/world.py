@@ -24,10 +24,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
 from numpy.typing import NDArray
 
-from crowrow_env.sim.bullet import BulletClient
+from crowrow_env.sim.bullet import BulletClient, p
 from crowrow_env.sim.damage import DamageCounter
 from crowrow_env.sim.field import Field
 from crowrow_env.sim.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path

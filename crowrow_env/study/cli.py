@@ -1,10 +1,19 @@
 """The ``crowrow`` command line (also ``python -m crowrow_env``).
 
-* ``crowrow reproduce``: the paper's study (Table I, Figs. 6-8) under ``results/paper/``.
-* ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's test seeds.
-* ``crowrow sweep``: RMSE of e_x against v_d for each controller (``sweep.png``);
-  geometry features and 3 seeds by default.
+* ``crowrow reproduce [SPEC ...]``: the paper's study (Table I, Figs. 6-8); writes
+  table1.md, table1.json, fig6.png, fig7.png, fig8.png under ``results/paper/``.
+* ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's test seeds;
+  prints the table and writes the same files under ``results/evaluate/``.
+* ``crowrow sweep``: RMSE of e_x against v_d for each controller; writes sweep.png and
+  sweep.json under ``results/paper/`` (geometry features and 3 seeds by default).
+
+A policy SPEC is ``package.module:Name``: a class with ``from_env(env)`` (the baselines
+``baselines:IBVS``, ``baselines:RIBVS``, ``baselines:UVC``) or a factory ``f(env)``
+returning an object with SB3's ``predict``. Every spec is checked before any episode runs.
 """
+
+# Each subcommand is one Subcommand in SUBCOMMANDS: a function that adds its options to
+# its parser and a function that runs it (returning the exit status).
 
 from __future__ import annotations
 
@@ -13,9 +22,21 @@ import json
 import math
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """Keeps the descriptions' line breaks and shows every option's default (an option
+    whose help already says its default, in words, keeps only those words)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "default:" in text or action.default in (None, False, []):
+            return text
+        return super()._get_help_string(action)
 
 
 def _at_least(lo: int) -> Callable[[str], int]:
@@ -35,65 +56,97 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _common(p: argparse.ArgumentParser, scenario: str, out: str) -> None:
-    p.add_argument("--policies", nargs="+", default=None,
-                   help="policy specs 'package.module:Name' (default: the three baselines)")
-    p.add_argument("--scenario", default=scenario)
-    p.add_argument("--seeds", type=_at_least(1), default=5, help="number of test seeds")
+def _study_options(p: argparse.ArgumentParser, out: str) -> None:
+    """The options of every study subcommand (policies, scenario, seeds, ..., --out)."""
+    from crowrow_env.scenario import available_scenarios
+    from crowrow_env.study.reproduce import DEFAULT_POLICIES
+
+    baselines = " ".join(DEFAULT_POLICIES)
+    p.add_argument("specs", nargs="*", metavar="SPEC", default=[],
+                   help="policy specs 'package.module:Name' (a class with from_env(env) or "
+                        f"a factory f(env)); none given: the three baselines ({baselines})")
+    p.add_argument("--policies", nargs="+", default=None, metavar="SPEC",
+                   help="more policy specs, the same as the positional SPECs "
+                        "(default: none)")
+    p.add_argument("--scenario", default="paper",
+                   help="a named scenario (" + ", ".join(available_scenarios())
+                        + ") or the path of a scenario .yaml file")
+    p.add_argument("--seeds", type=_at_least(1), default=5,
+                   help="number of test seeds (the first of the scenario's test range)")
     p.add_argument("--duration", type=_positive_float, default=None,
-                   help="simulated seconds")
+                   help="simulated seconds per episode (default: the scenario's, "
+                        "60 s for paper)")
     p.add_argument("--feature-source", default="perception",
-                   choices=["geometry", "perception"])
-    p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"])
-    p.add_argument("--image-size", type=_at_least(8), nargs=2, default=(640, 480),
-                   metavar=("W", "H"))
-    p.add_argument("--workers", type=_at_least(1), default=2)
-    p.add_argument("--out", type=Path, default=Path(out))
-    p.add_argument("--no-progress", action="store_true")
+                   choices=["geometry", "perception"],
+                   help="line features from the rendered image (perception) or from the "
+                        "exact geometry of the followed row")
+    p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"],
+                   help="the robot's simulation: PyBullet rigid bodies on the terrain, or "
+                        "the lagged unicycle")
+    p.add_argument("--image-size", type=_at_least(8), nargs=2, default=[640, 480],
+                   metavar=("W", "H"), help="camera image size in pixels (perception input)")
+    p.add_argument("--workers", type=_at_least(1), default=2,
+                   help="parallel worker processes (1: run in this process)")
+    p.add_argument("--out", type=Path, default=Path(out), help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
-def main(argv: list[str] | None = None) -> int:
-    from crowrow_env.study.reproduce import StudySetupError
+def _specs(args: argparse.Namespace) -> tuple[str, ...]:
+    from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
-    parser = argparse.ArgumentParser(prog="crowrow", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="the paper's comparative study")
-    _common(rep, "paper", "results/paper")
-    ev = sub.add_parser("evaluate", help="evaluate policy specs, print the table")
-    _common(ev, "paper", "results/evaluate")
-    sw = sub.add_parser("sweep", help="RMSE of e_x against v_d")
-    _common(sw, "paper", "results/paper")
-    sw.add_argument("--speeds", type=_positive_float, nargs="+",
-                    default=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
-    sw.set_defaults(feature_source="geometry", seeds=3)  # 6 speeds: keep it minutes
-    args = parser.parse_args(argv)
-    try:
-        return _command(args)
-    except StudySetupError as exc:  # raised before any episode runs
-        parser.error(str(exc))
+    specs = [*args.specs, *(args.policies or [])]
+    return tuple(specs) if specs else DEFAULT_POLICIES
 
 
-def _command(args: argparse.Namespace) -> int:
-    from crowrow_env.study.reproduce import DEFAULT_POLICIES, run_study, table_markdown
+def _study_kwargs(args: argparse.Namespace) -> dict[str, object]:
+    return dict(policies=_specs(args), scenario=args.scenario, n_seeds=args.seeds,
+                duration=args.duration, feature_source=args.feature_source,
+                dynamics=args.dynamics, image_size=tuple(args.image_size),
+                workers=args.workers, progress=not args.no_progress)
 
-    policies = tuple(args.policies) if args.policies else DEFAULT_POLICIES
-    kw = dict(policies=policies, scenario=args.scenario, n_seeds=args.seeds,
-              duration=args.duration, feature_source=args.feature_source,
-              dynamics=args.dynamics, image_size=tuple(args.image_size),
-              workers=args.workers, progress=not args.no_progress)
-    if args.command in ("reproduce", "evaluate"):
-        table = run_study(out=args.out, **kw)
-        print(table_markdown(table))
-        print(f"wrote {args.out}/table1.md, table1.json" +
-              (", fig6.png, fig7.png, fig8.png" if args.command == "reproduce" else ""))
-        if table["errors"]:
-            print(f"{len(table['errors'])} episode(s) failed; see table1.json 'errors'",
-                  file=sys.stderr)
-            return 1
-        return 0
+
+def _wrote(files: list[Path]) -> str:
+    if not files:
+        return "wrote nothing"
+    folder = files[0].parent
+    if all(f.parent == folder for f in files):
+        return f"wrote {folder}/: " + ", ".join(f.name for f in files)
+    return "wrote " + ", ".join(str(f) for f in files)
+
+
+# ---------------------------------------------------------------------------- reproduce
+def _study_parser(out: str) -> Callable[[argparse.ArgumentParser], None]:
+    return lambda p: _study_options(p, out)
+
+
+def _run_study(args: argparse.Namespace) -> int:
+    from crowrow_env.study.reproduce import run_study, table_markdown
+
+    written: list[Path] = []
+    table = run_study(out=args.out, written=written, **_study_kwargs(args))
+    print(table_markdown(table))
+    print(_wrote(written))
+    if table["errors"]:
+        print(f"{len(table['errors'])} episode(s) failed; see {args.out / 'table1.json'} "
+              f"'errors'", file=sys.stderr)
+        return 1
+    return 0
+
+
+# -------------------------------------------------------------------------------- sweep
+def _sweep_parser(p: argparse.ArgumentParser) -> None:
+    _study_options(p, "results/paper")
+    p.add_argument("--speeds", type=_positive_float, nargs="+",
+                   default=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0], metavar="V_D",
+                   help="desired forward speeds v_d (m/s)")
+    p.set_defaults(feature_source="geometry", seeds=3)  # 6 speeds: keep it minutes
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
     from crowrow_env.study.figures import speed_sweep
+    from crowrow_env.study.reproduce import run_study
 
+    kw = _study_kwargs(args)
     rows: dict[str, tuple[list[float], list[float]]] = {}
     success: dict[str, list[float]] = {}
     summary = []
@@ -119,10 +172,69 @@ def _command(args: argparse.Namespace) -> int:
     (args.out / "sweep.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     for row in summary:
         print(row)
-    print(f"wrote {args.out}/sweep.png, sweep.json")
+    print(_wrote([args.out / "sweep.png", args.out / "sweep.json"]))
     if failed:
         print(f"{failed} episode(s) failed", file=sys.stderr)
     return 1 if failed else 0
+
+
+# ------------------------------------------------------------------------ the table
+@dataclass(frozen=True)
+class Subcommand:
+    """One ``crowrow`` subcommand: ``configure`` adds its options, ``run`` runs it and
+    returns the exit status. A :class:`~crowrow_env.study.reproduce.StudySetupError` (or
+    another ValueError raised before any work) becomes a one-line usage error, exit 2."""
+
+    name: str
+    help: str
+    description: str
+    configure: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+SUBCOMMANDS: list[Subcommand] = [
+    Subcommand("reproduce", "the paper's comparative study (Table I, Figs. 6-8)",
+               "Run the policies (default: the three baselines) on the scenario's test "
+               "seeds.\nPrints Table I and writes table1.md, table1.json, fig6.png, "
+               "fig7.png and fig8.png\n(the figures for the first seed) under --out "
+               "(default results/paper/).",
+               _study_parser("results/paper"), _run_study),
+    Subcommand("evaluate", "evaluate policy specs; prints the table, writes results/evaluate/",
+               "Evaluate policy specs on the scenario's test seeds, e.g.\n"
+               "  crowrow evaluate baselines:RIBVS mypkg.agent:make --seeds 3\n"
+               "Prints the table and writes table1.md, table1.json, fig6.png, fig7.png and "
+               "fig8.png\nunder --out (default results/evaluate/ in the current folder).",
+               _study_parser("results/evaluate"), _run_study),
+    Subcommand("sweep", "RMSE of e_x against v_d; writes sweep.png, sweep.json",
+               "RMSE of e_x against the desired speed v_d, per policy.\nWrites sweep.png "
+               "and sweep.json under --out (default results/paper/).",
+               _sweep_parser, _run_sweep),
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``crowrow`` parser, one subparser per entry of :data:`SUBCOMMANDS`."""
+    parser = argparse.ArgumentParser(prog="crowrow", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for cmd in SUBCOMMANDS:
+        p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.description,
+                           formatter_class=_Formatter)
+        cmd.configure(p)
+        p.set_defaults(_run=cmd.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from crowrow_env.study.reproduce import StudySetupError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args))
+    except StudySetupError as exc:  # raised before any episode runs
+        parser.exit(2, f"crowrow {args.command}: error: {exc}\n")
+    return 2  # not reached: parser.exit raises SystemExit
 
 
 if __name__ == "__main__":

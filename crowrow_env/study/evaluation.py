@@ -50,6 +50,18 @@ def resolve(spec: str) -> Any:
     return obj
 
 
+def resolve_policy(spec: str) -> Any:
+    """:func:`resolve` ``spec`` and check that it names a policy: a class or object with
+    ``from_env``, a built policy (with ``predict``) or a callable factory; ValueError
+    naming the spec otherwise (``"numpy:pi"`` is a float, not a policy)."""
+    obj = resolve(spec)
+    if hasattr(obj, "from_env") or hasattr(obj, "predict") or callable(obj):
+        return obj
+    raise ValueError(f"policy spec {spec!r} names a {type(obj).__name__}, not a policy "
+                     f"(a class with from_env(env), or a factory(env) returning an object "
+                     f"with predict)")
+
+
 def make_policy(policy: str | Any, env: gym.Env, **kwargs: Any) -> Any:
     """Build the policy for ``env`` (after its reset) from a spec, class or factory."""
     obj = resolve(policy) if isinstance(policy, str) else policy
@@ -99,6 +111,7 @@ def run_episode(env: gym.Env, policy: str | Any, seed: int,
             break
     trace = recorder.arrays()
     trace["is_success"] = np.array([float(info.get("is_success", False))])
+    trace["terminated"] = np.array([float(terminated)])
     H = env.unwrapped.camera.H
     m = episode_metrics(trace, H, steady_from=0.5 * env.unwrapped.scenario.duration)
     m["terminated"] = float(terminated)

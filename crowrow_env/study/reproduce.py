@@ -25,7 +25,13 @@ from typing import Any
 from tqdm import tqdm
 
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import EpisodeResult, aggregate, evaluate, resolve, test_seeds
+from crowrow_env.study.evaluation import (
+    EpisodeResult,
+    aggregate,
+    evaluate,
+    resolve_policy,
+    test_seeds,
+)
 
 DEFAULT_POLICIES = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
 
@@ -128,8 +134,13 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
               feature_source: str = "perception", dynamics: str = "pybullet",
               image_size: tuple[int, int] = (640, 480), v_d: float | None = None,
               workers: int = 2, out: Path | None = Path("results/paper"),
-              progress: bool = True) -> dict[str, Any]:
-    """Run the study; write the table and figures under ``out`` (if not None)."""
+              progress: bool = True, written: list[Path] | None = None) -> dict[str, Any]:
+    """Run the study; write the table and figures under ``out`` (if not None).
+
+    Every policy spec, the scenario and the number of seeds are checked before any
+    episode runs (:class:`StudySetupError`). ``written``, if given, receives the paths
+    of the files actually written (no figures when no episode of the first seed ran).
+    """
     overrides: dict[str, Any] = {}
     if duration is not None:
         overrides["duration"] = float(duration)
@@ -139,7 +150,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     names = _names(policies)
     try:  # fail before any episode runs, not once per episode
         for spec in policies:
-            resolve(spec)
+            resolve_policy(spec)
         sc = load_scenario(scenario, overrides or None)
         seeds = test_seeds(sc, n_seeds)
     except ValueError as exc:
@@ -187,8 +198,10 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
             } for spec, res in results.items()},
     }
     if out is not None:
-        write_outputs(table, {names[s]: r[0].trace for s, r in results.items()
-                              if r and r[0].seed == seeds[0]}, Path(out))
+        files = write_outputs(table, {names[s]: r[0].trace for s, r in results.items()
+                                      if r and r[0].seed == seeds[0]}, Path(out))
+        if written is not None:
+            written.extend(files)
     return table
 
 
@@ -240,15 +253,23 @@ def table_markdown(table: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def write_outputs(table: dict[str, Any], traces: dict[str, dict[str, Any]], out: Path) -> None:
-    """Write table1.md, table1.json and fig6-8.png under ``out``."""
+def write_outputs(table: dict[str, Any], traces: dict[str, dict[str, Any]],
+                  out: Path) -> list[Path]:
+    """Write table1.md, table1.json and (given a trace) fig6-8.png under ``out``, for
+    the first seed; returns the paths written."""
     from crowrow_env.study.figures import fig6, fig7, fig8
+    from crowrow_env.vision.camera import CameraModel
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table1.json").write_text(json.dumps(table, indent=2), encoding="utf-8")
-    (out / "table1.md").write_text(table_markdown(table), encoding="utf-8")
+    files = [out / "table1.md", out / "table1.json"]
+    files[1].write_text(json.dumps(table, indent=2), encoding="utf-8")
+    files[0].write_text(table_markdown(table), encoding="utf-8")
     traces = {k: v for k, v in traces.items() if v}
     if traces:
-        fig6(traces, 480, out / "fig6.png")
-        fig7(traces, out / "fig7.png")
-        fig8(traces, out / "fig8.png")
+        seed = table["seeds"][0]
+        H = CameraModel().H  # features are in the true camera's pixels at any image_size
+        fig6(traces, H, out / "fig6.png", seed=seed)
+        fig7(traces, out / "fig7.png", seed=seed)
+        fig8(traces, out / "fig8.png", seed=seed)
+        files += [out / "fig6.png", out / "fig7.png", out / "fig8.png"]
+    return files

@@ -41,10 +41,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet as p
 from numpy.typing import ArrayLike, NDArray
 
-from crowrow_env.sim.bullet import BulletClient
+from crowrow_env.sim.bullet import BulletClient, p
 from crowrow_env.sim.field import Field, Plants
 from crowrow_env.sim.meshes import BUSHES, plant_mesh, soil_texture
 from crowrow_env.vision.camera import CameraModel
