@@ -9,6 +9,7 @@ The env's ``dynamics="kinematic"`` uses the same parts.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -16,7 +17,9 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from crowrow_env.scenario import Scenario, load_scenario
 from crowrow_env.sim.kinematics import KinematicRobot, unicycle_to_wheels, wrap_angle
+from crowrow_env.sim.robot import RobotSpec
 from crowrow_env.study.trace import TraceRecorder
 from crowrow_env.vision.camera import CameraModel
 from crowrow_env.vision.sensing import SampleAndHold, noisy_features
@@ -31,23 +34,84 @@ class PolicyPredictor(Protocol):
     ) -> tuple[NDArray[Any], Any]: ...
 
 
+_SCENARIO = Scenario()
+_ROBOT = RobotSpec()
+
+
 @dataclass
 class HarnessConfig:
-    """Closed-loop settings (the paper's: v_d = 1.5 m/s, h = 0.01 s, 30 Hz, 60 s)."""
+    """Closed-loop settings of :func:`run_closed_loop`.
 
-    v_d: float = 1.5
-    duration: float = 60.0
-    control_dt: float = 0.01
-    camera_hz: float = 30.0
+    The defaults are those of a default :class:`~crowrow_env.scenario.Scenario` (the
+    paper's v_d = 1.5 m/s, h = 0.01 s, a 30 Hz camera, 60 s) and of
+    :class:`~crowrow_env.sim.robot.RobotSpec` (wheel radius, track and wheel-speed
+    limit), so they cannot drift apart; :meth:`from_scenario` takes them all from a
+    scenario and a robot spec. ``start_pose`` (x, y in m, theta in rad, with the row
+    along the x axis through the origin) defaults to 1 m left of the row, heading along
+    it, which puts P on the right image column.
+
+    Attributes:
+        v_d: forward speed (m/s). duration: simulated time (s).
+        control_dt: control period h (s). camera_hz: feature rate (Hz), sample-and-hold.
+        lag: wheel-speed lag lambda of D(s) = 1 / (lambda s + 1) (s).
+        noise_px, noise_rad: feature noise (std of P along its border, px; of theta_v, rad).
+        wheel_radius, track: r and d (m). wheel_speed_max: |wheel speed| limit (rad/s).
+    """
+
+    v_d: float = _SCENARIO.v_d
+    duration: float = _SCENARIO.duration
+    control_dt: float = _SCENARIO.control_dt
+    camera_hz: float = _SCENARIO.rates.camera_hz
     lag: float = 0.0
-    noise_px: float = 0.0
-    noise_rad: float = 0.0
+    noise_px: float = _SCENARIO.noise.px
+    noise_rad: float = _SCENARIO.noise.rad
     start_pose: tuple[float, float, float] = (0.0, 1.0, 0.0)
-    wheel_radius: float = 0.2
-    track: float = 0.75
-    wheel_speed_max: float = 20.0
+    wheel_radius: float = _ROBOT.wheel_radius
+    track: float = _ROBOT.track
+    wheel_speed_max: float = _ROBOT.wheel_speed_limit
 
+    def __post_init__(self) -> None:
+        for name in ("v_d", "duration", "control_dt", "camera_hz", "wheel_radius", "track",
+                     "wheel_speed_max"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"HarnessConfig.{name} must be finite and > 0, got {value!r}")
+        for name in ("lag", "noise_px", "noise_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"HarnessConfig.{name} must be finite and >= 0, got {value!r}")
+        if len(self.start_pose) != 3 or not all(math.isfinite(v) for v in self.start_pose):
+            raise ValueError(f"HarnessConfig.start_pose must be 3 finite numbers (x, y, "
+                             f"theta), got {self.start_pose!r}")
 
+    @classmethod
+    def from_scenario(cls, scenario: str | Scenario | dict[str, Any] = "paper",
+                      robot_spec: RobotSpec | None = None, lag: float | None = None,
+                      **overrides: Any) -> HarnessConfig:
+        """The settings of a scenario (a name, path, mapping or Scenario) and a robot.
+
+        v_d, duration, h, the camera rate, the noise and the start pose (the scenario's
+        ``start`` x, y, theta, without jitter) come from the scenario; r, d and the
+        wheel-speed limit from ``robot_spec`` (default :class:`RobotSpec`). The harness
+        runs one lag: ``lag`` (s), by default the middle of the scenario's lag range.
+        ``overrides`` set any field afterwards.
+        """
+        sc = load_scenario(scenario)
+        spec = robot_spec if robot_spec is not None else RobotSpec()
+        lo, hi = sc.lag
+        base: dict[str, Any] = {
+            "v_d": sc.v_d, "duration": sc.duration, "control_dt": sc.control_dt,
+            "camera_hz": float(sc.rates.camera_hz),
+            "lag": 0.5 * (lo + hi) if lag is None else float(lag),
+            "noise_px": sc.noise.px, "noise_rad": sc.noise.rad,
+            "start_pose": (sc.start.x, sc.start.y, sc.start.theta),
+            "wheel_radius": spec.wheel_radius, "track": spec.track,
+            "wheel_speed_max": spec.wheel_speed_limit,
+        }
+        unknown = set(overrides) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown HarnessConfig fields {sorted(unknown)}")
+        return cls(**{**base, **overrides})
 
 
 def run_closed_loop(
