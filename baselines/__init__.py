@@ -2,6 +2,23 @@
 
 ``from baselines import IBVS, RIBVS, UVC``. Each implements Stable-Baselines3's
 ``PolicyPredictor`` protocol on the env's feature observation (x_v, y_v, theta_v, valid).
+
+``RIBVS.from_env(env)`` (``env`` from ``gymnasium.make``, its unwrapped env, or a
+one-env ``DummyVecEnv``) gives a controller bound to that env: it re-reads the env's
+nominal camera, control period and v_d on the first ``predict`` and whenever
+``episode_start`` is true, so each episode uses its own (miscalibrated) nominal camera,
+in a plain loop and in SB3's ``evaluate_policy`` alike::
+
+    env = gymnasium.make("crowrow_env:CropRow-v0", scenario="paper")
+    policy = RIBVS.from_env(env)
+    obs, info = env.reset(seed=0)
+    start = True
+    while True:
+        action, _ = policy.predict(obs, episode_start=start, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        start = terminated or truncated
+        if start:
+            break
 """
 
 from baselines.ibvs import IBVS
