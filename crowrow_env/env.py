@@ -36,9 +36,18 @@ episode (:data:`RANDOM_PARTS`: field, lag, camera miscalibration, start jitter, 
 noise, appearance) gets its own stream; so a scenario variant that fixes one part (e.g.
 ``lag: [0.3, 0.3]``) draws the others exactly as the original, for paired comparisons.
 
-The nominal camera handed to controllers (miscalibrated by the scenario's
-``miscalibration``) is ``env.unwrapped.nominal_camera`` and, as a dict,
-``info["nominal_camera"]`` at reset; ``env.unwrapped.camera`` is the true one.
+Cameras. ``env.unwrapped.camera`` is the TRUE camera of the episode: the geometry
+features, the rendered images and so the perception features all come from it, and the
+features are in its 640x480 pixels (principal point and image size are never
+miscalibrated). ``env.unwrapped.nominal_camera`` is what the controllers believe (the
+baselines' ``from_env`` and the perception's ground fit use it). The scenario's
+``miscalibrate`` picks which of the two is drawn, per episode, within the scenario's
+``miscalibration`` (each of f, alpha_x, alpha_y, t_x, t_z, psi scaled by U[1 - p, 1 + p]):
+``"belief"`` (default, Table I: true = ``CameraModel()``, belief drawn) or ``"camera"``
+(true drawn, belief = ``CameraModel()``; a learned agent, which uses no camera model, then
+meets the same 20% uncertainty as the analytic laws). Both draw from the same stream, so
+the same seed gives the same factors in either mode. At reset ``info["nominal_camera"]``
+and ``info["true_camera"]`` hold both as dicts.
 
 Episode end: ``terminated`` when the robot leaves the row corridor (|cross-track| >
 row_spacing / 2 after having been inside it, or, while still reaching it, beyond its
@@ -132,8 +141,11 @@ class CropRowEnv(gym.Env):
         sc = self.scenario
         self.dt = sc.control_dt
         self.metadata = {**self.metadata, "render_fps": int(sc.rates.control_hz)}
-        self.camera = CameraModel()  # the true camera (features are in its 640x480 pixels)
-        self.nominal_camera = self.camera
+        #: the uncalibrated camera, the paper's; per episode, ``camera`` (the true one,
+        #: whose 640x480 pixels the features are in) and ``nominal_camera`` (what the
+        #: controllers believe) are it or its miscalibrated draw (``miscalibrate``)
+        self.base_camera = CameraModel()
+        self.camera = self.nominal_camera = self.base_camera
         if image_size is None:
             image_size = (160, 120) if obs_type != "features" else (640, 480)
         W, H = (int(v) for v in image_size)
@@ -193,8 +205,13 @@ class CropRowEnv(gym.Env):
         self.field = generate_field(sc.field, r["field"])
         lo, hi = sc.lag
         self.lag = float(r["lag"].uniform(lo, hi)) if hi > lo else float(lo)
-        self.nominal_camera = (self.camera.miscalibrated(sc.miscalibration, r["camera"])
-                               if sc.miscalibration > 0 else self.camera)
+        base = self.base_camera
+        drawn = base.miscalibrated(sc.miscalibration, r["camera"]) if sc.miscalibration > 0 \
+            else base
+        if sc.miscalibrate == "camera":  # the true camera is off, the belief nominal
+            self.camera, self.nominal_camera = drawn, base
+        else:  # "belief": the true camera is nominal, the belief off
+            self.camera, self.nominal_camera = base, drawn
         st = sc.start
         pose = (st.x, st.y + r["start"].uniform(-st.jitter_y, st.jitter_y),
                 st.theta + r["start"].uniform(-st.jitter_theta, st.jitter_theta))
@@ -231,6 +248,7 @@ class CropRowEnv(gym.Env):
         self._frame(pose)
         info = self._info(pose, ct0, 0.0, 0.0, 0.0, sc.v_d, 0.0, w0)
         info["nominal_camera"] = dataclasses.asdict(self.nominal_camera)
+        info["true_camera"] = dataclasses.asdict(self.camera)
         info["lag"] = self.lag
         return self._obs(), info
 

@@ -4,6 +4,17 @@ A scenario is chosen by name (a file ``configs/scenarios/<name>.yaml``) or by a 
 a YAML file. Every key is checked on load: an unknown key, a wrong type or a bad value
 raises :class:`ScenarioError` naming the key and the allowed keys or values.
 
+Miscalibration. ``miscalibration`` (p, default 0) is the half-width of the relative
+camera uncertainty: each of f, alpha_x, alpha_y, t_x, t_z and psi is scaled by a factor
+drawn per episode in [1 - p, 1 + p] (the paper's 20%: p = 0.2; the principal point and the
+640x480 image size are kept). ``miscalibrate`` says which camera is drawn:
+
+* ``belief`` (default; the paper's Table I): the TRUE camera is the nominal one, and the
+  controllers' belief (``nominal_camera``) is the drawn one;
+* ``camera``: the TRUE camera (features, images, perception input) is the drawn one, and
+  the controllers believe the nominal ``CameraModel()``; so a learned agent, which uses
+  no camera model, meets the same uncertainty as the analytic laws.
+
 Seeds. Training and test fields come from disjoint seed ranges (``seeds.train`` and
 ``seeds.test``); the env's ``split`` argument maps any reset seed into one of them, and
 the evaluation harness draws its seeds from ``seeds.test`` only.
@@ -88,6 +99,7 @@ class Scenario:
     duration: float = 60.0
     rates: Rates = dataclasses.field(default_factory=Rates)
     miscalibration: float = 0.0
+    miscalibrate: typing.Literal["belief", "camera"] = "belief"
     lag: tuple[float, float] = (0.0, 0.0)
     noise: Noise = dataclasses.field(default_factory=Noise)
     start: Start = dataclasses.field(default_factory=Start)
