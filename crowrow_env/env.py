@@ -8,8 +8,8 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``scenario``: a name in ``configs/scenarios`` or a YAML path (default ``"nominal"``);
   ``scenario_overrides``: a nested mapping merged over it before validation.
 * ``obs_type``: ``"features"`` (Box float32 (x_v, y_v, theta_v, valid), in pixels of the
-  640x480 camera and radians), ``"rgb"`` (uint8 HxWx3 camera image) or ``"dict"``
-  (both, keys ``"features"`` and ``"rgb"``).
+  640x480 camera and radians; see *Invalid frames* below), ``"rgb"`` (uint8 HxWx3 camera
+  image) or ``"dict"`` (both, keys ``"features"`` and ``"rgb"``).
 * ``feature_source``: ``"geometry"`` (the exact projection of the true row line by the
   true camera at its actual 3-D pose, plus the scenario's noise) or ``"perception"``
   (:class:`~crowrow_env.vision.perception.RowDetector` on the rendered image).
@@ -19,8 +19,9 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``dynamics``: ``"pybullet"`` (default) or ``"kinematic"``.
 * ``image_size``: (W, H) of the rgb observation and of the perception input
   (default (160, 120) for ``obs_type`` rgb/dict, (640, 480) for perception only).
-* ``split``: None (the reset seed is the field seed), ``"train"`` or ``"test"`` (the
-  seed is mapped into the scenario's disjoint ``seeds.train`` / ``seeds.test`` range).
+* ``split``: None (the reset seed is the episode seed), ``"train"`` or ``"test"`` (every
+  episode seed lies in the scenario's disjoint ``seeds.train`` / ``seeds.test`` range;
+  see *Seeds* below).
 * ``omega_max`` (1.5 rad/s), ``v_max`` (3.0 m/s): action bounds.
 * ``reward_weights``: a :class:`~crowrow_env.rewards.RewardWeights`.
 * ``render_mode``: ``"rgb_array"`` or None.
@@ -30,6 +31,25 @@ Arguments (all keyword; ``scenario`` fills the rest):
   120x90; 1.0 below; pass 1.0 for full-resolution plant rasterisation).
 * ``render_backend``: ``"tiny"`` (PyBullet's TinyRenderer, the default) or ``"egl"``
   (its EGL plugin where the machine has libEGL; a clear RuntimeError otherwise).
+
+**Invalid frames.** When the row line is not in view (or perception finds no row), the
+feature observation is ``(0, 0, 0, 0)``: x_v = 0 and theta_v = 0 are exactly the
+values of a robot on the row (zero image error), and ONLY the fourth entry, the
+``valid`` flag (1.0 valid, 0.0 invalid), tells the two apart. A policy must read the
+flag (the baselines do); a learner should get invalid frames mapped to a sentinel
+first (an observation wrapper does that). ``info["features_true"]`` follows the same
+convention.
+
+**Seeds.** Each episode has one seed, ``info["episode_seed"]`` at reset (also
+``env.unwrapped.episode_seed``), from which everything random in it follows:
+``reset(seed=s)`` uses ``s`` mapped into the split's range (``lo + s mod n``, the
+identity on the default ranges' own seeds; ``s`` itself without a split), and a
+seedless reset (as SB3's vectorised envs make after the first) takes the next seed of an
+episode-seed stream, seeded by the last seeded reset: a random permutation of the
+split's range, so under ``split="train"`` EVERY episode is a train field, none repeats
+within n episodes, and none is ever a test field. Without a split a seedless reset draws
+from [0, 2**31 - 1]. A seedless episode is the episode that ``reset(seed=episode_seed)``
+gives without a split (and on its own split with the default ranges).
 
 Randomness: ``reset(seed=...)`` seeds ``np_random``, from which each random part of an
 episode (:data:`RANDOM_PARTS`: field, lag, camera miscalibration, start jitter, feature
@@ -49,12 +69,24 @@ meets the same 20% uncertainty as the analytic laws). Both draw from the same st
 the same seed gives the same factors in either mode. At reset ``info["nominal_camera"]``
 and ``info["true_camera"]`` hold both as dicts.
 
-Episode end: ``terminated`` when the robot leaves the row corridor (|cross-track| >
-row_spacing / 2 after having been inside it, or, while still reaching it, beyond its
-start offset plus row_spacing / 2) or tips over; ``truncated`` at the scenario's
-duration or ``end_margin`` metres before the end of the row. ``info["is_success"]``
-(at the end) is true when the episode was not terminated, the row was reached, and the
-RMS cross-track error over the last 10 s is below 0.1 m.
+Episode end (:class:`~crowrow_env.task.RowTask`, ``env.unwrapped.task``): ``terminated``
+when the robot leaves the row corridor (|cross-track| > row_spacing / 2 after having been
+inside it, or, while still reaching it, beyond its start offset plus row_spacing / 2) or
+tips over; ``truncated`` at the scenario's duration or ``end_margin`` metres before the
+end of the row. ``info["is_success"]`` (at the end) is true when the episode was not
+terminated, the row was reached, and over the last ``success.window`` s (10 s): the RMS
+cross-track error < ``success.rms_cross_track`` (0.1 m), the MAD of the applied omega <
+``success.mad_omega`` (0.2 rad/s) and the plants damaged per 100 m driven <
+``success.damage_per_100m`` (20). The last two fail a sustained oscillation (a limit
+cycle that weaves about the row with the wheels on it) that the RMS bound alone passes.
+``info["success_metrics"]`` (at the end) holds the three measured values.
+
+Reset ``info``: every per-step key (``t``, ``pose``, ``cross_track_error``,
+``heading_error``, ``features_true``, ``features_measured``, ``primitive``,
+``wheel_speeds``, ``v``, ``omega``, ``plants_damaged``, ``distance``, ``arc_length``,
+``reward_terms`` (each term 0.0), ``action_clipped``, ``tipped_over``,
+``wheel_commands``), plus ``nominal_camera``, ``true_camera``, ``lag`` and
+``episode_seed``.
 """
 
 from __future__ import annotations
@@ -74,6 +106,7 @@ from crowrow_env.scenario import Scenario, load_scenario
 from crowrow_env.sim.field import Field, generate_field
 from crowrow_env.sim.kinematics import unicycle_to_wheels, wheels_to_unicycle, wrap_angle
 from crowrow_env.sim.robot import RobotSpec
+from crowrow_env.task import RowTask
 from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
 from crowrow_env.vision.sensing import SampleAndHold, noisy_features
 
@@ -84,6 +117,11 @@ DYNAMICS = ("pybullet", "kinematic")
 SPLITS = (None, "train", "test")
 #: The random parts of an episode, each drawn from its own stream (see ``reset``).
 RANDOM_PARTS = ("field", "lag", "camera", "start", "noise", "appearance")
+#: Seedless resets without a split draw episode seeds in [0, SEEDLESS_MAX].
+SEEDLESS_MAX = 2**31 - 1
+#: Ranges up to this many seeds are walked as random permutations by seedless resets.
+PERMUTED_MAX = 1 << 22
+_SEED_STREAM_TAG = 0x5EED  # keeps the episode-seed stream apart from np_random's
 
 
 def _rescale(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
@@ -167,6 +205,11 @@ class CropRowEnv(gym.Env):
         self._act_omega = action_type == "omega"
         self._r, self._d = self.spec_robot.wheel_radius, self.spec_robot.track
         self._half_spacing = 0.5 * self.scenario.field.row_spacing
+        self.task = RowTask(sc, self.dt)  # termination, truncation, success
+        self._seed_stream: np.random.Generator | None = None
+        self._order: NDArray[np.int64] | None = None  # the seedless resets' permutation
+        self._next = 0
+        self.episode_seed: int | None = None
         cam = self.camera
         big = 4.0 * max(cam.W, cam.H)
         feat_space = spaces.Box(np.array([-big, -big, -math.pi, 0.0], np.float32),
@@ -184,18 +227,53 @@ class CropRowEnv(gym.Env):
         self._image = np.zeros((H, W, 3), np.uint8)
 
     # ------------------------------------------------------------------ reset
+    def seed_range(self) -> tuple[int, int]:
+        """The inclusive range [lo, hi] of episode seeds under this env's ``split``."""
+        if self.split is None:
+            return 0, SEEDLESS_MAX
+        lo, hi = getattr(self.scenario.seeds, self.split)
+        return int(lo), int(hi)
+
     def field_seed(self, seed: int) -> int:
-        """The field seed used for reset ``seed`` under this env's ``split``."""
+        """The episode (field) seed used for reset ``seed`` under this env's ``split``:
+        the seed itself without a split, else ``lo + seed mod (hi - lo + 1)`` in the
+        split's range."""
         if self.split is None:
             return int(seed)
-        lo, hi = getattr(self.scenario.seeds, self.split)
+        lo, hi = self.seed_range()
         return lo + int(seed) % (hi - lo + 1)
+
+    def _next_episode_seed(self) -> int:
+        """The seed of a seedless reset, from the env's episode-seed stream: the next
+        element of a random permutation of the split's range (a new one after all n were
+        used, so no seed repeats within n episodes); for a range over
+        :data:`PERMUTED_MAX` seeds (no split), a uniform draw from it."""
+        if self._seed_stream is None:  # no seeded reset yet: entropy, as gymnasium's
+            self._seed_stream = np.random.default_rng()
+        lo, hi = self.seed_range()
+        n = hi - lo + 1
+        if n > PERMUTED_MAX:
+            return lo + int(self._seed_stream.integers(n))
+        if self._order is None or self._next >= n:
+            self._order, self._next = self._seed_stream.permutation(n).astype(np.int64), 0
+        self._next += 1
+        return lo + int(self._order[self._next - 1])
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Start an episode. ``seed``: its seed, mapped into the split's range
+        (:meth:`field_seed`); None: the next seed of the env's episode-seed stream, in
+        the split's range too (see the module docstring). ``info["episode_seed"]``."""
         if seed is not None:
-            seed = self.field_seed(seed)
-        super().reset(seed=seed)
+            ep = self.field_seed(seed)
+            # the stream of the later seedless resets' episode seeds, apart from the
+            # episode's own np_random (reseeded with each episode seed)
+            self._seed_stream = np.random.default_rng([ep, _SEED_STREAM_TAG])
+            self._order = None
+        else:
+            ep = self._next_episode_seed()
+        self.episode_seed = ep
+        super().reset(seed=ep)
         # one independent stream per random part, all drawn from np_random: changing one
         # part of a scenario (say, fixing lambda) leaves the other parts' draws unchanged
         r = dict(zip(RANDOM_PARTS, (np.random.default_rng(int(k)) for k in
@@ -239,17 +317,22 @@ class CropRowEnv(gym.Env):
         self._traj_every = max(1, int(round(0.1 / self.dt)))  # top-down trail every 0.1 s
         self.distance = 0.0
         self._omega_prev = 0.0
-        self._damage_prev = 0
-        self._reached = False
-        self._ct_start = abs(ct0)
-        self._ct_history: list[float] = []
+        self._damage_prev = damaged = self._dyn.plants_damaged
+        self.task.reset(ct0, self.field.row_length, damaged)
         self._trajectory: list[tuple[float, float]] = [pose[:2]]
         self._true, self._meas = INVALID, INVALID
         self._frame(pose)
-        info = self._info(pose, ct0, 0.0, 0.0, 0.0, sc.v_d, 0.0, w0)
+        _, row_heading, _ = self.field.track(pose)
+        heading_error = wrap_angle(pose[2] - row_heading)
+        v0, omega0 = wheels_to_unicycle(w0[0], w0[1], self._r, self._d)
+        zero_terms = dict.fromkeys(
+            self._reward_terms(0.0, ct0, heading_error, omega0, 0, False), 0.0)
+        info = self._info(pose, ct0, heading_error, w0, v0, omega0, damaged, self._s,
+                          zero_terms, False, False, w0)
         info["nominal_camera"] = dataclasses.asdict(self.nominal_camera)
         info["true_camera"] = dataclasses.asdict(self.camera)
         info["lag"] = self.lag
+        info["episode_seed"] = ep
         return self._obs(), info
 
     def _make_renderer(self, rng: np.random.Generator) -> None:
@@ -361,7 +444,6 @@ class CropRowEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         wl_cmd, wr_cmd, was_clipped = self._wheel_commands(action)
         pose, wheels, tipped = dyn.step(wl_cmd, wr_cmd)
-        sc = self.scenario
         self._n_steps += 1
         t = self.t = self._n_steps * self.dt  # no drift from summing dt
         wl, wr = wheels
@@ -372,57 +454,48 @@ class CropRowEnv(gym.Env):
         heading_error = wrap_angle(pose[2] - row_heading)
         if self._clock.due(t):
             self._frame(pose)
-        half = self._half_spacing
-        self._reached = self._reached or abs(ct) <= half
-        limit = half if self._reached else self._ct_start + half
-        terminated = abs(ct) > limit or tipped
-        truncated = (not terminated) and (
-            t >= sc.duration - 1e-9 or s >= self.field.row_length - sc.end_margin)
         damaged = dyn.plants_damaged
-        m = self._meas
-        e_x, e_th = (m.x_v / (0.5 * self.camera.W), m.theta_v) if m.valid else (1.0, 1.0)
-        terms = reward_terms(
-            self.weights, h=self.dt, v_d=sc.v_d, ds=ds, e_x_norm=e_x, e_theta=e_th,
-            ct_norm=ct / half, heading_error=heading_error, omega_norm=omega / self.omega_max,
-            d_omega_norm=(omega - self._omega_prev) / self.omega_max,
-            new_damage=damaged - self._damage_prev, failed=terminated)
+        terminated, truncated = self.task.step(t, ct, s, omega, damaged, self.distance, tipped)
+        terms = self._reward_terms(ds, ct, heading_error, omega, damaged - self._damage_prev,
+                                   terminated)
         self._omega_prev, self._damage_prev = omega, damaged
-        self._ct_history.append(ct)
         if self._n_steps % self._traj_every == 0:
             self._trajectory.append(pose[:2])
-        info = {
-            "t": t, "pose": pose, "cross_track_error": ct, "heading_error": heading_error,
-            "features_true": self._true_obs.copy(), "features_measured": self._meas_obs.copy(),
-            "primitive": self._primitive, "wheel_speeds": (wl, wr), "v": v, "omega": omega,
-            "plants_damaged": damaged, "distance": self.distance, "arc_length": s,
-            "reward_terms": terms, "action_clipped": was_clipped, "tipped_over": tipped,
-            "wheel_commands": (wl_cmd, wr_cmd),
-        }
+        info = self._info(pose, ct, heading_error, wheels, v, omega, damaged, s, terms,
+                          was_clipped, tipped, (wl_cmd, wr_cmd))
         if terminated or truncated:
-            n_last = int(round(10.0 / self.dt))
-            tail = np.asarray(self._ct_history[-n_last:])
-            info["is_success"] = bool(not terminated and self._reached
-                                      and float(np.sqrt(np.mean(tail * tail))) < 0.1)
+            info["is_success"] = self.task.is_success()
+            info["success_metrics"] = self.task.success_metrics()
         obs = self._meas_obs.copy() if self.obs_type == "features" else self._obs()
         return obs, sum(terms.values()), terminated, truncated, info
 
+    def _reward_terms(self, ds: float, ct: float, heading_error: float, omega: float,
+                      new_damage: int, failed: bool) -> dict[str, float]:
+        """The step's reward terms (:func:`~crowrow_env.rewards.reward_terms`): ``ds`` arc
+        length gained (m), ``ct`` cross-track error (m), ``heading_error`` (rad), applied
+        ``omega`` (rad/s), plants newly damaged, and whether the episode failed. The reset
+        ``info`` takes its keys from here, with every term 0."""
+        m = self._meas
+        e_x, e_th = (m.x_v / (0.5 * self.camera.W), m.theta_v) if m.valid else (1.0, 1.0)
+        return reward_terms(
+            self.weights, h=self.dt, v_d=self.scenario.v_d, ds=ds, e_x_norm=e_x, e_theta=e_th,
+            ct_norm=ct / self._half_spacing, heading_error=heading_error,
+            omega_norm=omega / self.omega_max,
+            d_omega_norm=(omega - self._omega_prev) / self.omega_max,
+            new_damage=new_damage, failed=failed)
+
     def _info(self, pose: tuple[float, float, float], ct: float, heading_error: float,
-              s: float, distance: float, v: float, omega: float,
-              wheels: tuple[float, float]) -> dict[str, Any]:
+              wheels: tuple[float, float], v: float, omega: float, damaged: int, s: float,
+              terms: dict[str, float], clipped: bool, tipped: bool,
+              commands: tuple[float, float]) -> dict[str, Any]:
+        """The per-step ``info`` (built here for both reset and step; plain floats)."""
         return {
-            "t": self.t,
-            "pose": pose,
-            "cross_track_error": float(ct),
-            "heading_error": float(heading_error),
-            "features_true": self._true_obs.copy(),
-            "features_measured": self._meas_obs.copy(),
-            "primitive": self._primitive,
-            "wheel_speeds": (float(wheels[0]), float(wheels[1])),
-            "v": float(v),
-            "omega": float(omega),
-            "plants_damaged": int(self._dyn.plants_damaged) if self._dyn else 0,
-            "distance": float(distance),
-            "arc_length": float(s),
+            "t": self.t, "pose": pose, "cross_track_error": ct, "heading_error": heading_error,
+            "features_true": self._true_obs.copy(), "features_measured": self._meas_obs.copy(),
+            "primitive": self._primitive, "wheel_speeds": wheels, "v": v, "omega": omega,
+            "plants_damaged": damaged, "distance": self.distance, "arc_length": s,
+            "reward_terms": terms, "action_clipped": clipped, "tipped_over": tipped,
+            "wheel_commands": commands,
         }
 
     # ------------------------------------------------------------------ render

@@ -81,6 +81,26 @@ class AppearanceRandomization:
 
 
 @dataclass(frozen=True)
+class Success:
+    """The success rule's bounds (see :mod:`crowrow_env.task`), over the last ``window``
+    seconds of an episode that was not terminated and reached the row. ``null`` turns
+    a bound off.
+
+    Attributes:
+        window: the judged tail of the episode (s).
+        rms_cross_track: bound on the RMS cross-track error (m).
+        mad_omega: bound on the MAD about the mean of the applied omega (rad/s): a
+            sustained oscillation (limit cycle) fails however well it is centred.
+        damage_per_100m: bound on the plants damaged per 100 m driven.
+    """
+
+    window: float = 10.0
+    rms_cross_track: float | None = 0.1
+    mad_omega: float | None = 0.2
+    damage_per_100m: float | None = 20.0
+
+
+@dataclass(frozen=True)
 class Seeds:
     """Disjoint inclusive seed ranges [lo, hi] for training and test fields."""
 
@@ -106,6 +126,7 @@ class Scenario:
     appearance: AppearanceRandomization = dataclasses.field(default_factory=AppearanceRandomization)
     seeds: Seeds = dataclasses.field(default_factory=Seeds)
     end_margin: float = 6.0
+    success: Success = dataclasses.field(default_factory=Success)
 
     def __post_init__(self) -> None:
         _check(self.v_d > 0, "v_d", self.v_d, "> 0 (m/s)")
@@ -126,6 +147,11 @@ class Scenario:
         _check(tr[1] < te[0] or te[1] < tr[0], "seeds", self.seeds,
                "disjoint train and test ranges")
         _check(self.end_margin >= 0, "end_margin", self.end_margin, ">= 0")
+        ok = self.success
+        _check(ok.window > 0, "success.window", ok.window, "> 0 (s)")
+        for key in ("rms_cross_track", "mad_omega", "damage_per_100m"):
+            bound = getattr(ok, key)
+            _check(bound is None or bound > 0, f"success.{key}", bound, "> 0, or null (off)")
 
     @property
     def control_dt(self) -> float:
@@ -159,6 +185,11 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
                                 f"allowed: {list(allowed)}")
         return value
     if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None and len(args) < len(typing.get_args(tp)):
+            return None  # an optional key set to null
+        if len(args) == 1:
+            return _convert(args[0], value, key)
         return value
     if tp is bool:
         if not isinstance(value, bool):

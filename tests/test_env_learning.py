@@ -96,3 +96,173 @@ def test_belief_mode_keeps_the_true_camera_nominal() -> None:
     assert env.camera == CameraModel() and env.nominal_camera != CameraModel()
     assert info["true_camera"] == dataclasses.asdict(CameraModel())
     env.close()
+
+
+# ------------------------------------------------------------------ the split
+SHORT_ROW = {"field": {"row_length": 12.0}, "duration": 2.0}
+
+
+def test_every_train_reset_lands_in_the_train_range_and_none_repeats() -> None:
+    env = _env(scenario="nominal", split="train", scenario_overrides=SHORT_ROW)
+    lo, hi = env.scenario.seeds.train
+    tlo, thi = env.scenario.seeds.test
+    _, info = env.reset(seed=7)
+    assert info["episode_seed"] == 7 == env.episode_seed
+    seeds = []
+    for _ in range(200):  # SB3's later resets are seedless
+        _, info = env.reset()
+        seeds.append(info["episode_seed"])
+    assert all(lo <= s <= hi for s in seeds)
+    assert len(set(seeds)) == len(seeds) == 200  # a permutation: no field twice
+    assert max(seeds) - min(seeds) > (hi - lo) // 2  # spread over the range
+    # seeded resets map into the range too: a test seed never gives a test field
+    for s in (tlo, tlo + 5, thi, 2**40 + 3):
+        _, info = env.reset(seed=s)
+        assert lo <= info["episode_seed"] <= hi
+        for _ in range(3):
+            _, info = env.reset()
+            assert lo <= info["episode_seed"] <= hi
+    env.close()
+
+
+def test_seedless_resets_are_reproducible_and_follow_the_test_split() -> None:
+    a = _env(scenario="paper", split="test", scenario_overrides=SHORT_ROW)
+    b = _env(scenario="paper", split="test", scenario_overrides=SHORT_ROW)
+    ref = _env(scenario="paper", scenario_overrides=SHORT_ROW)  # no split
+    lo, hi = a.scenario.seeds.test
+    a.reset(seed=3)
+    b.reset(seed=3)
+    for _ in range(5):
+        _, ia = a.reset()
+        _, ib = b.reset()
+        assert ia["episode_seed"] == ib["episode_seed"]  # the same stream after seed 3
+        assert lo <= ia["episode_seed"] <= hi
+        # the seedless episode is the seeded episode of its seed
+        _, ir = ref.reset(seed=ia["episode_seed"])
+        np.testing.assert_array_equal(a.field.plants.x, ref.field.plants.x)
+        assert ia["pose"] == ir["pose"] and ia["nominal_camera"] == ir["nominal_camera"]
+        assert a.lag == ref.lag
+    # a first reset without any seed is in the range as well
+    c = _env(scenario="paper", split="test", scenario_overrides=SHORT_ROW)
+    _, ic = c.reset()
+    assert lo <= ic["episode_seed"] <= hi
+    for e in (a, b, ref, c):
+        e.close()
+
+
+def test_seeded_reset_is_unchanged_by_earlier_seedless_resets() -> None:
+    env = _env(scenario="paper", split="train", scenario_overrides=SHORT_ROW)
+    _, i1 = env.reset(seed=42)
+    x1 = env.field.plants.x.copy()
+    env.reset()
+    env.reset()
+    _, i2 = env.reset(seed=42)
+    assert i1["episode_seed"] == i2["episode_seed"] == 42 and i1["pose"] == i2["pose"]
+    np.testing.assert_array_equal(x1, env.field.plants.x)
+    env.close()
+
+
+# ------------------------------------------------------------------ reset info
+def test_reset_info_has_the_step_keys_and_zero_reward_terms() -> None:
+    env = _env(scenario="paper", scenario_overrides=SHORT_ROW)
+    _, info0 = env.reset(seed=1)
+    _, _, _, _, info1 = env.step(np.array([0.1], np.float32))
+    assert set(info1) <= set(info0)
+    assert list(info0["reward_terms"]) == list(info1["reward_terms"])
+    assert all(v == 0.0 for v in info0["reward_terms"].values())
+    assert any(v != 0.0 for v in info1["reward_terms"].values())
+    for k in ("nominal_camera", "true_camera", "lag", "episode_seed"):
+        assert k in info0
+    # the reset's heading error and arc length are the start pose's, not placeholders
+    _, row_heading, s0 = env.field.track(info0["pose"])
+    assert info0["heading_error"] == pytest.approx(info0["pose"][2] - row_heading)
+    assert info0["arc_length"] == pytest.approx(s0)
+    assert abs(info0["heading_error"]) > 0.2  # paper starts turned 0.25 rad off the row
+    env.close()
+
+
+# ------------------------------------------------------------------ the success rule
+def _run_task(task, omega, ct, damage_every=0, v=1.5):  # noqa: ANN001, ANN202
+    """Drive a RowTask for len(omega) steps at v (m/s); returns (terminated, truncated)."""
+    dt = task.dt
+    task.reset(0.0, 1000.0)
+    dmg = 0
+    for k, (w, c) in enumerate(zip(omega, ct)):
+        if damage_every and k % damage_every == 0:
+            dmg += 1
+        out = task.step((k + 1) * dt, c, v * (k + 1) * dt, w, dmg, v * (k + 1) * dt, False)
+    return out
+
+
+def test_success_rule_fails_a_centred_limit_cycle_that_the_rms_bound_passes() -> None:
+    from crowrow_env.task import RowTask
+
+    sc = load_scenario("paper")
+    task = RowTask(sc, sc.control_dt)
+    n = int(sc.duration / sc.control_dt)
+    t = np.arange(n) * sc.control_dt
+    steady = 0.02 * np.sin(2 * np.pi * 0.7 * t)  # MAD ~0.013 rad/s
+    cycle = 0.8 * np.sin(2 * np.pi * 0.5 * t)  # MAD ~0.51 rad/s
+    small_ct = 0.05 * np.sin(2 * np.pi * 0.5 * t)  # RMS 0.035 m < 0.1 m
+    assert _run_task(task, steady, small_ct) == (False, True)
+    m = task.success_metrics()
+    assert m["rms_cross_track"] < 0.1 and m["mad_omega"] < 0.02
+    assert m["damage_per_100m"] == 0.0 and task.is_success()
+    _run_task(task, cycle, small_ct)
+    assert task.success_metrics()["mad_omega"] == pytest.approx(0.8 * 2 / np.pi, rel=0.02)
+    assert not task.is_success()
+    # damage: one plant every 0.2 s at 1.5 m/s is 1 per 0.3 m, ~333 per 100 m
+    _run_task(task, steady, small_ct, damage_every=20)
+    assert task.success_metrics()["damage_per_100m"] == pytest.approx(100 / 0.3, rel=0.01)
+    assert not task.is_success()
+    # a bound set to null is not checked
+    off = load_scenario("paper", {"success": {"mad_omega": None, "damage_per_100m": None}})
+    loose = RowTask(off, off.control_dt)
+    _run_task(loose, cycle, small_ct, damage_every=20)
+    assert loose.is_success()
+    _run_task(loose, steady, 0.2 + 0 * t)  # RMS 0.2 m still fails
+    assert not loose.is_success()
+
+
+def test_success_window_counts_only_its_tail() -> None:
+    from crowrow_env.task import RowTask
+
+    sc = load_scenario("paper", {"success": {"window": 5.0}})
+    task = RowTask(sc, sc.control_dt)
+    n = int(sc.duration / sc.control_dt)
+    omega = np.zeros(n)
+    omega[: n - 600] = np.sign(np.sin(np.arange(n - 600) * 0.1))  # wild, then 6 s calm
+    _run_task(task, omega, np.zeros(n))
+    assert task.success_metrics()["mad_omega"] == 0.0 and task.is_success()
+    task = RowTask(load_scenario("paper"), sc.control_dt)  # the 10 s window sees it
+    _run_task(task, omega, np.zeros(n))
+    assert task.success_metrics()["mad_omega"] > 0.2 and not task.is_success()
+
+
+def test_success_block_is_validated() -> None:
+    sc = load_scenario("paper")
+    assert (sc.success.window, sc.success.rms_cross_track, sc.success.mad_omega,
+            sc.success.damage_per_100m) == (10.0, 0.1, 0.2, 20.0)
+    with pytest.raises(ScenarioError, match="success.window"):
+        load_scenario("paper", {"success": {"window": 0}})
+    with pytest.raises(ScenarioError, match="success.mad_omega"):
+        load_scenario("paper", {"success": {"mad_omega": -1.0}})
+    with pytest.raises(ScenarioError, match="success.damage_per_100m"):
+        load_scenario("paper", {"success": {"damage_per_100m": "many"}})
+    with pytest.raises(ScenarioError, match="success.rms"):
+        load_scenario("paper", {"success": {"rms": 0.1}})
+
+
+def test_limit_cycle_seed_fails_and_a_normal_seed_succeeds_with_ribvs() -> None:
+    # paper, geometry features, PyBullet: rIBVS oscillates on seed 1000005 (its
+    # miscalibration draw triples the loop gain) with RMS cross-track below 0.1 m
+    from crowrow_env.study.evaluation import evaluate
+
+    res = {r.seed: r for r in evaluate("baselines:RIBVS", seeds=(1_000_005, 1_000_000),
+                                       env_kwargs={"scenario": "paper"})}
+    cyc, ok = res[1_000_005], res[1_000_000]
+    assert not cyc.terminated and ok.metrics["is_success"] == 1.0
+    ct = cyc.trace["cross_track_error"][-1000:]
+    assert float(np.sqrt(np.mean(ct ** 2))) < 0.1  # the old RMS-only rule passes it
+    assert cyc.metrics["is_success"] == 0.0
+    assert cyc.metrics["steady_mad_omega"] > 0.4
