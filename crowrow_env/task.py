@@ -15,10 +15,11 @@ with the step's cross-track error, arc length, applied omega, plant damage and d
   - the episode was not terminated and the row was reached;
   - RMS cross-track error < ``success.rms_cross_track`` (default 0.1 m);
   - MAD about the mean of the applied omega < ``success.mad_omega`` (default 0.2 rad/s):
-    normal following, noise and perception included, stays below about 0.07 rad/s,
-    while a sustained limit cycle runs at about 0.5 rad/s, however well centred;
-  - plants damaged per 100 m driven < ``success.damage_per_100m`` (default 20): a
-    weaving robot crushes the row under its wheels.
+    rIBVS and UVC following the row, noise and perception included, measure 0.010-0.032
+    rad/s, while the seed-1,000,005 limit cycle on ``paper`` runs at 0.52-0.57 rad/s,
+    though centred well enough for the RMS bound;
+  - plants damaged per 100 m driven < ``success.damage_per_100m`` (default 20): steady
+    following damages none, the limit cycle 214-294, its wheels weaving over the row.
 
   A bound set to ``null`` in the scenario is not checked. :meth:`RowTask.success_metrics`
   gives the three measured values (``info["success_metrics"]`` at the end).

@@ -266,3 +266,20 @@ def test_limit_cycle_seed_fails_and_a_normal_seed_succeeds_with_ribvs() -> None:
     assert float(np.sqrt(np.mean(ct ** 2))) < 0.1  # the old RMS-only rule passes it
     assert cyc.metrics["is_success"] == 0.0
     assert cyc.metrics["steady_mad_omega"] > 0.4
+
+
+def test_sb3_vec_env_auto_resets_stay_in_the_train_split() -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    kw = {"scenario": "paper", "dynamics": "kinematic", "split": "train",
+          "scenario_overrides": {**SHORT_ROW, "duration": 0.05}}
+    venv = make_vec_env("crowrow_env:CropRow-v0", n_envs=2, seed=0, env_kwargs=kw)
+    lo, hi = venv.envs[0].unwrapped.scenario.seeds.train
+    venv.reset()
+    seeds = [i["episode_seed"] for i in venv.reset_infos]
+    for _ in range(60):  # 5-step episodes: 12 auto-resets per env
+        _, _, dones, _ = venv.step(np.zeros((2, 1), np.float32))
+        seeds += [venv.reset_infos[k]["episode_seed"] for k in np.flatnonzero(dones)]
+    assert len(seeds) == 2 + 24
+    assert all(lo <= s <= hi for s in seeds) and len(set(seeds)) == len(seeds)
+    venv.close()
