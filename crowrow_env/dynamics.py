@@ -5,7 +5,11 @@ unmodeled actuator dynamics D(s) = 1/(lambda s + 1) (discretised exactly at the
 control rate) and the wheel-speed limit, and advance one control step.
 
 * ``"pybullet"``: the lagged commands drive the wheel motors (velocity control with a
-  torque limit) for ``physics_hz / control_hz`` physics steps on the terrain.
+  torque limit) for ``physics_hz / control_hz`` physics steps on the terrain. One world
+  serves every episode of an env (:meth:`PyBulletDynamics.new_field`), and its ground
+  is a :data:`TERRAIN_WINDOW` window that follows the robot
+  (:class:`~crowrow_env.sim.world.World`): a reset builds a few thousand heightfield
+  cells, not the whole row's.
 * ``"kinematic"``: the unicycle of Eq. (1), integrated exactly, on flat ground; crop
   damage is counted geometrically by the same rule (wheel contact vs plant radius).
 """
@@ -24,6 +28,11 @@ from crowrow_env.sim.kinematics import FirstOrderLag, KinematicRobot
 from crowrow_env.sim.robot import RobotSpec
 from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 
+#: Metres of travel along the heading that the physics ground window covers ahead of
+#: the robot's contact footprint (``World(terrain_window=...)``): at 1.5 m/s the window
+#: is rebuilt about every 3 s, ~9 ms each on rough ground.
+TERRAIN_WINDOW = 4.0
+
 
 class PyBulletDynamics:
     """The PyBullet world (terrain, robot, wheel motors) stepped at the control rate.
@@ -35,19 +44,29 @@ class PyBulletDynamics:
 
     def __init__(self, field: Field, spec: RobotSpec, physics_hz: int, control_hz: int,
                  lag: float, tilt_limit: float = math.radians(45),
-                 terrain_corridor: float | None = None) -> None:
+                 terrain_corridor: float | None = None,
+                 terrain_window: float | None = TERRAIN_WINDOW) -> None:
         # PyBullet is loaded only when used
         from crowrow_env.sim.world import World
 
         self._camera_pose_from_base = camera_pose_from_base
         self.world = World(field, spec, physics_hz=physics_hz,
-                           terrain_corridor=terrain_corridor)
+                           terrain_corridor=terrain_corridor, terrain_window=terrain_window)
         self.substeps = physics_hz // control_hz
-        self.lag = FirstOrderLag(lag, 1.0 / control_hz)
+        self._control_dt = 1.0 / control_hz
+        self.lag = FirstOrderLag(lag, self._control_dt)
         self.spec = spec
         self.tilt_limit = tilt_limit
         #: control steps between damage sweeps: the world's 20 ms at the control rate
         self.damage_every = max(1, round(self.world.damage_every / self.substeps))
+
+    def new_field(self, field: Field, lag: float,
+                  terrain_corridor: float | None = None) -> None:
+        """Reuse this world for a new episode's ``field`` and actuator lag ``lag`` (s);
+        :meth:`reset` follows. The episode is the one a new :class:`PyBulletDynamics`
+        with these arguments gives, bit for bit (``tests/test_reset_reuse.py``)."""
+        self.world.set_field(field, terrain_corridor)
+        self.lag = FirstOrderLag(lag, self._control_dt)
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         self.world.reset(pose)
@@ -78,6 +97,7 @@ class PyBulletDynamics:
         self._steps += 1
         if self._steps % self.damage_every == 0:
             world.check_damage_at(*state[0])
+            world.follow(*state[0])  # the ground window, on the same 20 ms cadence
         return state
 
     def _read(self) -> tuple[tuple[float, float, float], tuple[float, float], bool]:

@@ -189,7 +189,7 @@ class CropRowEnv(gym.Env):
         r = dict(zip(RANDOM_PARTS, (np.random.default_rng(int(k)) for k in
                                     self.np_random.integers(2**63, size=len(RANDOM_PARTS)))))
         sc = self.scenario
-        self.close_world()
+        self.close_world(keep_physics=True)
         self.field = generate_field(sc.field, r["field"])
         lo, hi = sc.lag
         self.lag = float(r["lag"].uniform(lo, hi)) if hi > lo else float(lo)
@@ -205,9 +205,12 @@ class CropRowEnv(gym.Env):
             # the ground under every place the robot can reach before it is terminated
             # (|cross-track| beyond |ct0| + half the spacing), with a margin
             corridor = abs(ct0) + self._half_spacing + spec.length + 1.0
-            self._dyn = PyBulletDynamics(self.field, spec, sc.rates.physics_hz,
-                                         sc.rates.control_hz, self.lag,
-                                         terrain_corridor=corridor)
+            if isinstance(self._dyn, PyBulletDynamics):  # one world for every episode
+                self._dyn.new_field(self.field, self.lag, terrain_corridor=corridor)
+            else:
+                self._dyn = PyBulletDynamics(self.field, spec, sc.rates.physics_hz,
+                                             sc.rates.control_hz, self.lag,
+                                             terrain_corridor=corridor)
         else:
             self._dyn = KinematicDynamics(self.field, spec, sc.rates.control_hz, self.lag)
         self._dyn.reset(pose, w0)
@@ -435,11 +438,16 @@ class CropRowEnv(gym.Env):
         canvas[:top.shape[0], cam_view.shape[1]:] = top
         return canvas
 
-    def close_world(self) -> None:
-        for obj in (self._dyn, self._renderer):
-            if obj is not None:
-                obj.close()
-        self._dyn = self._renderer = None
+    def close_world(self, keep_physics: bool = False) -> None:
+        """Close the renderer and the dynamics; ``keep_physics`` keeps a PyBullet world
+        open for the next episode (``reset`` reuses it)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._dyn is not None and not (keep_physics and
+                                          isinstance(self._dyn, PyBulletDynamics)):
+            self._dyn.close()
+            self._dyn = None
 
     def close(self) -> None:
         self.close_world()

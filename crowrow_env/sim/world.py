@@ -14,6 +14,15 @@ contact is a compliant spring-damper, so all four wheels stay loaded on rough gr
 correction, and only penetrating points of the compliant contacts are solved
 (``contactProcessingThreshold`` 0), which keeps the solver to the real contacts.
 
+Ground under the robot only (``terrain_window``): Bullet builds a heightfield at about
+5 us per grid cell (its internal-edge map is most of it), so a 100 m rough row costs
+~0.35 s. With a window, the heightfield covers only the ground the robot's wheels and
+castors can touch in the next ``terrain_window`` metres of travel along its heading (plus
+a margin); when the contact footprint comes within :data:`WINDOW_KEEP` of the window's
+edge, the window is rebuilt around the robot (the same heights, cropped on the same
+grid). :meth:`World.reset` always rebuilds it at the start pose, so the physics state
+after a reset depends only on the field and the pose, not on earlier episodes.
+
 Crop damage: every ``damage_every`` physics steps the wheel contacts are swept by
 :class:`~crowrow_env.sim.damage.DamageCounter` (the rule both dynamics share).
 """
@@ -36,6 +45,10 @@ WHEEL_JOINTS = (LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL)
 #: Heightfield flags: internal-edge contact correction (no spurious sideways normals where
 #: a wheel crosses a triangle edge; without it the robot drifts sideways on rough ground).
 HEIGHTFIELD_FLAGS = p.GEOM_CONCAVE_INTERNAL_EDGE
+#: Terrain window margins (m): a window is built with the contact footprint this far
+#: inside its edges, and rebuilt once the footprint comes within ``WINDOW_KEEP`` of them
+#: (checked every damage sweep, 20 ms: at the 3 m/s top speed the robot moves 6 cm).
+WINDOW_PAD, WINDOW_KEEP = 0.5, 0.25
 
 
 def _yaw(q: tuple[float, float, float, float]) -> float:
@@ -51,6 +64,10 @@ def _tilted(q: tuple[float, float, float, float], limit: float) -> bool:
     pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
     return abs(roll) > limit or abs(pitch) > limit
 
+
+def _check_corridor(corridor: float | None) -> None:
+    if corridor is not None and not (corridor > 0):
+        raise ValueError(f"terrain_corridor must be > 0 or None, got {corridor!r}")
 
 
 
@@ -78,11 +95,17 @@ class World(BulletClient):
             exact at any rate); default ``physics_hz // 50`` (every 20 ms).
         terrain_corridor: if given, the physics heightfield covers only the bounding box
             of the followed row's centre-line widened by this many metres (the same
-            heights, cropped on the grid), instead of the whole field's terrain. Building
-            a heightfield costs about 6 ms per metre of width for a 100 m row, so a
-            corridor cuts a rough field's reset from ~1.2 s to ~0.4 s. The robot must
-            stay inside it: beyond its edge there is no ground. The env passes one
-            wider than its termination band plus the robot's size.
+            heights, cropped on the grid), instead of the whole field's terrain. The
+            robot must stay inside it: beyond its edge there is no ground. The env
+            passes one wider than its termination band plus the robot's size.
+        terrain_window: if given (m), the heightfield covers only the ground the robot
+            can touch in the next ``terrain_window`` metres along its heading, inside
+            the corridor (or the whole terrain), and follows the robot (see the module
+            docstring and :meth:`follow`). A reset then builds ~2,000 cells instead of
+            ~70,000 (``benchmarks/bench_reset.py``).
+
+    One world serves many episodes: :meth:`set_field` swaps in a new field, and
+    :meth:`reset` puts the robot at its start.
     """
 
     def __init__(
@@ -93,6 +116,7 @@ class World(BulletClient):
         seed: int | None = None,
         damage_every: int | None = None,
         terrain_corridor: float | None = None,
+        terrain_window: float | None = None,
     ) -> None:
         if physics_hz < 200:
             raise ValueError(f"physics_hz must be >= 200, got {physics_hz!r}")
@@ -100,15 +124,15 @@ class World(BulletClient):
             damage_every = max(1, int(physics_hz) // 50)
         if damage_every < 1:
             raise ValueError(f"damage_every must be >= 1, got {damage_every!r}")
-        self.field = field
         self.spec = robot_spec or RobotSpec()
         self.physics_hz = int(physics_hz)
         self.dt = 1.0 / self.physics_hz
         self.seed = seed
         self.damage_every = int(damage_every)
-        if terrain_corridor is not None and not (terrain_corridor > 0):
-            raise ValueError(f"terrain_corridor must be > 0 or None, got {terrain_corridor!r}")
-        self.terrain_corridor = terrain_corridor
+        _check_corridor(terrain_corridor)
+        if terrain_window is not None and not (terrain_window > 0):
+            raise ValueError(f"terrain_window must be > 0 or None, got {terrain_window!r}")
+        self.terrain_window = terrain_window
         cid = self._connect()
         # this client never renders (the renderer has its own): drop the built-in
         # TinyRenderer plugin, which would mesh every collision shape (0.25 s for the
@@ -116,14 +140,62 @@ class World(BulletClient):
         plugin = p.loadPlugin("tinyRendererPlugin", physicsClientId=cid)
         if plugin >= 0:
             p.unloadPlugin(plugin, physicsClientId=cid)
+        sp = self.spec
+        self._forces = [sp.torque_limit] * 2
+        self._wmax = sp.wheel_speed_limit
+        d2 = sp.track / 2
+        cx = sp.castor_x
+        self._contacts = ((0.0, d2), (0.0, -d2), (cx, d2), (cx, -d2))
+        self._z_clear = 0.0 if sp.tyre_stiffness > 0 else 0.003
+        # the ground contact footprint in the robot frame: wheels (at the axle, radius r,
+        # width w) and castors (at castor_x, their radius), as a box (x0, x1, y_half)
+        yh = d2 + 0.5 * sp.wheel_width
+        self._foot = (min(cx - sp.castor_radius, -sp.wheel_radius),
+                      max(sp.wheel_radius, cx + sp.castor_radius), yh)
+        self.terrain_id = self.robot_id = -1
+        #: (x0, x1, y0, y1) of the physics ground (m); the window's, or the whole grid's
+        self.ground_box: tuple[float, float, float, float] = (-math.inf, math.inf,
+                                                             -math.inf, math.inf)
+        self._keep = self.ground_box
+        #: heightfield (re)builds since construction (windows included)
+        self.terrain_builds = 0
+        self.set_field(field, terrain_corridor)
+
+    # ------------------------------------------------------------------ setup
+    def set_field(self, field: Field, terrain_corridor: float | None = None) -> None:
+        """Use ``field`` from now on (a new episode's). Without a :attr:`terrain_window`:
+        rebuild the client's contents as a new :class:`World` does (ground, then robot)
+        and :meth:`reset` the robot at the origin. With one: only the field changes
+        here; call :meth:`reset` next, which rebuilds them at the robot's start."""
+        _check_corridor(terrain_corridor)
+        self.field = field
+        self.terrain_corridor = terrain_corridor
+        self._setup_damage()
+        self._n_steps = 0
+        if self.terrain_window is not None and self.robot_id >= 0:
+            return  # the next reset builds the ground and the robot
+        if self.terrain_window is None:
+            self._clear()
+            self.terrain_id = self._make_terrain(*self._terrain_window())
+            self._load_robot()
+        self.reset((0.0, 0.0, 0.0))
+
+    def _clear(self) -> None:
+        """Empty the client (``resetSimulation``: it also frees the heightfields, which
+        ``removeBody`` leaves allocated, about 1 MB each) and set the gravity and the
+        engine parameters again: the client is then as a new one."""
+        cid = self._cid
+        p.resetSimulation(physicsClientId=cid)
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=10,
                                     deterministicOverlappingPairs=1, physicsClientId=cid)
-        self.terrain_id = self._make_terrain()
-        self.robot_id = p.loadURDF(urdf_path(self.spec), [0, 0, 0],
-                                   flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
-        rid = self.robot_id
-        sp = self.spec
+        self.terrain_id = self.robot_id = -1
+
+    def _load_robot(self) -> None:
+        cid, sp = self._cid, self.spec
+        self.robot_id = rid = p.loadURDF(urdf_path(sp), [0, 0, 0],
+                                         flags=p.URDF_USE_INERTIA_FROM_FILE,
+                                         physicsClientId=cid)
         for j in WHEEL_JOINTS:
             p.changeDynamics(rid, j, lateralFriction=sp.wheel_friction,
                              rollingFriction=0.0, spinningFriction=0.0, physicsClientId=cid)
@@ -155,37 +227,33 @@ class World(BulletClient):
                                     force=sp.pivot_friction, physicsClientId=cid)
             p.changeDynamics(rid, pj, jointDamping=sp.pivot_damping,
                              physicsClientId=cid)
-        p.changeDynamics(self.terrain_id, -1, lateralFriction=1.0, physicsClientId=cid)
-        self._forces = [self.spec.torque_limit] * 2
-        self._wmax = self.spec.wheel_speed_limit
-        d2 = self.spec.track / 2
-        cx = self.spec.castor_x
-        self._contacts = ((0.0, d2), (0.0, -d2), (cx, d2), (cx, -d2))
-        self._z_clear = 0.0 if sp.tyre_stiffness > 0 else 0.003
-        self._setup_damage()
-        self._n_steps = 0
-        self.reset((0.0, 0.0, 0.0))
 
-    # ------------------------------------------------------------------ setup
-    def _make_terrain(self) -> int:
+    def _make_terrain(self, i0: int, i1: int, j0: int, j1: int) -> int:
+        """The ground body: a plane for flat terrain, else the heightfield on grid cells
+        i0..i1 x j0..j1 (inclusive); sets :attr:`ground_box`."""
         t = self.field.terrain
         cid = self._cid
+        self.terrain_builds += 1
         if t.flat:
+            self.ground_box = (-math.inf, math.inf, -math.inf, math.inf)
             shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-            return p.createMultiBody(0, shape, physicsClientId=cid)
-        i0, i1, j0, j1 = self._terrain_window()
-        h = t.heights[i0:i1 + 1, j0:j1 + 1]
-        nx, ny = h.shape
-        data = h.T.reshape(-1).tolist()  # index i + j * nx, i along x
-        shape = p.createCollisionShape(
-            p.GEOM_HEIGHTFIELD, meshScale=[t.res, t.res, 1.0], heightfieldData=data,
-            flags=HEIGHTFIELD_FLAGS,
-            numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid)
-        x0, x1 = t.x0 + i0 * t.res, t.x0 + i1 * t.res
-        y0, y1 = t.y0 + j0 * t.res, t.y0 + j1 * t.res
-        # Bullet centres a heightfield on its bounding box, heights included.
-        centre = [(x0 + x1) / 2, (y0 + y1) / 2, (float(h.min()) + float(h.max())) / 2]
-        return p.createMultiBody(0, shape, basePosition=centre, physicsClientId=cid)
+            body = p.createMultiBody(0, shape, physicsClientId=cid)
+        else:
+            h = t.heights[i0:i1 + 1, j0:j1 + 1]
+            nx, ny = h.shape
+            data = h.T.reshape(-1).tolist()  # index i + j * nx, i along x
+            shape = p.createCollisionShape(
+                p.GEOM_HEIGHTFIELD, meshScale=[t.res, t.res, 1.0], heightfieldData=data,
+                flags=HEIGHTFIELD_FLAGS,
+                numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid)
+            x0, x1 = t.x0 + i0 * t.res, t.x0 + i1 * t.res
+            y0, y1 = t.y0 + j0 * t.res, t.y0 + j1 * t.res
+            self.ground_box = (x0, x1, y0, y1)
+            # Bullet centres a heightfield on its bounding box, heights included.
+            centre = [(x0 + x1) / 2, (y0 + y1) / 2, (float(h.min()) + float(h.max())) / 2]
+            body = p.createMultiBody(0, shape, basePosition=centre, physicsClientId=cid)
+        p.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=cid)
+        return body
 
     def _terrain_window(self) -> tuple[int, int, int, int]:
         """Grid index bounds (i0, i1, j0, j1), inclusive, of the physics heightfield:
@@ -203,6 +271,62 @@ class World(BulletClient):
         j1 = min(ny - 1, int(math.ceil((hi[1] - t.y0) / t.res)))
         return i0, i1, j0, j1
 
+    def _footprint(self, x: float, y: float, th: float, ahead: float = 0.0
+                   ) -> tuple[list[float], list[float]]:
+        """World x and y of the contact footprint's corners at pose (x, y, th), and of
+        the same box moved ``ahead`` metres along the heading."""
+        c, s = math.cos(th), math.sin(th)
+        fx0, fx1, yh = self._foot
+        xs, ys = [], []
+        for fx in ((fx0, fx1) if ahead == 0.0 else (fx0, fx1, fx0 + ahead, fx1 + ahead)):
+            for fy in (-yh, yh):
+                xs.append(x + c * fx - s * fy)
+                ys.append(y + s * fx + c * fy)
+        return xs, ys
+
+    def _build_window(self, x: float, y: float, th: float) -> None:
+        """(Re)build the :attr:`terrain_window` heightfield for the robot at (x, y, th)."""
+        assert self.terrain_window is not None
+        t = self.field.terrain
+        a0, a1, b0, b1 = self._terrain_window()
+        xs, ys = self._footprint(x, y, th, self.terrain_window)
+        r = t.res
+
+        def span(lo: float, hi: float, o: float, m0: int, m1: int) -> tuple[int, int]:
+            k0 = min(max(int(math.floor((lo - WINDOW_PAD - o) / r)), m0), m1 - 1)
+            k1 = max(min(int(math.ceil((hi + WINDOW_PAD - o) / r)), m1), k0 + 1)
+            return k0, k1
+
+        i0, i1 = span(min(xs), max(xs), t.x0, a0, a1)
+        j0, j1 = span(min(ys), max(ys), t.y0, b0, b1)
+        cid = self._cid
+        if self.terrain_id >= 0:  # a rebuild during the episode (its shape stays
+            p.removeBody(self.terrain_id, physicsClientId=cid)  # allocated until reset)
+        self.terrain_id = self._make_terrain(i0, i1, j0, j1)
+        if t.flat:
+            self._keep = self.ground_box
+            return
+        gx0, gx1, gy0, gy1 = self.ground_box
+        # where the grid (or corridor) ends, the window's edge is the ground's edge: no
+        # rebuild can extend it, so it does not ask for one
+        self._keep = (gx0 + WINDOW_KEEP if i0 > a0 else -math.inf,
+                      gx1 - WINDOW_KEEP if i1 < a1 else math.inf,
+                      gy0 + WINDOW_KEEP if j0 > b0 else -math.inf,
+                      gy1 - WINDOW_KEEP if j1 < b1 else math.inf)
+
+    def follow(self, x: float, y: float, th: float) -> bool:
+        """With a :attr:`terrain_window`: rebuild the window around planar pose (x, y,
+        th) if the contact footprint there comes within ``WINDOW_KEEP`` of its edge;
+        returns whether it did. A no-op (False) without a window."""
+        if self.terrain_window is None:
+            return False
+        kx0, kx1, ky0, ky1 = self._keep
+        xs, ys = self._footprint(x, y, th)
+        if min(xs) >= kx0 and max(xs) <= kx1 and min(ys) >= ky0 and max(ys) <= ky1:
+            return False
+        self._build_window(x, y, th)
+        return True
+
     def _setup_damage(self) -> None:
         self._damage = DamageCounter(self.field, self.spec.track, self.spec.castor_x,
                                      self.spec.wheel_width)
@@ -211,7 +335,9 @@ class World(BulletClient):
     def reset(self, pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
               settle_steps: int = 0) -> None:
         """Place the robot at ``pose`` = (x, y, theta) on the terrain (roll and pitch
-        fitted to the terrain under the wheels), at rest; clear crop damage."""
+        fitted to the terrain under the wheels), at rest; clear crop damage. With a
+        :attr:`terrain_window`, the client is emptied and the ground (around ``pose``)
+        and the robot rebuilt: nothing survives from before the reset."""
         x, y, th = (float(v) for v in pose)
         c, s = math.cos(th), math.sin(th)
         hs = [self.field.height_at(x + c * a - s * b, y + s * a + c * b)
@@ -224,6 +350,10 @@ class World(BulletClient):
         roll = math.atan2(hs[0] - hs[1], d)
         pitch = math.atan2(0.5 * (hs[2] + hs[3] - hs[0] - hs[1]), -self.spec.castor_x)
         orn = p.getQuaternionFromEuler([roll, pitch, th])
+        if self.terrain_window is not None:  # a new client's contents, at the start
+            self._clear()
+            self._build_window(x, y, th)
+            self._load_robot()
         cid, rid = self._cid, self.robot_id
         p.resetBasePositionAndOrientation(rid, [x, y, z], orn, physicsClientId=cid)
         p.resetBaseVelocity(rid, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
@@ -344,4 +474,6 @@ class World(BulletClient):
         return self._damage.damaged
 
     def _check_damage(self) -> None:
-        self._damage.check(*self.pose())
+        pose = self.pose()
+        self._damage.check(*pose)
+        self.follow(*pose)
