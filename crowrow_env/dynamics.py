@@ -30,8 +30,8 @@ from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 
 #: Metres of travel along the heading that the physics ground window covers ahead of
 #: the robot's contact footprint (``World(terrain_window=...)``): at 1.5 m/s the window
-#: is rebuilt about every 3 s, ~9 ms each on rough ground.
-TERRAIN_WINDOW = 4.0
+#: is rebuilt about every 2.2 s (``benchmarks/bench_reset.py`` times one).
+TERRAIN_WINDOW = 3.0
 
 
 class PyBulletDynamics:

@@ -8,7 +8,7 @@ Heights are then shifted so that the origin (the start of the followed row) is a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -23,11 +23,17 @@ class Terrain:
     y0: float
     res: float
     heights: NDArray[np.float64]
+    _flat: tuple[object, bool] | None = field(default=None, init=False, repr=False,
+                                              compare=False)
 
     @property
     def flat(self) -> bool:
-        """Whether all heights are zero."""
-        return not np.any(self.heights)
+        """Whether all heights are zero (cached per ``heights`` array: assign a new array
+        to change them, rather than editing it in place)."""
+        h = self.heights
+        if self._flat is None or self._flat[0] is not h:
+            self._flat = (h, not np.any(h))
+        return self._flat[1]
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -87,9 +93,10 @@ def generate_terrain(
         return Terrain(float(lo[0]), float(lo[1]), res, np.zeros((nx, ny)))
     noise = rng.standard_normal((nx, ny)).astype(np.float32)
     sigma = wavelength / (2 * math.pi) / res  # Gaussian width (cells) for this wavelength
-    h = cv2.GaussianBlur(noise, (0, 0), sigmaX=sigma, sigmaY=sigma,
-                         borderType=cv2.BORDER_REFLECT).astype(np.float64)
-    h *= roughness / max(float(np.abs(h).max()), 1e-12)
-    t = Terrain(float(lo[0]), float(lo[1]), res, h)
-    t.heights = h - t.height_at(0.0, 0.0)
-    return t
+    h32 = cv2.GaussianBlur(noise, (0, 0), sigmaX=sigma, sigmaY=sigma,
+                           borderType=cv2.BORDER_REFLECT)
+    peak = max(float(h32.max()), -float(h32.min()))  # = max |h|, without a copy
+    h = h32.astype(np.float64)
+    h *= roughness / max(peak, 1e-12)
+    h -= Terrain(float(lo[0]), float(lo[1]), res, h).height_at(0.0, 0.0)  # in place
+    return Terrain(float(lo[0]), float(lo[1]), res, h)

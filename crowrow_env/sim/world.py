@@ -48,7 +48,7 @@ HEIGHTFIELD_FLAGS = p.GEOM_CONCAVE_INTERNAL_EDGE
 #: Terrain window margins (m): a window is built with the contact footprint this far
 #: inside its edges, and rebuilt once the footprint comes within ``WINDOW_KEEP`` of them
 #: (checked every damage sweep, 20 ms: at the 3 m/s top speed the robot moves 6 cm).
-WINDOW_PAD, WINDOW_KEEP = 0.5, 0.25
+WINDOW_PAD, WINDOW_KEEP = 0.5, 0.2
 
 
 def _yaw(q: tuple[float, float, float, float]) -> float:
