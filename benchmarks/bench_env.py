@@ -86,10 +86,12 @@ def io_floor_steps_per_s(n: int) -> float:
 
 
 def reset_seconds(scenario: str, n: int = 4) -> float:
-    """Median wall time (s) of ``env.reset`` over seeds 0..n-1 (a new field each)."""
+    """Median wall time (s) of ``env.reset`` over seeds 1..n (a new field each), after a
+    first reset that builds the env's PyBullet world (``bench_reset.py`` does more)."""
     env = gym.make("crowrow_env:CropRow-v0", scenario=scenario)
+    env.reset(seed=0)
     ts = []
-    for seed in range(n):
+    for seed in range(1, n + 1):
         t0 = time.perf_counter()
         env.reset(seed=seed)
         ts.append(time.perf_counter() - t0)

@@ -49,8 +49,9 @@ def measure(scenarios: list[str], repeats: int, obs_type: str, dynamics: str,
 
 
 def _parts(env: object, name: str, repeats: int) -> dict[str, float]:
-    """Median CPU ms of the reset's main parts: the field (terrain included), and the
-    ground window with the robot (:meth:`World.reset`)."""
+    """Median CPU ms of the reset's main parts: the field (terrain included), the
+    world's reset (client emptied, ground window and robot rebuilt), and one ground
+    window rebuild as :meth:`World.follow` makes while driving."""
     import numpy as np
 
     from crowrow_env.sim.field import generate_field
@@ -71,6 +72,14 @@ def _parts(env: object, name: str, repeats: int) -> dict[str, float]:
             world.reset((pose.x, pose.y, pose.theta))
             ms.append(1e3 * (time.process_time() - c0))
         res["world_reset_cpu_ms"] = statistics.median(ms)
+        if world.terrain_window is not None:
+            ms = []
+            for k in range(repeats):
+                c0 = time.process_time()
+                world._build_window(pose.x + 3.0 * k, pose.y, pose.theta)
+                ms.append(1e3 * (time.process_time() - c0))
+            res["window_rebuild_cpu_ms"] = statistics.median(ms)
+            world.reset((pose.x, pose.y, pose.theta))
     return res
 
 
