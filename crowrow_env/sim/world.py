@@ -15,13 +15,16 @@ correction, and only penetrating points of the compliant contacts are solved
 (``contactProcessingThreshold`` 0), which keeps the solver to the real contacts.
 
 Ground under the robot only (``terrain_window``): Bullet builds a heightfield at about
-5 us per grid cell (its internal-edge map is most of it), so a 100 m rough row costs
+4-5 us per grid cell (its internal-edge map is most of it), so a 100 m rough row costs
 ~0.35 s. With a window, the heightfield covers only the ground the robot's wheels and
 castors can touch in the next ``terrain_window`` metres of travel along its heading (plus
 a margin); when the contact footprint comes within :data:`WINDOW_KEEP` of the window's
 edge, the window is rebuilt around the robot (the same heights, cropped on the same
-grid). :meth:`World.reset` always rebuilds it at the start pose, so the physics state
-after a reset depends only on the field and the pose, not on earlier episodes.
+grid). :meth:`World.reset` empties the client and rebuilds the window (at the start
+pose) and the robot, so the physics state after a reset depends only on the field and
+the pose, not on earlier episodes. PyBullet keeps a removed heightfield allocated
+(about 1 MB for a window) until ``resetSimulation``: the rebuilds of one episode are
+freed at the next reset.
 
 Crop damage: every ``damage_every`` physics steps the wheel contacts are swept by
 :class:`~crowrow_env.sim.damage.DamageCounter` (the rule both dynamics share).
