@@ -4,6 +4,8 @@
 * ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's test seeds.
 * ``crowrow sweep``: RMSE of e_x against v_d for each controller (``sweep.png``);
   geometry features and 3 seeds by default.
+* ``crowrow leaderboard``: every policy on every track and scenario of
+  ``configs/leaderboard.yaml``, ranked, under ``results/leaderboard/``.
 """
 
 from __future__ import annotations
@@ -67,8 +69,15 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument("--speeds", type=_positive_float, nargs="+",
                     default=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
     sw.set_defaults(feature_source="geometry", seeds=3)  # 6 speeds: keep it minutes
+    for p in (rep, ev):
+        p.add_argument("--miscalibrate", choices=["belief", "camera"], default="belief",
+                       help="belief: the controllers believe a miscalibrated camera (the "
+                            "paper's Table I); camera: the true camera is miscalibrated")
+    _leaderboard_parser(sub)
     args = parser.parse_args(argv)
     try:
+        if args.command == "leaderboard":
+            return _leaderboard(args)
         return _command(args)
     except StudySetupError as exc:  # raised before any episode runs
         parser.error(str(exc))
@@ -83,7 +92,7 @@ def _command(args: argparse.Namespace) -> int:
               dynamics=args.dynamics, image_size=tuple(args.image_size),
               workers=args.workers, progress=not args.no_progress)
     if args.command in ("reproduce", "evaluate"):
-        table = run_study(out=args.out, **kw)
+        table = run_study(out=args.out, miscalibrate=args.miscalibrate, **kw)
         print(table_markdown(table))
         print(f"wrote {args.out}/table1.md, table1.json" +
               (", fig6.png, fig7.png, fig8.png" if args.command == "reproduce" else ""))
@@ -123,6 +132,36 @@ def _command(args: argparse.Namespace) -> int:
     if failed:
         print(f"{failed} episode(s) failed", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _leaderboard_parser(sub: argparse._SubParsersAction) -> None:
+    lb = sub.add_parser("leaderboard", help="rank every policy on every track and scenario")
+    lb.add_argument("--config", type=Path, default=None,
+                    help="leaderboard YAML (default: configs/leaderboard.yaml)")
+    lb.add_argument("--quick", action="store_true",
+                    help="smoke test: the config's quick subset (2 seeds, short episodes)")
+    lb.add_argument("--seeds", type=_at_least(1), default=None,
+                    help="test seeds per policy and scenario (default: the config's)")
+    lb.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
+                    help="override the config's miscalibration mode (default camera)")
+    lb.add_argument("--workers", type=_at_least(1), default=2)
+    lb.add_argument("--out", type=Path, default=Path("results/leaderboard"))
+    lb.add_argument("--no-progress", action="store_true")
+
+
+def _leaderboard(args: argparse.Namespace) -> int:
+    from crowrow_env.study.leaderboard import leaderboard_markdown, run_leaderboard
+
+    table = run_leaderboard(args.config, quick=args.quick, n_seeds=args.seeds,
+                            miscalibrate=args.miscalibrate, workers=args.workers,
+                            out=args.out, progress=not args.no_progress)
+    print(leaderboard_markdown(table))
+    print(f"wrote {args.out}/leaderboard.md, leaderboard.json, leaderboard.png")
+    if table["errors"]:
+        print(f"{len(table['errors'])} episode(s) failed; see leaderboard.json 'errors'",
+              file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == "__main__":

@@ -14,18 +14,16 @@ parallel worker processes, and writes under ``--out`` (default ``results/paper/`
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import time
-import traceback
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import EpisodeResult, aggregate, evaluate, resolve, test_seeds
+from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve, test_seeds
+from crowrow_env.study.runner import EpisodeJob, EpisodeOutcome, miscalibrate_override, run_jobs
 
 DEFAULT_POLICIES = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
 
@@ -70,6 +68,7 @@ TABLE1_SCHEMA: dict[str, Any] = {
         "feature_source": {"enum": ["geometry", "perception"]},
         "dynamics": {"enum": ["pybullet", "kinematic"]},
         "v_d": {"type": "number"}, "duration": {"type": "number"},
+        "miscalibrate": {"enum": ["belief", "camera"]},
         "seeds": {"type": "array", "items": {"type": "integer"}},
         "elapsed_s": {"type": "number"},
         "controllers": {"type": "object", "additionalProperties": {
@@ -103,22 +102,6 @@ def _names(specs: tuple[str, ...]) -> dict[str, str]:
     return {spec: (name if counts[name] == 1 else spec) for spec, name in short.items()}
 
 
-def _job(args: tuple[str, int, dict[str, Any], bool]
-         ) -> tuple[str, int, EpisodeResult | None, str | None]:
-    """One (policy, seed) episode; an exception is returned as text, not raised, so that
-    one failing episode does not lose the others' results."""
-    import crowrow_env  # noqa: F401  (registers the ids in a spawned worker)
-
-    spec, seed, env_kwargs, keep_trace = args
-    try:
-        (res,) = evaluate(spec, seeds=[seed], env_kwargs=env_kwargs)
-    except Exception as exc:  # noqa: BLE001 - reported in table1.json "errors"
-        return spec, seed, None, f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
-    if not keep_trace:
-        res.trace = {}
-    return spec, seed, res, None
-
-
 def _clean(x: float) -> float | None:
     return None if x != x else float(x)  # NaN -> null
 
@@ -128,9 +111,15 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
               feature_source: str = "perception", dynamics: str = "pybullet",
               image_size: tuple[int, int] = (640, 480), v_d: float | None = None,
               workers: int = 2, out: Path | None = Path("results/paper"),
-              progress: bool = True) -> dict[str, Any]:
-    """Run the study; write the table and figures under ``out`` (if not None)."""
-    overrides: dict[str, Any] = {}
+              progress: bool = True, miscalibrate: str | None = "belief") -> dict[str, Any]:
+    """Run the study; write the table and figures under ``out`` (if not None).
+
+    ``miscalibrate``: ``"belief"`` (default, the paper's Table I), ``"camera"`` or None
+    (the scenario's own), see :data:`~crowrow_env.study.runner.MISCALIBRATE_MODES`."""
+    try:
+        overrides: dict[str, Any] = miscalibrate_override(miscalibrate)
+    except ValueError as exc:
+        raise StudySetupError(str(exc)) from exc
     if duration is not None:
         overrides["duration"] = float(duration)
     if v_d is not None:
@@ -147,29 +136,21 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     env_kwargs = {"scenario": scenario, "scenario_overrides": overrides or None,
                   "feature_source": feature_source, "dynamics": dynamics,
                   "image_size": image_size}
-    jobs = [(spec, s, env_kwargs, s == seeds[0]) for spec in policies for s in seeds]
+    jobs = [EpisodeJob(spec, env_kwargs, s, keep_trace=s == seeds[0])
+            for spec in policies for s in seeds]
     t0 = time.perf_counter()
     results: dict[str, list[EpisodeResult]] = {spec: [] for spec in policies}
     errors: list[dict[str, Any]] = []
 
-    def collect(spec: str, seed: int, res: EpisodeResult | None, err: str | None) -> None:
-        if res is not None:
-            results[spec].append(res)
-        else:
-            errors.append({"spec": spec, "seed": seed, "error": err})
-            tqdm.write(f"episode {spec} seed {seed} failed: {err}")
-        bar.update()
+    def report(o: EpisodeOutcome) -> None:
+        tqdm.write(f"episode {o.job.spec} seed {o.job.seed} failed: {o.error}")
 
-    bar = tqdm(total=len(jobs), desc=f"{scenario} study", unit="episode",
-               disable=not progress)
-    if workers > 1:
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            for r in pool.map(_job, jobs):
-                collect(*r)
-    else:
-        for job in jobs:
-            collect(*_job(job))
-    bar.close()
+    for o in run_jobs(jobs, workers=workers, progress=progress, desc=f"{scenario} study",
+                      on_error=report):
+        if o.result is not None:
+            results[o.job.spec].append(o.result)
+        else:
+            errors.append({"spec": o.job.spec, "seed": o.job.seed, "error": o.error})
     for res in results.values():
         res.sort(key=lambda r: r.seed)
     elapsed = time.perf_counter() - t0
@@ -177,6 +158,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         "schema": "crowrow.table1/1", "scenario": sc.name, "feature_source": feature_source,
         "dynamics": dynamics, "v_d": sc.v_d, "duration": sc.duration, "seeds": seeds,
         "elapsed_s": elapsed, "paper": PAPER_TABLE1, "errors": errors,
+        "miscalibrate": getattr(sc, "miscalibrate", "belief"),
         "controllers": {
             names[spec]: {
                 "spec": spec,
@@ -212,7 +194,9 @@ def table_markdown(table: dict[str, Any]) -> str:
     lines = [f"# Table I reproduced: scenario `{table['scenario']}`, "
              f"{table['feature_source']} features, {table['dynamics']} dynamics, "
              f"v_d = {table['v_d']} m/s, {table['duration']} s, "
-             f"{len(table['seeds'])} seeds (mean ± 95% CI)", "",
+             + ("true camera miscalibrated (`miscalibrate: camera`), "
+                if table.get("miscalibrate") == "camera" else "")
+             + f"{len(table['seeds'])} seeds (mean ± 95% CI)", "",
              "| metric | unit | " + " | ".join(f"{n} (ours) | {n} (paper)" for n in names)
              + " |", "|---|---|" + "---|---|" * len(names)]
     for key, label, unit in TABLE1_ROWS:

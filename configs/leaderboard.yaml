@@ -1,0 +1,38 @@
+# crowrow leaderboard: its tracks, their scenarios and the policies ranked on them.
+# Validated by crowrow_env.study.leaderboard.load_config (unknown keys, scenarios or
+# policy specs are errors that name the key). See docs/leaderboard.md.
+
+# test seeds per (policy, scenario): the first N of each scenario's test range
+seeds: 10
+# every track: the TRUE camera is drawn within the scenario's miscalibration per
+# episode while every policy believes the nominal camera (`belief`: the paper's setup)
+miscalibrate: camera
+
+tracks:
+  features:
+    description: "geometry features (the true row projected by the true camera, plus the scenario's noise), PyBullet"
+    env: {obs_type: features, feature_source: geometry, dynamics: pybullet}
+    scenarios: [paper, nominal, curved, sparse, rough, weedy, fast]
+    policies: [baselines:IBVS, baselines:RIBVS, baselines:UVC]
+    reference: baselines:RIBVS
+  paper:
+    description: "Table I's setup: features from the project's perception on 640x480 images, PyBullet, scenario paper"
+    env: {obs_type: features, feature_source: perception, dynamics: pybullet, image_size: [640, 480]}
+    scenarios: [paper]
+    policies: [baselines:IBVS, baselines:RIBVS, baselines:UVC]
+    reference: baselines:RIBVS
+  pixels:
+    description: "160x120 rgb observations, PyBullet; the policy sees only the image (and, if analytic, the nominal camera)"
+    env: {obs_type: rgb, feature_source: geometry, dynamics: pybullet, image_size: [160, 120]}
+    scenarios: [nominal]
+    policies: ["agents.pipeline:PerceptionRIBVS"]
+    reference: "agents.pipeline:PerceptionRIBVS"
+
+# --quick: a smoke test of every track (2 seeds, short episodes, 2 features scenarios)
+quick:
+  seeds: 2
+  duration: 3.0
+  scenarios:
+    features: [paper, nominal]
+    paper: [paper]
+    pixels: [nominal]

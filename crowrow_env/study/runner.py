@@ -1,0 +1,167 @@
+"""The parallel episode runner shared by ``crowrow reproduce`` and ``crowrow leaderboard``.
+
+One episode is one pure function of its :class:`EpisodeJob`: (policy spec, env kwargs,
+seed). :func:`run_job` builds the env from the kwargs, resets it with the seed, builds
+the policy from its spec and runs to the end; the same job gives the same metrics in
+any process (the env draws every random part from the seed). A job holds only plain
+data (strings, numbers, tuples, dicts), so it pickles to any worker, and a policy
+reaches the worker by its spec string, never as an object.
+
+:func:`run_jobs` maps :func:`run_job` over the jobs through a :class:`Backend` and
+returns the outcomes in job order, with a tqdm progress bar. A failed episode is
+returned as an :class:`EpisodeOutcome` holding the error text, never raised, so that
+it does not lose the others. :class:`LocalBackend` runs in this process
+(``workers=1``) or over a spawned process pool; another backend (e.g. Ray, one task
+per job) only has to implement :meth:`Backend.imap_unordered`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing as mp
+import time
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from tqdm import tqdm
+
+from crowrow_env.scenario import Scenario
+from crowrow_env.study.evaluation import EpisodeResult, evaluate
+
+#: The scenario key ``miscalibrate``: ``"belief"`` (the true camera is nominal, the
+#: controllers believe a camera miscalibrated by the scenario's ``miscalibration``;
+#: the paper's Table I) or ``"camera"`` (the TRUE camera is drawn within the
+#: ``miscalibration`` per episode, the controllers believe the nominal one; every
+#: policy, analytic or learned, then meets the same uncertainty).
+MISCALIBRATE_MODES = ("belief", "camera")
+
+
+def miscalibrate_override(mode: str | None) -> dict[str, Any]:
+    """The scenario override for miscalibration ``mode`` (None: the scenario's own).
+
+    Where the scenario has no ``miscalibrate`` key, ``"belief"`` is its only behaviour
+    and needs no override; ``"camera"`` is then passed on and the scenario rejects it,
+    naming the key (a clear error, not a silent fall-back to ``belief``)."""
+    if mode is None:
+        return {}
+    if mode not in MISCALIBRATE_MODES:
+        raise ValueError(f"miscalibrate must be one of {list(MISCALIBRATE_MODES)}, "
+                         f"got {mode!r}")
+    has_key = "miscalibrate" in {f.name for f in dataclasses.fields(Scenario)}
+    if mode == "belief" and not has_key:
+        return {}
+    return {"miscalibrate": mode}
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One episode to run: everything it depends on, as plain data.
+
+    Attributes:
+        spec: the policy spec ``"package.module:Name"``.
+        env_kwargs: keyword arguments of ``CropRow-v0`` (scenario, scenario_overrides,
+            obs_type, feature_source, dynamics, image_size, ...).
+        seed: the reset seed (a test seed of the scenario).
+        keep_trace: return the per-step trace (for figures), else drop it.
+        tag: free labels carried to the outcome (e.g. the track and scenario).
+    """
+
+    spec: str
+    env_kwargs: dict[str, Any]
+    seed: int
+    keep_trace: bool = False
+    tag: tuple[str, ...] = ()
+
+
+@dataclass
+class EpisodeOutcome:
+    """What one job gave: its result, or the error text (type, message and traceback),
+    and what it cost: ``wall_s`` (s) and ``cpu_s`` (the worker's CPU seconds)."""
+
+    job: EpisodeJob
+    result: EpisodeResult | None = None
+    error: str | None = field(default=None, repr=False)
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.result is not None
+
+
+def run_job(job: EpisodeJob) -> EpisodeOutcome:
+    """Run one episode; an exception is returned in the outcome, not raised."""
+    import crowrow_env  # noqa: F401  (registers the env ids in a spawned worker)
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        (res,) = evaluate(job.spec, seeds=[job.seed], env_kwargs=job.env_kwargs)
+    except Exception as exc:  # noqa: BLE001 - reported in the outputs' "errors"
+        return EpisodeOutcome(job, None,
+                              f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
+                              time.perf_counter() - t0, time.process_time() - c0)
+    if not job.keep_trace:
+        res.trace = {}
+    return EpisodeOutcome(job, res, None, time.perf_counter() - t0, time.process_time() - c0)
+
+
+class Backend(Protocol):
+    """Where episodes run: yields ``(index, fn(items[index]))`` as each one finishes."""
+
+    def imap_unordered(self, fn: Callable[[EpisodeJob], EpisodeOutcome],
+                       items: Sequence[EpisodeJob]) -> Iterator[tuple[int, EpisodeOutcome]]:
+        ...
+
+
+class LocalBackend:
+    """This machine: in this process (``workers=1``) or over ``workers`` spawned processes
+    (spawn, not fork: PyBullet and threaded BLAS do not survive a fork)."""
+
+    def __init__(self, workers: int = 2) -> None:
+        if int(workers) < 1:
+            raise ValueError(f"workers must be >= 1, got {workers!r}")
+        self.workers = int(workers)
+
+    def imap_unordered(self, fn: Callable[[EpisodeJob], EpisodeOutcome],
+                       items: Sequence[EpisodeJob]) -> Iterator[tuple[int, EpisodeOutcome]]:
+        if self.workers == 1 or len(items) <= 1:
+            for i, item in enumerate(items):
+                yield i, fn(item)
+            return
+        n = min(self.workers, len(items))
+        with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn")) as pool:
+            pending = {pool.submit(fn, item): i for i, item in enumerate(items)}
+            try:
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        yield pending.pop(fut), fut.result()
+            finally:  # Ctrl-C or a consumer that stops early: drop what has not started
+                for fut in pending:
+                    fut.cancel()
+
+
+def run_jobs(jobs: Sequence[EpisodeJob], workers: int = 2, progress: bool = True,
+             desc: str = "episodes", backend: Backend | None = None,
+             on_error: Callable[[EpisodeOutcome], None] | None = None
+             ) -> list[EpisodeOutcome]:
+    """Run every job (on ``backend``, default a :class:`LocalBackend` of ``workers``);
+    the outcomes in job order. Failures are reported through ``on_error`` (default: a
+    line under the progress bar) as they come."""
+    backend = backend if backend is not None else LocalBackend(workers)
+    outcomes: list[EpisodeOutcome | None] = [None] * len(jobs)
+    with tqdm(total=len(jobs), desc=desc, unit="episode", disable=not progress) as bar:
+        for i, outcome in backend.imap_unordered(run_job, list(jobs)):
+            outcomes[i] = outcome
+            if not outcome.ok:
+                if on_error is not None:
+                    on_error(outcome)
+                else:
+                    first = (outcome.error or "").splitlines()[:1]
+                    tqdm.write(f"episode {outcome.job.spec} seed {outcome.job.seed} failed: "
+                               f"{first[0] if first else ''}")
+            bar.update()
+    return [o for o in outcomes if o is not None]
