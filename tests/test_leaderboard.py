@@ -281,3 +281,19 @@ def test_miscalibrate_modes() -> None:
                             for t in load_config().tracks)
     assert all(len(c["seeds"]) == 10 for c in cells.values())
     assert set(METRIC_KEYS) >= {"rmse_x_v", "mad_omega", "is_success", "plants_damaged"}
+
+
+def test_cli_setup_errors_exit_2_before_any_episode(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture) -> None:
+    bad = tmp_path / "bad.yaml"
+    cfg = _cfg()
+    cfg["tracks"]["features"]["policies"] = ["baselines:NoSuch"]
+    bad.write_text(yaml.safe_dump(cfg))
+    for argv in (["--config", str(bad)], ["--config", str(tmp_path / "missing.yaml")],
+                 ["--seeds", "5000", "--miscalibrate", "belief"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["leaderboard", *argv, "--out", str(tmp_path / "out"), "--no-progress"])
+        assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "'tracks.features.policies[0]'" in err and "not found" in err and "test seeds" in err
+    assert not (tmp_path / "out").exists()

@@ -480,14 +480,17 @@ def leaderboard_plot(table: Mapping[str, Any], path: Path) -> None:
                     lo.append(0.0 if m is None or ci is None else m - ci[0])
                     hi.append(0.0 if m is None or ci is None else ci[1] - m)
                 x = np.arange(len(scen)) + (j - (len(policies) - 1) / 2) * width
-                ax.bar(x, means, width, yerr=[lo, hi], capsize=3, label=name)
+                bars = ax.bar(x, means, width, yerr=[lo, hi], capsize=3, label=name)
+                if key == "is_success":  # a zero-height bar is still read as a number
+                    ax.bar_label(bars, fmt="%.2g", fontsize=7, padding=2)
             ax.set_xticks(np.arange(len(scen)), scen)
             ax.set_title(f"track {tname}: {label}", fontsize=10)
+            ax.set_ylabel(label, fontsize=9)
             if key == "is_success":
-                ax.set_ylim(0, 1.05)
+                ax.set_ylim(0, 1.15)
             ax.grid(axis="y", alpha=0.3)
-            if col == 0:
-                ax.legend(fontsize=8, loc="lower left")
+            if col == 1:
+                ax.legend(fontsize=8, loc="best")
     fig.suptitle(f"crowrow leaderboard: {table['n_seeds']} test seeds, "
                  f"miscalibrate {table['miscalibrate']}"
                  f"{', quick' if table['quick'] else ''} (mean, 95% bootstrap CI)")
