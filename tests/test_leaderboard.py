@@ -297,3 +297,22 @@ def test_cli_setup_errors_exit_2_before_any_episode(tmp_path: Path,
     err = capsys.readouterr().err
     assert "'tracks.features.policies[0]'" in err and "not found" in err and "test seeds" in err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("command", ["reproduce", "evaluate"])
+def test_reproduce_and_evaluate_take_miscalibrate(command: str, tmp_path: Path) -> None:
+    base = [command, "--seeds", "1", "--duration", "0.3", "--workers", "1",
+            "--feature-source", "geometry", "--dynamics", "kinematic",
+            "--policies", "baselines:UVC", "--out", str(tmp_path), "--no-progress"]
+    assert main([*base, "--miscalibrate", "belief"]) == 0
+    table = json.loads((tmp_path / "table1.json").read_text())
+    assert table["miscalibrate"] == "belief"
+    if HAS_CAMERA_MODE:
+        assert main([*base, "--miscalibrate", "camera"]) == 0
+        assert json.loads((tmp_path / "table1.json").read_text())["miscalibrate"] == "camera"
+    else:
+        with pytest.raises(SystemExit) as exc:
+            main([*base, "--miscalibrate", "camera"])
+        assert exc.value.code == 2
+    with pytest.raises(SystemExit):
+        main([*base, "--miscalibrate", "both"])
