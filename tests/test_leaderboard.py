@@ -316,3 +316,49 @@ def test_reproduce_and_evaluate_take_miscalibrate(command: str, tmp_path: Path) 
         assert exc.value.code == 2
     with pytest.raises(SystemExit):
         main([*base, "--miscalibrate", "both"])
+
+
+def test_summarise_records_a_failure_and_keeps_the_other_episodes() -> None:
+    from crowrow_env.study.evaluation import EpisodeResult
+    from crowrow_env.study.leaderboard import RANKING_RULE, summarise
+    from crowrow_env.study.runner import EpisodeOutcome
+
+    cfg = parse_config({"seeds": 3, "tracks": {"t": {
+        "env": {"dynamics": "kinematic"}, "scenarios": ["nominal"],
+        "policies": ["baselines:RIBVS", "baselines:UVC"], "reference": "baselines:RIBVS"}}})
+    seeds = [1_000_000, 1_000_001, 1_000_002]
+    cells = {("t", "nominal"): {"seeds": seeds, "v_d": 1.5, "duration": 60.0,
+                                "miscalibration": 0.0, "env_kwargs": {}}}
+
+    def metrics(rmse: float, success: float) -> dict[str, float]:
+        m = dict.fromkeys(METRIC_KEYS, 1.0)
+        m.update(rmse_x_v=rmse, is_success=success)
+        return m
+
+    outcomes = []
+    for i, s in enumerate(seeds):
+        job = EpisodeJob("baselines:RIBVS", {}, s, tag=("t", "nominal"))
+        outcomes.append(EpisodeOutcome(job, EpisodeResult(s, metrics(10.0 + i, 1.0), {}),
+                                       cpu_s=1.0))
+        job = EpisodeJob("baselines:UVC", {}, s, tag=("t", "nominal"))
+        if s == seeds[1]:
+            outcomes.append(EpisodeOutcome(job, None, "RuntimeError: boom\n..."))
+        else:
+            outcomes.append(EpisodeOutcome(job, EpisodeResult(s, metrics(5.0 + i, 1.0), {}),
+                                           cpu_s=1.0))
+    out = summarise(cfg, cells, outcomes)
+    (err,) = out["errors"]
+    assert (err["spec"], err["seed"], err["track"]) == ("baselines:UVC", seeds[1], "t")
+    cell = out["tracks"]["t"]["scenarios"]["nominal"]
+    uvc, ribvs = cell["policies"]["UVC"], cell["policies"]["RIBVS"]
+    assert uvc["n_episodes"] == 2 and ribvs["n_episodes"] == 3
+    assert uvc["metrics"]["rmse_x_v"]["mean"] == pytest.approx(6.0)  # seeds 0 and 2
+    d = uvc["paired_vs_reference"]["rmse_x_v"]  # paired on the 2 common seeds only
+    assert d == {"mean": -5.0, "ci95": [-5.0, -5.0], "n": 2}
+    assert ribvs["paired_vs_reference"] is None
+    assert cell["ranking"] == ["UVC", "RIBVS"] and (uvc["rank"], ribvs["rank"]) == (1, 2)
+    assert [r["policy"] for r in out["tracks"]["t"]["overall"]] == ["UVC", "RIBVS"]
+    table = {"schema": "crowrow.leaderboard/1", "quick": False, "miscalibrate": "belief",
+             "n_seeds": 3, "workers": 1, "episodes": 6, "elapsed_s": 1.0,
+             "episode_cpu_s": 5.0, "ranking_rule": RANKING_RULE, "metrics": [], **out}
+    jsonschema.validate(table, LEADERBOARD_SCHEMA)
