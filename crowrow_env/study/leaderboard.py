@@ -410,7 +410,8 @@ def leaderboard_markdown(table: Mapping[str, Any]) -> str:
     """The leaderboard as Markdown: per track its overall ranking, then per scenario the
     metrics (mean [95% CI]) and the paired differences against the reference."""
     lines = ["# crowrow leaderboard", "",
-             f"{table['n_seeds']} test seeds per policy and scenario"
+             f"{table['n_seeds']} test seed{'s' if table['n_seeds'] != 1 else ''} per policy "
+             "and scenario"
              f"{' (--quick: short episodes)' if table['quick'] else ''}; "
              f"`miscalibrate: {table['miscalibrate']}`; {table['episodes']} episodes in "
              f"{table['elapsed_s']:.0f} s on {table['workers']} worker process(es) "
