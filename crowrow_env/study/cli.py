@@ -6,6 +6,9 @@
   prints the table and writes the same files under ``results/evaluate/``.
 * ``crowrow sweep``: RMSE of e_x against v_d for each controller; writes sweep.png and
   sweep.json under ``results/paper/`` (geometry features and 3 seeds by default).
+* ``crowrow leaderboard``: every policy on every track and scenario of
+  ``configs/leaderboard.yaml``, ranked; writes leaderboard.md, leaderboard.json and
+  leaderboard.png under ``results/leaderboard/``.
 
 A policy SPEC is ``package.module:Name``: a class with ``from_env(env)`` (the baselines
 ``baselines:IBVS``, ``baselines:RIBVS``, ``baselines:UVC``) or a factory ``f(env)``
@@ -87,6 +90,10 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                    metavar=("W", "H"), help="camera image size in pixels (perception input)")
     p.add_argument("--workers", type=_at_least(1), default=2,
                    help="parallel worker processes (1: run in this process)")
+    p.add_argument("--miscalibrate", choices=["belief", "camera"], default="belief",
+                   help="belief: the controllers believe a miscalibrated camera (the "
+                        "paper's Table I); camera: the true camera is miscalibrated and "
+                        "the controllers believe the nominal one")
     p.add_argument("--out", type=Path, default=Path(out), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -102,7 +109,8 @@ def _study_kwargs(args: argparse.Namespace) -> dict[str, object]:
     return dict(policies=_specs(args), scenario=args.scenario, n_seeds=args.seeds,
                 duration=args.duration, feature_source=args.feature_source,
                 dynamics=args.dynamics, image_size=tuple(args.image_size),
-                workers=args.workers, progress=not args.no_progress)
+                workers=args.workers, progress=not args.no_progress,
+                miscalibrate=args.miscalibrate)
 
 
 def _wrote(files: list[Path]) -> str:
@@ -178,6 +186,40 @@ def _run_sweep(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+# -------------------------------------------------------------------------- leaderboard
+def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, default=None,
+                   help="leaderboard YAML (default: the packaged configs/leaderboard.yaml)")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke test: the config's quick subset (2 seeds, short episodes)")
+    p.add_argument("--seeds", type=_at_least(1), default=None,
+                   help="test seeds per policy and scenario (default: the config's)")
+    p.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
+                   help="override the config's miscalibration mode (default: the "
+                        "config's, camera)")
+    p.add_argument("--workers", type=_at_least(1), default=2,
+                   help="parallel worker processes (1: run in this process)")
+    p.add_argument("--out", type=Path, default=Path("results/leaderboard"),
+                   help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _run_leaderboard(args: argparse.Namespace) -> int:
+    from crowrow_env.study.leaderboard import leaderboard_markdown, run_leaderboard
+
+    written: list[Path] = []
+    table = run_leaderboard(args.config, quick=args.quick, n_seeds=args.seeds,
+                            miscalibrate=args.miscalibrate, workers=args.workers,
+                            out=args.out, progress=not args.no_progress, written=written)
+    print(leaderboard_markdown(table))
+    print(_wrote(written))
+    if table["errors"]:
+        print(f"{len(table['errors'])} episode(s) failed; see "
+              f"{args.out / 'leaderboard.json'} 'errors'", file=sys.stderr)
+        return 1
+    return 0
+
+
 # ------------------------------------------------------------------------ the table
 @dataclass(frozen=True)
 class Subcommand:
@@ -209,6 +251,11 @@ SUBCOMMANDS: list[Subcommand] = [
                "RMSE of e_x against the desired speed v_d, per policy.\nWrites sweep.png "
                "and sweep.json under --out (default results/paper/).",
                _sweep_parser, _run_sweep),
+    Subcommand("leaderboard", "rank every policy on every track; writes results/leaderboard/",
+               "Run every policy of configs/leaderboard.yaml on every track and scenario "
+               "over its test\nseeds, rank them, and write leaderboard.md, leaderboard.json "
+               "and leaderboard.png\nunder --out (default results/leaderboard/).",
+               _leaderboard_parser, _run_leaderboard),
 ]
 
 
