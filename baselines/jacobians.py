@@ -3,7 +3,7 @@
 Everything here is what a controller *believes*: it is evaluated at the measured
 features with the nominal (possibly miscalibrated) :class:`~crowrow_env.vision.camera.CameraModel`.
 
-The rows follow ``shared/MATH.md``. P is re-defined in every frame as a border
+The rows follow ``docs/math.md``. P is re-defined in every frame as a border
 crossing, so it slides along the line; the exact rate of its free coordinate is
 
 * row primitive (P on the bottom row):    X' = (L_X + tan(Theta) L_Y) V_c

@@ -16,7 +16,7 @@ and that the other one does not.
 Eq. (13) drops the feed-forward -J^+ J_v v_d and leaves it in the disturbance eta
 (Eq. 15). Without it, at 1.5 m/s with actuator lag the switch from the column to the
 row primitive overshoots and the row leaves the image (measured in the kinematic
-harness, see the README), so ``feedforward=True`` is the default; pass
+harness, see ``docs/controllers.md``), so ``feedforward=True`` is the default; pass
 ``feedforward=False`` for Eq. (13) as written.
 
 Gains. K_r = 0.02 I and K_c = 0.2 I are the paper's. gamma = 1/2 is the

@@ -1,5 +1,5 @@
 """CameraModel: projection against OpenCV, the reference vectors, the conventions of
-MATH.md for P and theta_v, miscalibration, T_cr and R_cr."""
+docs/math.md for P and theta_v, miscalibration, T_cr and R_cr."""
 
 from __future__ import annotations
 

@@ -53,7 +53,7 @@ def test_turn_sign_and_rate():
     th0 = w.pose()[2]
     _drive(w, wl, wr, 200)
     rate = (w.pose()[2] - th0) / 1.0
-    expected = SPEC.wheel_radius * (wr - wl) / SPEC.track  # MATH.md: omega = r(wR - wL)/d
+    expected = SPEC.wheel_radius * (wr - wl) / SPEC.track  # docs/math.md: omega = r(wR - wL)/d
     assert rate > 0
     assert rate == pytest.approx(expected, rel=0.05)
     w.close()

@@ -1,6 +1,6 @@
 """The crop field: row centre-lines (the ground truth), plants, weeds and terrain.
 
-Geometry conventions (``shared/MATH.md``): world frame x forward along the field, y left,
+Geometry conventions (``docs/math.md``): world frame x forward along the field, y left,
 z up. The followed row has index ``f`` (``FieldConfig.followed``: the middle row
 ``n_rows // 2`` by default, or the field's left or right edge row); its centre-line
 starts at the world origin heading along +x. Row ``j`` is the parallel curve offset by

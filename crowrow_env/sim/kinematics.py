@@ -1,6 +1,6 @@
 """Differential-drive kinematics: the unicycle of Eq. (1), wheel mapping, actuator lag.
 
-Wheel mapping (MATH.md; the paper's omega = r(omega_L - omega_R)/d has the wrong sign
+Wheel mapping (``docs/math.md``; the paper's omega = r(omega_L - omega_R)/d has the wrong sign
 for a counter-clockwise theta):
 
     v = r (omega_R + omega_L) / 2,    omega = r (omega_R - omega_L) / d.

@@ -5,7 +5,7 @@ row; its two legs stand outside the wheels and the cross beam is high above the 
 (plants are visual-only anyway, they never collide). Two front drive wheels of 0.40 m
 diameter and two rear castors of 0.20 m diameter (modelled as frictionless spheres).
 
-Frames (``shared/MATH.md``): the URDF base link ``axle`` has its origin at the midpoint of
+Frames (``docs/math.md``): the URDF base link ``axle`` has its origin at the midpoint of
 the drive axle, ON THE GROUND, x forward, y left, z up; its inertial frame is at the link
 origin, so PyBullet's base position is exactly the robot pose point. The heavy chassis is
 a fixed child link whose centre of mass lies behind and above the axle.

@@ -8,7 +8,7 @@ parallel worker processes, and writes under ``--out`` (default ``results/paper/`
   beside the paper's numbers, and the task metrics beyond the paper;
 * ``fig6.png``, ``fig7.png``, ``fig8.png``: the paper's figures for the first seed.
 
-``table1.json`` follows :data:`TABLE1_SCHEMA` (a JSON Schema, documented in the README).
+``table1.json`` follows :data:`TABLE1_SCHEMA` (a JSON Schema, documented in ``docs/env.md``).
 """
 
 from __future__ import annotations

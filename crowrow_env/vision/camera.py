@@ -1,6 +1,6 @@
 """The pin-hole camera of the SoyBot and the line features of a ground line.
 
-Conventions are those of ``shared/MATH.md``:
+Conventions (``docs/math.md``):
 
 * robot frame: x forward, y left, z up, origin at the drive-axle midpoint on the ground;
 * camera frame: z the optical axis, x image-right (the robot's -y), y image-down; the
@@ -96,7 +96,7 @@ def border_crossings(a: float, b: float, k: float, hw: float, hh: float) -> list
 
 
 def features_from_crossings(visible: list[Crossing]) -> LineFeatures:
-    """P and theta_v (MATH.md) from the visible border crossings of the row line: P on
+    """P and theta_v (``docs/math.md``) from the visible border crossings of the row line: P on
     the bottom row if crossed, else the lowest side-column crossing; theta_v the angle
     from image-up to the direction from P to the farthest other crossing. (Plain loops:
     this runs at every camera frame; ties go to the first crossing.)"""
@@ -356,7 +356,8 @@ class CameraModel:
         return dataclasses.replace(self, **changes)
 
     def depth_inverse(self, Y: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
-        """1/Z of the ground point seen at normalized image ordinate Y (MATH.md)."""
+        """1/Z = (sin psi + Y cos psi) / t_z of the ground point seen at normalized image
+        ordinate Y (``docs/math.md``)."""
         return (np.sin(self.psi) + Y * np.cos(self.psi)) / self.t_z
 
 def camera_pose_from_base(

@@ -21,7 +21,7 @@ Pipeline (per frame), see :class:`RowDetector`:
    ``valid`` needs enough inliers, extent along the line and confidence;
 6. features with the border logic of :class:`crowrow_env.vision.camera.CameraModel`.
 
-Pixel convention: F_v as in MATH.md, pixel column ``i`` has its centre at
+Pixel convention: F_v as in ``docs/math.md``, pixel column ``i`` has its centre at
 ``u = i + 0.5 - W/2`` (row ``j`` at ``v = j + 0.5 - H/2``).
 """
 
