@@ -64,3 +64,74 @@ def test_readme_quickstart_runs(monkeypatch: pytest.MonkeyPatch, capsys) -> None
     # SB3's evaluate_policy returned finite statistics of the episode returns
     mean, std = namespace["mean"], namespace["std"]
     assert math.isfinite(float(mean)) and math.isfinite(float(std)) and float(std) >= 0.0
+
+
+# --------------------------------------------------------------------------- the docs
+ROOT = README.parent
+DOCS = sorted((ROOT / "docs").glob("*.md"))
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor for a Markdown heading: lower case, punctuation dropped, spaces to -."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_docs_links_and_anchors_resolve() -> None:
+    """Every relative link of README.md and docs/*.md names a file of the repository, and
+    every #anchor a heading of the linked page."""
+    pages = [README, *DOCS]
+    assert len(DOCS) >= 7, [p.name for p in DOCS]
+    anchors = {p: {_slug(h) for h in re.findall(r"^#+ (.*)$", p.read_text("utf-8"), re.M)}
+               for p in pages}
+    broken = []
+    for page in pages:
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text("utf-8")):
+            if target.startswith(("http://", "https://")):
+                continue
+            path, _, anchor = target.partition("#")
+            linked = (page.parent / path).resolve() if path else page
+            if not linked.exists():
+                broken.append(f"{page.name}: {target} (no such file)")
+            elif anchor and linked.suffix == ".md" and anchor not in anchors.get(linked, set()):
+                broken.append(f"{page.name}: {target} (no such heading)")
+    assert not broken, broken
+
+
+def test_the_repository_stands_alone() -> None:
+    """No file of the repository points outside it, to a ``shared/`` folder or MATH.md:
+    the conventions and the Jacobians are in docs/math.md."""
+    needles = ("../shared", "/work/shared", "shared/MATH", "MATH.md", "shared/vectors")
+    offenders = []
+    for folder in ("crowrow_env", "baselines", "agents", "benchmarks", "configs", "tests",
+                   "docs", ".ci"):
+        for path in sorted((ROOT / folder).rglob("*")):
+            if (not path.is_file() or path.suffix not in (".py", ".md", ".yaml", ".txt", "")
+                    or path == Path(__file__).resolve()):
+                continue
+            text = path.read_text("utf-8", errors="replace")
+            offenders += [f"{path.relative_to(ROOT)}: {n}" for n in needles if n in text]
+    for name in ("README.md", "pyproject.toml", "setup.py"):
+        path = ROOT / name
+        if path.is_file():
+            text = path.read_text("utf-8")
+            offenders += [f"{name}: {n}" for n in needles if n in text]
+    assert not offenders, offenders
+
+
+def test_docs_name_the_command_beside_each_table() -> None:
+    """Every measured table of docs/ has a command that regenerates it in its section,
+    above it (`crowrow ...` or `python ...`). env.md's tables are definitions."""
+    missing = []
+    for page in [p for p in DOCS if p.name != "env.md"]:
+        lines = page.read_text("utf-8").splitlines()
+        for k, line in enumerate(lines):
+            if not line.lstrip().startswith("|---"):
+                continue
+            above = []
+            for prev in reversed(lines[:k]):
+                above.append(prev)
+                if re.match(r"^#{1,3} ", prev):
+                    break
+            if not re.search(r"`(taskset -c [0-9,]+\s)?(crowrow|python)\s", "\n".join(above)):
+                missing.append(f"{page.name}:{k}: {lines[k - 1][:60]}")
+    assert not missing, missing
