@@ -30,12 +30,6 @@ def test_readme_has_one_python_quickstart() -> None:
     assert len(code.strip().splitlines()) <= 20, "the quickstart should stay about 15 lines"
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="needs a baseline's from_env to accept a gym.make-wrapped env and to re-read "
-           "the nominal camera on episode_start (being built); today from_env(env) raises "
-           "AttributeError on the OrderEnforcing wrapper",
-)
 def test_readme_quickstart_runs(monkeypatch: pytest.MonkeyPatch, capsys) -> None:
     code = python_blocks(README.read_text(encoding="utf-8"))[0]
     made: list[gym.Env] = []
@@ -107,8 +101,8 @@ def _pointers_outside(folders: tuple[str, ...], files: tuple[str, ...] = ()) -> 
     paths += [ROOT / f for f in files]
     offenders = []
     for path in paths:
-        if (not path.is_file() or path.suffix not in (".py", ".md", ".yaml", ".toml", ".txt", "")
-                or path == Path(__file__).resolve()):
+        suffixes = (".py", ".md", ".yaml", ".toml", ".txt", ".json", "")
+        if not path.is_file() or path.suffix not in suffixes or path == Path(__file__).resolve():
             continue
         text = path.read_text("utf-8", errors="replace")
         offenders += [f"{path.relative_to(ROOT)}: {n}" for n in NEEDLES if n in text]
@@ -124,9 +118,6 @@ def test_docs_and_code_stand_alone() -> None:
     assert not offenders, offenders
 
 
-@pytest.mark.xfail(strict=False, reason="tests/conftest.py still looks for the reference "
-                   "vectors in a shared/ folder outside the repository (being moved into "
-                   "tests/data)")
 def test_tests_stand_alone() -> None:
     offenders = _pointers_outside(("tests",))
     assert not offenders, offenders
