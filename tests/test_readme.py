@@ -124,10 +124,11 @@ def test_tests_stand_alone() -> None:
 
 
 def test_docs_name_the_command_beside_each_table() -> None:
-    """Every measured table of docs/ has a command that regenerates it in its section,
-    above it (`crowrow ...` or `python ...`). env.md's tables are definitions."""
+    """Every table of the measurement pages has a command that regenerates it in its
+    section, above it (`crowrow ...` or `python ...`)."""
     missing = []
-    for page in [p for p in DOCS if p.name != "env.md"]:
+    measured = ("study.md", "perception.md", "world.md", "performance.md")
+    for page in [p for p in DOCS if p.name in measured]:
         lines = page.read_text("utf-8").splitlines()
         for k, line in enumerate(lines):
             if not line.lstrip().startswith("|---"):
