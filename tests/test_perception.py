@@ -3,13 +3,21 @@ PyBullet renderer is available, on rendered frames."""
 
 from __future__ import annotations
 
+import math
+
+import cv2
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crowrow_env.vision.camera import CameraModel
-from crowrow_env.vision.perception import RowDetector, draw_overlay, features_from_image_line
+from crowrow_env.vision.camera import CameraModel, LineFeatures
+from crowrow_env.vision.perception import (
+    RowDetector,
+    draw_overlay,
+    features_from_image_line,
+    log_nfa,
+)
 from crowrow_env.vision.segmentation import Segmenter
 from tests.synthetic import FieldSpec, random_pose, random_spec, render_synthetic
 
@@ -153,6 +161,73 @@ def test_detect_never_raises(H: int, W: int, seed: int, blobs: bool) -> None:
         f = det.detect(img)
         assert f.valid in (True, False)
         assert np.all(np.isfinite(f.as_observation()))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(8, 120), st.integers(8, 160), st.integers(0, 2**31 - 1),
+       st.sampled_from(["uniform", "gaussian", "green"]), st.booleans())
+def test_noise_is_never_a_row(H: int, W: int, seed: int, kind: str, tracking: bool) -> None:
+    """A frame with no row-like structure gives valid = False, searching or tracking
+    (the RoI seeded on a plausible row), for every size and noise kind."""
+    from benchmarks.noise_rows import noise_image
+
+    rng = np.random.default_rng(seed)
+    det = RowDetector(camera=CameraModel().with_resolution(W, H))
+    if tracking:
+        det.seed_track(LineFeatures(0.0, H / 2.0, 0.0, "bottom", True))
+    for _ in range(2):
+        assert not det.detect(noise_image(kind, W, H, rng)).valid
+
+
+@pytest.mark.parametrize(("W", "H"), [(64, 48), (160, 120), (320, 240)])
+def test_noise_gates_each_reject_noise(W: int, H: int) -> None:
+    """Each of the two noise gates alone rejects the noise images that the old gates
+    passed: Otsu's effectiveness in the segmenter, and the a-contrario / inlier-fraction
+    gates of the detector (the segmenter's gate off)."""
+    from benchmarks.noise_rows import noise_image
+
+    rng = np.random.default_rng(7)
+    seg = Segmenter()
+    loose = RowDetector(camera=CameraModel().with_resolution(W, H),
+                        segmenter=Segmenter(min_effectiveness=0.0))
+    old = RowDetector(camera=CameraModel().with_resolution(W, H),
+                      segmenter=Segmenter(min_effectiveness=0.0), min_inlier_fraction=0.0,
+                      max_nfa=math.inf)
+    n_old = 0
+    for _ in range(30):
+        img = noise_image("uniform", W, H, rng)
+        assert seg.segment(img).sum() == 0
+        assert seg.effectiveness(seg.excess_green(img)) < seg.min_effectiveness
+        loose.reset()
+        old.reset()
+        assert not loose.detect(img).valid
+        n_old += old.detect(img).valid
+    assert n_old >= 3  # the old gates did see rows in this noise
+
+
+def test_log_nfa() -> None:
+    """ln NFA: no evidence (k <= n p) gives ln n_tests; it falls with more inliers and
+    more points; the Chernoff bound lies above the exact binomial tail."""
+    from scipy.stats import binom
+
+    assert log_nfa(100, 20, 0.2, 49) == pytest.approx(math.log(49))
+    assert log_nfa(0, 0, 0.2, 10) == pytest.approx(math.log(10))
+    assert log_nfa(100, 60, 0.2, 1) < log_nfa(100, 40, 0.2, 1) < 0
+    assert log_nfa(200, 120, 0.2, 1) < log_nfa(100, 60, 0.2, 1)
+    for n, k, p in ((20, 12, 0.2), (50, 20, 0.25), (10, 10, 0.2)):
+        exact = math.log(binom.sf(k - 1, n, p))
+        assert exact <= log_nfa(n, k, p, 1) + 1e-9
+    assert log_nfa(10, 10, 0.2, 1) == pytest.approx(10 * math.log(0.2))
+
+
+def test_rendered_rows_are_bimodal() -> None:
+    """The segmenter's effectiveness gate keeps a synthetic row frame at 84x84."""
+    cam = CameraModel().with_resolution(84, 84)
+    rng = np.random.default_rng(2)
+    img, _ = render_synthetic(cam, (0.0, 0.0, 0.0), rng, FieldSpec())
+    seg = Segmenter()
+    assert seg.effectiveness(cv2.blur(seg.excess_green(img), (3, 3))) > 0.85
+    assert seg.segment(img).sum() > 0
 
 
 @pytest.mark.parametrize("bad", [np.zeros((10, 10, 3), np.float32), np.zeros((10, 10), np.uint8),

@@ -65,6 +65,24 @@ def features_from_image_line(
     return LineFeatures(float(f.x_v), float(f.y_v), float(f.theta_v), f.border, f.valid)
 
 
+def log_nfa(n: int, k: int, p: float, n_tests: int) -> float:
+    """ln of the number of false alarms of a line with ``k`` inliers among ``n`` points
+    when each point is an inlier by chance with probability ``p``, over ``n_tests``
+    hypotheses: ln n_tests + ln P(Binomial(n, p) >= k), the tail bounded by Chernoff's
+    exp(-n KL(k/n || p)) (an upper bound, so the gate errs towards rejecting). 0 < p < 1
+    is clipped to [1e-6, 1 - 1e-6]; ``k <= n p`` gives ln n_tests (no evidence)."""
+    if n <= 0 or k <= 0:
+        return math.log(max(n_tests, 1))
+    p = min(max(p, 1e-6), 1.0 - 1e-6)
+    q = min(k / n, 1.0)
+    if q <= p:
+        return math.log(max(n_tests, 1))
+    kl = q * math.log(q / p)
+    if q < 1.0:
+        kl += (1.0 - q) * math.log((1.0 - q) / (1.0 - p))
+    return math.log(max(n_tests, 1)) - n * kl
+
+
 _NO_POINTS = np.zeros((0, 2))
 _NO_POINTS.setflags(write=False)
 
@@ -82,6 +100,7 @@ class DetectionDebug:
     confidence: float = 0.0
     coverage: float = 0.0
     inlier_fraction: float = 0.0
+    log_nfa: float = 0.0  # ln of the expected number of lines this good in noise
     mask: NDArray[np.uint8] | None = None  # working-resolution vegetation mask
     roi_of: Callable[[], NDArray[np.float64]] | None = field(default=None, repr=False)
 
@@ -123,6 +142,17 @@ class RowDetector:
             starting from the tracked line: the row cannot jump).
         refine_iters: least-squares refinements (re-projecting censored points and
             re-selecting inliers each time).
+        max_nfa: significance gate (a contrario): the expected number of lines at least
+            as well supported, among the ``ransac_iters + 1`` hypotheses tried, if the
+            RoI's points were unstructured (each point independently uniform across the
+            band, so an inlier with probability p = tolerance / RoI half-width, about
+            0.2); the detection is valid only below it (:func:`log_nfa`). Noise images
+            put about p of their many points near any line, a row puts most of its
+            points on it.
+        min_inlier_fraction: the line's inliers must hold at least this fraction of the
+            RoI points' weight: a row is the majority of what lies in its band (0.64 or
+            more on ``sparse`` and 0.77 on ``paper`` frames, at 64x48 to 640x480), while
+            the best line through noise holds about 0.3 (``benchmarks/noise_rows.py``).
     """
 
     camera: CameraModel = field(default_factory=CameraModel)
@@ -142,6 +172,8 @@ class RowDetector:
     plant_radius: float = 0.2
     cut_centre_m: float = 0.11
     refine_iters: int = 4
+    max_nfa: float = 1e-3
+    min_inlier_fraction: float = 0.5
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -466,7 +498,7 @@ class RowDetector:
             if same:
                 break
         assert line is not None
-        uv_r = q_r
+        uv_r_raw, uv_r = uv_r, q_r
         self.debug.line, self.debug.inliers = line, uv_r[inl]
         feats = features_from_image_line(line[0], line[1], W, H)
         if not feats.valid or np.count_nonzero(inl) < self.min_inliers:
@@ -482,7 +514,16 @@ class RowDetector:
         conf = coverage * frac
         self.debug.coverage, self.debug.inlier_fraction = coverage, frac
         self.debug.confidence = float(conf)
-        if conf < self.min_confidence or extent < self.min_extent * H:
+        # significance against unstructured points: chance of an inlier per RoI point
+        # (a censored point's interval widens its band)
+        hw_r = self.track_halfwidth_m * ppm[in_roi]
+        span = np.hypot(*(far_r - uv_r_raw).T)
+        p_in = np.minimum(1.0, (2.0 * tol + span) / (2.0 * hw_r))
+        lnfa = log_nfa(len(uv_r), int(np.count_nonzero(inl)), float(p_in.mean()),
+                       self.ransac_iters + 1)
+        self.debug.log_nfa = lnfa
+        if (conf < self.min_confidence or extent < self.min_extent * H
+                or frac < self.min_inlier_fraction or lnfa > math.log(self.max_nfa)):
             return self._miss()
         self._line, self._lost = line, 0
         return feats

@@ -3,9 +3,15 @@
 ExG = 2g - r - b with r = R/(R+G+B), g = G/(R+G+B), b = B/(R+G+B), i.e. 3g - 1, which is
 invariant to the light's intensity. Otsu's threshold separates plants from soil; since
 Otsu splits any histogram, a frame with no vegetation is recognised by a threshold
-floor (``min_threshold``) and a minimum separation of the two classes' means
-(``min_separation``). Morphological opening removes speckle, closing fills leaves.
-ExG is symmetric in R and B, so RGB and BGR images give the same mask.
+floor (``min_threshold``), a minimum separation of the two classes' means
+(``min_separation``) and Otsu's effectiveness on the 3x3-smoothed ExG, the
+between-class share of its variance, eta = sigma_B^2 / sigma_T^2
+(``min_effectiveness``). Plants on soil give a bimodal histogram (eta 0.90 to 0.97 on
+rendered fields at 64x48 to 320x240, 0.76 or more on the hardest synthetic test frames
+at 84x84); Otsu's split of a single mode (noise, bare soil) gives at most about 0.64 for
+a Gaussian and 0.75 for a uniform distribution (0.64 to 0.68 measured on noise images).
+Morphological opening removes speckle, closing fills leaves. ExG is symmetric in R and
+B, so RGB and BGR images give the same mask.
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ class Segmenter:
             0.25..0.7).
         min_separation: minimum difference of the plant and soil class mean ExG; below
             it the frame is taken to have no vegetation (empty mask).
+        min_effectiveness: the least Otsu effectiveness eta (module docstring) of a frame
+            with vegetation.
         min_intensity: R+G+B is floored at this value in the ExG denominator, so the
             chromaticity of very dark (noise-dominated) pixels is damped towards 0.
         min_fraction: an image with fewer plant pixels than this fraction has none.
@@ -41,6 +49,7 @@ class Segmenter:
 
     min_threshold: float = 0.15
     min_separation: float = 0.15
+    min_effectiveness: float = 0.7
     min_intensity: float = 90.0
     min_fraction: float = 2e-4
     min_mean: float = 15.0
@@ -73,6 +82,27 @@ class Segmenter:
             exg.size - n_fg)
         return t, sep >= self.min_separation
 
+    @staticmethod
+    def effectiveness(exg: NDArray[np.float32]) -> float:
+        """Otsu's effectiveness eta = sigma_B^2 / sigma_T^2 in [0, 1] of ``exg``'s
+        256-bin histogram (the bins of :meth:`threshold`): near 1 for two well separated
+        modes, at most about 0.64 (Gaussian) to 0.75 (uniform) for one mode."""
+        q = cv2.convertScaleAbs(exg, alpha=85.0, beta=85.0)
+        t_q, _ = cv2.threshold(q, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        hist = cv2.calcHist([q], [0], None, [256], [0, 256]).ravel()
+        k = np.arange(256.0)
+        n = float(hist.sum())
+        fg = k > t_q
+        n_fg = float(hist[fg].sum())
+        if n <= 0 or n_fg <= 0 or n_fg >= n:
+            return 0.0
+        mean = float(hist @ k) / n
+        var_t = float(hist @ (k - mean) ** 2) / n
+        m_fg = float(hist[fg] @ k[fg]) / n_fg
+        m_bg = float(hist[~fg] @ k[~fg]) / (n - n_fg)
+        w = n_fg / n
+        return w * (1.0 - w) * (m_fg - m_bg) ** 2 / var_t if var_t > 0 else 0.0
+
     def segment(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """Binary vegetation mask (uint8, 1 = plant) of an HxWx3 uint8 image."""
         if rgb.size == 0:
@@ -82,10 +112,13 @@ class Segmenter:
         if sum(sums) / rgb.size < self.min_mean:
             return np.zeros(rgb.shape[:2], np.uint8)
         exg = self.excess_green(rgb)
-        if min(exg.shape) >= 100:  # average out sensor noise (3x3) before thresholding
-            exg = cv2.blur(exg, (3, 3))
+        smooth = cv2.blur(exg, (3, 3))  # sensor noise averaged out
+        if min(exg.shape) >= 100:  # ... before thresholding (small images keep detail)
+            exg = smooth
         t, has_plants = self.threshold(exg)
-        if not has_plants:
+        # bimodality of the smoothed ExG: averaging leaves noise unimodal but sharpens
+        # the plant and soil modes of a field
+        if not has_plants or self.effectiveness(smooth) < self.min_effectiveness:
             return np.zeros(exg.shape, np.uint8)
         mask = (exg > t).astype(np.uint8)
         scale = rgb.shape[1] / 320.0
