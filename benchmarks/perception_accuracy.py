@@ -1,18 +1,21 @@
 """Accuracy of the camera perception in closed loop, against the true row's geometry.
 
-Runs ``CropRowEnv(feature_source="perception", image_size=(640, 480), split="test")``
-driven by a baseline controller (UVC by default) on each scenario's test fields, and at
-every NEW camera frame compares the measured features with the true ones (both in the
-true camera's 640x480 pixels; the detector itself only knows the scenario's nominal,
-possibly miscalibrated, camera):
+Runs ``CropRowEnv(feature_source=..., image_size=(640, 480), split="test")`` for each
+feature source in ``--sources`` (``perception``: the per-frame detector, ``tracked``:
+the detector inside the Kalman-filter tracker), driven by a baseline controller (UVC by
+default) on each scenario's test fields, and at every NEW camera frame compares the
+measured features with the true ones (both in the true camera's 640x480 pixels; the
+detector itself only knows the scenario's nominal, possibly miscalibrated, camera):
 
 * |x_v err|, |y_v err|, |theta_v err| (median and 95th percentile) over the frames where
   both are valid and P lies on the same border;
 * how often the borders disagree (both valid);
-* the detection rate while the row is in view (true valid), and false detections
-  (measured valid while the true row is not in view).
+* the detection rate while the row is in view (true valid), false detections
+  (measured valid while the true row is not in view) and the longest run of consecutive
+  false detections (a false-valid streak).
 
-    python benchmarks/perception_accuracy.py --scenarios nominal paper --seeds 3 --duration 20
+    python benchmarks/perception_accuracy.py --scenarios nominal paper sparse --seeds 3 \
+        --duration 20 --sources perception tracked
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import crowrow_env  # noqa: E402, F401
 from crowrow_env.study.evaluation import make_policy  # noqa: E402
 from crowrow_env.vision.camera import LineFeatures  # noqa: E402
 from crowrow_env.vision.perception import RowDetector  # noqa: E402
+from crowrow_env.vision.tracking import RowTracker  # noqa: E402
 
 BORDERS = ("bottom", "left", "right")
 
@@ -77,8 +81,10 @@ def _frames(env: Any, policy: str, seed: int, duration: float, render_scale: flo
             u._renderer.set_render_scale(render_scale)
         if true_camera:
             W, H = u.image_size
-            u._detector = RowDetector(camera=u.camera.with_resolution(W, H),
-                                      plant_height=u._detector.plant_height)
+            inner = getattr(u._detector, "detector", u._detector)
+            det = RowDetector(camera=u.camera.with_resolution(W, H),
+                              plant_height=inner.plant_height)
+            u._detector = RowTracker(detector=det) if u.feature_source == "tracked" else det
             u._detector.seed_track(u._to_image(u._true))
         pol = make_policy(policy, env)
         start = np.array([True])
@@ -115,6 +121,10 @@ def summarise(log: list[tuple[LineFeatures, LineFeatures, LineFeatures]]) -> dic
     hits = sum(t.valid and m.valid for t, m, _ in log)
     out_view = len(log) - in_view
     false_pos = sum((not t.valid) and m.valid for t, m, _ in log)
+    streak = run = 0
+    for t, m, _ in log:
+        run = run + 1 if (not t.valid) and m.valid else 0
+        streak = max(streak, run)
     e, both, disagree = _errors([(t, m) for t, m, _ in log])
     ep, _, _ = _errors([(pl, m) for _, m, pl in log])  # measured vs the plants' line
     es, _, _ = _errors([(t, pl) for t, _, pl in log])  # the plants' line vs the row
@@ -125,7 +135,8 @@ def summarise(log: list[tuple[LineFeatures, LineFeatures, LineFeatures]]) -> dic
         return np.median(x, 0), np.percentile(x, 95, 0)
 
     return {"frames": len(log), "in_view": in_view, "rate": hits / max(in_view, 1),
-            "false": false_pos, "out_view": out_view, "disagree": disagree / max(both, 1),
+            "false": false_pos, "out_view": out_view, "streak": streak,
+            "disagree": disagree / max(both, 1),
             "true": stats(e), "plants": stats(ep), "scatter": stats(es),
             "col_frac": sum(t.valid and t.border != "bottom" for t, _, _ in log)
             / max(in_view, 1)}
@@ -141,49 +152,55 @@ def main() -> None:
     ap.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"))
     ap.add_argument("--render-scale", type=float, default=None,
                     help="override the Renderer's default render_scale")
+    ap.add_argument("--sources", nargs="+", default=["perception", "tracked"],
+                    choices=["perception", "tracked"], help="feature sources to compare")
     ap.add_argument("--true-camera", action="store_true",
                     help="experiment: the detector believes the true camera")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     rows = []
     for name in args.scenarios:
-        env = gym.make("crowrow_env:CropRow-v0", scenario=name, feature_source="perception",
-                       image_size=tuple(args.size), split="test", dynamics=args.dynamics)
-        t0 = time.perf_counter()
-        log: list[tuple[LineFeatures, LineFeatures, LineFeatures]] = []
-        for seed in range(args.seeds):
-            log += _frames(env, args.policy, seed, args.duration, args.render_scale,
-                           args.true_camera)
-        env.close()
-        r = summarise(log)
-        r["wall"] = time.perf_counter() - t0
-        rows.append((name, r))
+        for source in args.sources:
+            env = gym.make("crowrow_env:CropRow-v0", scenario=name, feature_source=source,
+                           image_size=tuple(args.size), split="test", dynamics=args.dynamics)
+            t0 = time.perf_counter()
+            log: list[tuple[LineFeatures, LineFeatures, LineFeatures]] = []
+            for seed in range(args.seeds):
+                log += _frames(env, args.policy, seed, args.duration, args.render_scale,
+                               args.true_camera)
+            env.close()
+            r = summarise(log)
+            r["wall"] = time.perf_counter() - t0
+            rows.append((f"{name} | {source}", r))
     W, H = args.size
     who = "the TRUE camera" if args.true_camera else "the nominal camera"
     print(f"Perception accuracy at {W}x{H} (detector believes {who}), {args.policy}, "
           f"{args.dynamics}, first "
           f"{args.seeds} test seeds x {args.duration:g} s; errors in the true camera's "
           "640x480 px (P on the same border)\n")
-    print("| scenario | frames | detection (true valid) | false det. | border disagree "
+    print("| scenario | source | frames | detection (true valid) | false det. (longest run) "
+          "| border disagree "
           "| |x_v| med / p95 px | |y_v| med / p95 px | |θ_v| med / p95 rad | P on column |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, r in rows:
         (med, p95) = r["true"]
         print(f"| {name} | {r['frames']} | {100 * r['rate']:.2f}% of {r['in_view']} "
-              f"| {r['false']} of {r['out_view']} | {100 * r['disagree']:.2f}% "
+              f"| {r['false']} of {r['out_view']} ({r['streak']}) "
+              f"| {100 * r['disagree']:.2f}% "
               f"| {med[0]:.2f} / {p95[0]:.2f} | {med[1]:.2f} / {p95[1]:.2f} "
               f"| {med[2]:.4f} / {p95[2]:.4f} | {100 * r['col_frac']:.1f}% |")
     print("\nSame statistics against the least-squares line of the visible plant bases "
           "(perception error proper), and of that line against the true row (the field's "
           "own scatter: a floor for any per-frame detector):\n")
-    print("| scenario | vs plants: |x_v| med / p95 px | |θ_v| med / p95 rad "
+    print("| scenario | source | vs plants: |x_v| med / p95 px | |θ_v| med / p95 rad "
           "| plants vs row: |x_v| med / p95 px | |θ_v| med / p95 rad |")
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|")
     for name, r in rows:
         (pm, pp), (sm, sp) = r["plants"], r["scatter"]
         print(f"| {name} | {pm[0]:.2f} / {pp[0]:.2f} | {pm[2]:.4f} / {pp[2]:.4f} "
               f"| {sm[0]:.2f} / {sp[0]:.2f} | {sm[2]:.4f} / {sp[2]:.4f} |")
-    print("\nwall time: " + ", ".join(f"{n} {r['wall']:.0f} s" for n, r in rows))
+    print("\nwall time: " + ", ".join(f"{n.replace(' | ', ' ')} {r['wall']:.0f} s"
+                                     for n, r in rows))
 
 
 if __name__ == "__main__":

@@ -10,9 +10,12 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``obs_type``: ``"features"`` (Box float32 (x_v, y_v, theta_v, valid), in pixels of the
   640x480 camera and radians; see *Invalid frames* below), ``"rgb"`` (uint8 HxWx3 camera
   image) or ``"dict"`` (both, keys ``"features"`` and ``"rgb"``).
-* ``feature_source``: ``"geometry"`` (the exact projection of the true row line by the
-  true camera at its actual 3-D pose, plus the scenario's noise) or ``"perception"``
-  (:class:`~crowrow_env.vision.perception.RowDetector` on the rendered image).
+* ``feature_source``: ``"geometry"`` (the default: the exact projection of the true row
+  line by the true camera at its actual 3-D pose, plus the scenario's noise),
+  ``"perception"`` (:class:`~crowrow_env.vision.perception.RowDetector` on the rendered
+  image, frame by frame) or ``"tracked"`` (that detector inside
+  :class:`~crowrow_env.vision.tracking.RowTracker`, a Kalman filter on the row's ground
+  line predicted from the wheel odometry, v and omega, between frames).
 * ``action_type``: ``"omega"`` ([omega] rad/s, v = v_d), ``"unicycle"`` ([v, omega]) or
   ``"wheels"`` ([omega_L, omega_R] rad/s). Actions outside the Box are clipped to it
   (``info["action_clipped"]`` says so); a NaN or infinite action raises ValueError.
@@ -111,7 +114,7 @@ from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
 from crowrow_env.vision.sensing import SampleAndHold, noisy_features
 
 OBS_TYPES = ("features", "rgb", "dict")
-FEATURE_SOURCES = ("geometry", "perception")
+FEATURE_SOURCES = ("geometry", "perception", "tracked")
 ACTION_TYPES = ("omega", "unicycle", "wheels")
 DYNAMICS = ("pybullet", "kinematic")
 SPLITS = (None, "train", "test")
@@ -218,7 +221,7 @@ class CropRowEnv(gym.Env):
         self.observation_space = {"features": feat_space, "rgb": rgb_space,
                                   "dict": spaces.Dict({"features": feat_space,
                                                        "rgb": rgb_space})}[obs_type]
-        self._needs_image = obs_type != "features" or feature_source == "perception"
+        self._needs_image = obs_type != "features" or feature_source != "geometry"
         self.field: Field | None = None
         self._dyn: KinematicDynamics | PyBulletDynamics | None = None
         self._renderer: Any = None
@@ -312,7 +315,7 @@ class CropRowEnv(gym.Env):
         self._noise_rng = r["noise"]
         if self._needs_image or self.render_mode is not None:
             self._make_renderer(r["appearance"])
-        if self.feature_source == "perception":
+        if self.feature_source != "geometry":
             self._make_detector()
         self._clock.reset()
         self.t = 0.0
@@ -363,6 +366,10 @@ class CropRowEnv(gym.Env):
         W, H = self.image_size
         self._detector = RowDetector(camera=self.nominal_camera.with_resolution(W, H),
                                      plant_height=0.5 * self.scenario.field.plant_height)
+        if self.feature_source == "tracked":
+            from crowrow_env.vision.tracking import RowTracker
+
+            self._detector = RowTracker(detector=self._detector)
 
     # ------------------------------------------------------------------ sensing
     def _row_line(self, pose: tuple[float, float, float]) -> tuple[tuple, tuple]:
@@ -379,7 +386,7 @@ class CropRowEnv(gym.Env):
         self._true = self.camera.line_features_3d(centre, R_cw, p0, d)
         if self._needs_image:
             self._image = self._renderer.render(centre, R_cw)
-        if self.feature_source == "perception":
+        if self.feature_source != "geometry":
             if self.t == 0.0:  # A2: the RoI starts on the row to be followed
                 self._detector.seed_track(self._to_image(self._true))
             self._meas = self._perceive(self._image)
@@ -395,7 +402,9 @@ class CropRowEnv(gym.Env):
     def _perceive(self, image: NDArray[np.uint8]) -> LineFeatures:
         """Detected features, converted from image pixels to the 640x480 feature frame."""
         W, H = self.image_size
-        return _rescale(self._detector.detect(image), self.camera.W / W, self.camera.H / H)
+        det = self._detector
+        f = det.track(image) if self.feature_source == "tracked" else det.detect(image)
+        return _rescale(f, self.camera.W / W, self.camera.H / H)
 
     def _to_image(self, f: LineFeatures) -> LineFeatures:
         """Features in the 640x480 feature frame, converted to image pixels."""
@@ -451,6 +460,8 @@ class CropRowEnv(gym.Env):
         t = self.t = self._n_steps * self.dt  # no drift from summing dt
         wl, wr = wheels
         v, omega = wheels_to_unicycle(wl, wr, self._r, self._d)
+        if self.feature_source == "tracked":  # odometry from the wheel speeds
+            self._detector.odometry(v, omega, self.dt)
         ct, row_heading, s = self.field.track(pose)
         ds, self._s = s - self._s, s
         self.distance += abs(v) * self.dt
