@@ -1,0 +1,148 @@
+"""Tests of crowrow_env.vision.tracking.RowTracker on synthetic frames (tests/synthetic.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.perception import RowDetector
+from crowrow_env.vision.tracking import RowTracker
+from tests.synthetic import FieldSpec, render_synthetic
+
+SYN_H = 0.04  # effective height of the synthetic sphere plants (tests/test_perception.py)
+W, H = 160, 120
+
+
+def _tracker(**kw: float) -> RowTracker:
+    cam = CameraModel().with_resolution(W, H)
+    return RowTracker(detector=RowDetector(camera=cam, plant_height=SYN_H), **kw)
+
+
+def _drive(trk: RowTracker, pose: tuple[float, float, float], v: float, omega: float,
+           n: int = 3, dt: float = 0.01) -> tuple[float, float, float]:
+    """Move the (unicycle) robot n control steps, feeding the odometry; the new pose."""
+    x, y, th = pose
+    for _ in range(n):
+        trk.odometry(v, omega, dt)
+        a = th + 0.5 * omega * dt
+        x, y, th = x + v * dt * math.cos(a), y + v * dt * math.sin(a), th + omega * dt
+    return x, y, th
+
+
+def test_prediction_moves_the_line_with_the_robot() -> None:
+    """A fixed line seen from the moved robot: phi' = phi - dtheta, d' = d - n . t."""
+    trk = _tracker()
+    trk.x, trk.P = np.array([0.2, 0.0]), np.eye(2) * 1e-4
+    trk.odometry(1.0, 0.0, 1.0)  # 1 m straight ahead: offset unchanged
+    trk._predict()
+    assert trk.x == pytest.approx([0.2, 0.0], abs=1e-12)
+    trk.odometry(0.0, 0.1, 1.0)  # turn left by 0.1 rad on the spot
+    trk._predict()
+    assert trk.x == pytest.approx([0.2, -0.1], abs=1e-12)
+    trk.x = np.array([0.2, 0.0])
+    trk._odo = [0.0, 0.05, 0.0]  # 5 cm to the left: the row is 5 cm nearer
+    trk._predict()
+    assert trk.x[0] == pytest.approx(0.15, abs=1e-12)
+    assert trk.P[0, 0] > 1e-4  # the uncertainty grew with the motion
+
+
+def test_round_trip_features() -> None:
+    """The ground line of a detected image line, imaged again, gives the same features."""
+    rng = np.random.default_rng(0)
+    trk = _tracker()
+    cam = trk.detector.camera
+    img, truth = render_synthetic(cam, (0.0, 0.1, 0.05), rng, FieldSpec())
+    f = trk.track(img)
+    m = trk.detector.detect(img)  # the per-frame fit of the same frame (track mode)
+    assert f.valid and m.valid and truth.valid
+    assert f.x_v == pytest.approx(m.x_v, abs=0.05)
+    assert f.theta_v == pytest.approx(m.theta_v, abs=1e-3)
+
+
+def test_tracking_beats_per_frame_and_coasts_through_a_gap() -> None:
+    """Over a straight, laterally scattered row the filtered x_v error is below the
+    per-frame error; through a 0.5 m gap (blank frames) it stays valid and close; after
+    more than max_coast_m without plants it reports the row lost."""
+    rng = np.random.default_rng(4)
+    spec = FieldSpec(lateral_jitter=0.04, weeds_per_m2=0.0, plant_spacing=0.15)
+    trk = _tracker()
+    det = RowDetector(camera=trk.detector.camera, plant_height=SYN_H)
+    pose = (0.0, 0.12, -0.05)
+    e_trk, e_det = [], []
+    for k in range(45):
+        img, truth = render_synthetic(det.camera, pose, rng, spec)
+        f, m = trk.track(img), det.detect(img)
+        assert f.valid and truth.valid
+        if k >= 15:
+            e_trk.append(abs(f.x_v - truth.x_v))
+            e_det.append(abs(m.x_v - truth.x_v))
+        pose = _drive(trk, pose, 1.5, 0.15 * math.sin(0.2 * k))
+    assert np.median(e_trk) < 0.8 * np.median(e_det)
+    # a gap: soil only for 0.5 m (plants removed from the whole view)
+    soil = dict(vars(spec))
+    soil.update(gaps=[(-100.0, 100.0)])
+    blank = FieldSpec(**soil)
+    for _ in range(10):
+        pose = _drive(trk, pose, 1.5, 0.0)
+        img, truth = render_synthetic(det.camera, pose, rng, blank)
+        f = trk.track(img)
+        assert f.valid and abs(f.x_v - truth.x_v) < 3.0
+    for _ in range(15):  # another 0.7 m: more than max_coast_m (1 m) without plants
+        pose = _drive(trk, pose, 1.5, 0.0)
+        img, _ = render_synthetic(det.camera, pose, rng, blank)
+        f = trk.track(img)
+    assert not f.valid and trk.x is None
+
+
+def test_outlier_is_gated() -> None:
+    """A frame whose row jumps 0.25 m sideways (odometry says straight) is rejected and
+    the output stays on the prediction; a persistent jump is re-acquired."""
+    rng = np.random.default_rng(5)
+    spec = FieldSpec(weeds_per_m2=0.0)
+    trk = _tracker(reacquire_after=3)
+    cam = trk.detector.camera
+    pose = (0.0, 0.05, 0.0)
+    for _ in range(20):
+        img, truth = render_synthetic(cam, pose, rng, spec)
+        f = trk.track(img)
+        pose = _drive(trk, pose, 1.5, 0.0)
+    assert trk.accepted
+    jumped = (pose[0], pose[1] + 0.25, pose[2])
+    img, _ = render_synthetic(cam, jumped, rng, spec)
+    _, truth = render_synthetic(cam, pose, rng, spec)
+    f = trk.track(img)
+    assert not trk.accepted and f.valid and abs(f.x_v - truth.x_v) < 3.0
+    for _ in range(2):
+        jumped = _drive(trk, jumped, 1.5, 0.0)
+        img, jt = render_synthetic(cam, jumped, rng, spec)
+        f = trk.track(img)
+    assert trk.accepted and abs(f.x_v - jt.x_v) < 5.0  # re-acquired after 3 rejections
+
+
+@pytest.mark.parametrize("bad", [{"sigma_offset": 0.0}, {"q_offset": -1.0},
+                                 {"gate_chi2": math.nan}, {"reacquire_after": 0}])
+def test_bad_parameters_raise(bad: dict) -> None:
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        RowTracker(**bad)
+
+
+def test_env_tracked_source() -> None:
+    """feature_source='tracked' gives the usual feature observations."""
+    import gymnasium as gym
+
+    env = gym.make("crowrow_env:CropRow-v0", scenario="nominal", feature_source="tracked",
+                   dynamics="kinematic", image_size=(320, 240))
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (4,) and obs[3] == 1.0
+    valid = []
+    for _ in range(30):
+        obs, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+        valid.append(obs[3])
+        assert np.all(np.isfinite(obs))
+    assert min(valid) == 1.0
+    ft, fm = info["features_true"], info["features_measured"]
+    assert abs(ft[0] - fm[0]) < 15.0 and abs(ft[2] - fm[2]) < 0.05
+    env.close()
