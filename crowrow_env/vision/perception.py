@@ -18,7 +18,9 @@ Pipeline (per frame), see :class:`RowDetector`:
 4. RANSAC (depth-aware inlier tolerance, the seeding line as one hypothesis), then
    least-squares refinement of the inliers (cv2.fitLine, Huber);
 5. confidence = scanline coverage of the visible line x inlier weight fraction;
-   ``valid`` needs enough inliers, extent along the line and confidence;
+   ``valid`` needs enough inliers, extent along the line and confidence, an inlier
+   majority of the RoI's points (``min_inlier_fraction``) and a line that unstructured
+   points would not give (``max_nfa``, :func:`log_nfa`): noise is never a row;
 6. features with the border logic of :class:`crowrow_env.vision.camera.CameraModel`.
 
 Pixel convention: F_v as in ``docs/math.md``, pixel column ``i`` has its centre at

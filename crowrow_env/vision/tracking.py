@@ -1,7 +1,7 @@
 """Tracking the followed row over frames: a Kalman filter on its ground line, predicted
 from odometry, updated by the per-frame detection.
 
-State. The row's line in the robot's ground frame (x forward, y left, MATH.md), as seen
+State. The row's line in the robot's ground frame (x forward, y left, ``docs/math.md``), as seen
 through the NOMINAL camera (the one the controller believes in): the points q with
 n . q = d, n = (-sin phi, cos phi), i.e. a line of heading ``phi`` (rad, from the robot's
 x axis, |phi| < pi / 2) at signed distance ``d`` (m, positive to the left) from the
