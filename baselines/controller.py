@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.jacobians import Rows, image_jacobians
-from baselines.switching import Mode, clamp_to_mode, next_mode
+from baselines.switching import Mode, border_point, clamp_to_mode, next_mode
 from crowrow_env.vision.camera import CameraModel
 
 
@@ -194,6 +194,7 @@ class FeatureController:
             mem.omega *= self.hold_decay
             return mem.omega
         cam = self.camera
+        x_v, y_v = border_point(x_v, y_v, theta_v, cam.W, cam.H)
         mode = next_mode(mem.mode, x_v, y_v, cam.W, cam.H, self.enter_px, self.exit_px)
         if mode != mem.mode:
             mem.reset_integrators()

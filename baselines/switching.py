@@ -1,8 +1,17 @@
 """Choosing between the column and row primitives from the measured point P.
 
-P lies on the bottom row (row primitive, Sec. IV-B) or on a side column (column
-primitive, Sec. IV-A). At the bottom corners both are nearly true at once, and noise
-would make a naive rule chatter. The rule here has hysteresis:
+P on its border. The primitives need P on a border: on the bottom row (row primitive,
+Sec. IV-B) or on a side column (column primitive, Sec. IV-A). A detector may report P a
+few pixels off its border (at the lowest detected plant, or rounded), so P is first
+moved along the measured line, the line through P at angle theta_v, to that line's
+crossing with the image border nearest the robot (:func:`border_point`): its bottom-row
+crossing if it has one inside the image, else its lowest side-column crossing. This is
+the definition of P (``shared/MATH.md``) applied to the measured line, so a P already on
+its border is unchanged, and the point is a continuous function of (x_v, y_v, theta_v):
+at a bottom corner both crossings coincide.
+
+The switch itself has hysteresis, because at the bottom corners both primitives are
+nearly true at once and noise would make a naive rule chatter:
 
 * in column mode, switch to row once P is on the bottom row, or on a side column
   within ``enter_px`` of the bottom corner: the column law drives y_v to H/2 only
@@ -12,21 +21,49 @@ would make a naive rule chatter. The rule here has hysteresis:
   ``exit_px`` (> ``enter_px``) above the corner.
 
 While P sits inside the band on a side column in row mode, the row law acts with P
-clamped to the corner, where both descriptions agree.
+clamped to the corner, where both descriptions agree (:func:`clamp_to_mode`), so omega
+stays continuous there too. The only jumps of omega are the two switches themselves.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
+
+from crowrow_env.vision.camera import border_crossings
 
 Mode = Literal["row", "column"]
 
-#: A measured coordinate within this distance (px) of a border is on that border.
+#: A coordinate within this distance (px) of a border is on that border.
 ON_BORDER_TOL = 1.0
 
 
+def border_point(x_v: float, y_v: float, theta_v: float, W: int, H: int) -> tuple[float, float]:
+    """P moved along the measured line to its border crossing nearest the robot (px).
+
+    The line passes through (x_v, y_v) with direction (sin theta_v, -cos theta_v) in
+    F_v. P is first kept inside the image [-W/2, W/2] x [-H/2, H/2]; the result is the
+    line's bottom-row crossing if it lies inside the bottom row, else its lowest
+    side-column crossing. A P already on that border is returned unchanged.
+    """
+    hw, hh = W / 2.0, H / 2.0
+    x = min(max(x_v, -hw), hw)
+    y = min(max(y_v, -hh), hh)
+    a, b = math.cos(theta_v), math.sin(theta_v)  # the line's normal
+    crossings = border_crossings(a, b, -(a * x + b * y), hw, hh)
+    best: tuple[float, float] | None = None
+    for border, xb, yb in crossings:
+        if border == "bottom":
+            return xb, yb
+        if border in ("left", "right") and (best is None or yb > best[1]):
+            best = (xb, yb)
+    if best is not None:
+        return best
+    return x, y  # a horizontal line through a top-row P: no lower crossing
+
+
 def measured_border(x_v: float, y_v: float, W: int, H: int) -> Mode:
-    """Which primitive the measured P belongs to (bottom row -> ``"row"``)."""
+    """Which primitive a P on a border belongs to (bottom row -> ``"row"``)."""
     if abs(y_v - H / 2.0) <= ON_BORDER_TOL and abs(x_v) <= W / 2.0 + ON_BORDER_TOL:
         return "row"
     return "column"
@@ -36,7 +73,8 @@ def next_mode(
     mode: Mode | None, x_v: float, y_v: float, W: int, H: int,
     enter_px: float = 4.0, exit_px: float = 16.0,
 ) -> Mode:
-    """The primitive for this frame, given the previous ``mode`` (None after a reset)."""
+    """The primitive for this frame for a P on its border (see :func:`border_point`),
+    given the previous ``mode`` (None after a reset)."""
     border = measured_border(x_v, y_v, W, H)
     if border == "row":
         return "row"

@@ -386,7 +386,7 @@ class CropRowEnv(gym.Env):
         else:
             sc = self.scenario
             self._meas = noisy_features(self._true, self.camera, sc.noise.px, sc.noise.rad,
-                                        self._noise_rng)
+                                        self._noise_rng, sc.noise.mode)
         # the observation arrays change only at frames: built once here, copied per step
         self._true_obs = self._true.as_observation()
         self._meas_obs = self._meas.as_observation()

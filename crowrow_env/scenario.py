@@ -30,7 +30,7 @@ import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 
@@ -72,10 +72,13 @@ class Rates:
 
 @dataclass(frozen=True)
 class Noise:
-    """Feature noise: P moves along its border by N(0, px), theta_v by N(0, rad)."""
+    """Feature noise (:mod:`crowrow_env.vision.sensing`): P moves by N(0, px) along its
+    border (``mode: along_border``, the default) or in x_v and y_v each, off its border
+    (``mode: isotropic``); theta_v turns by N(0, rad)."""
 
     px: float = 0.0
     rad: float = 0.0
+    mode: Literal["along_border", "isotropic"] = "along_border"
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ the perturbed RIBVS runs. The whole file takes ~25 s serially, so nothing is mar
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -25,6 +26,8 @@ W, H = TRUE_CAM.W, TRUE_CAM.H
 START = (0.0, 1.0, 0.0)
 NOMINAL_CFG = HarnessConfig(start_pose=START)
 PERTURBED_CFG = HarnessConfig(start_pose=START, lag=0.3, noise_px=2.0, noise_rad=0.01)
+#: The same, with noise that moves P off its border (x_v and y_v each by 2 px).
+ISOTROPIC_CFG = dataclasses.replace(PERTURBED_CFG, noise_mode="isotropic")
 CLASSES = {"IBVS": IBVS, "RIBVS": RIBVS, "UVC": UVC}
 WINDOW_S = 20.0
 
@@ -62,11 +65,11 @@ def converged(s: dict) -> bool:
 
 
 @functools.cache
-def run(name: str, perturbed: bool, seed: int = 0, **kwargs) -> dict:
+def run(name: str, perturbed: bool, seed: int = 0, isotropic: bool = False, **kwargs) -> dict:
     cls = CLASSES[name]
     if perturbed:
         believed = TRUE_CAM.miscalibrated(0.2, np.random.default_rng(seed))
-        cfg = PERTURBED_CFG
+        cfg = ISOTROPIC_CFG if isotropic else PERTURBED_CFG
     else:
         believed, cfg = TRUE_CAM, NOMINAL_CFG
     policy = cls(camera=believed, dt=cfg.control_dt, v_d=cfg.v_d, **kwargs)
@@ -97,6 +100,19 @@ def test_perturbed_robust_controllers_converge(name, seed, record_property):
     print(f"\n[perturbed seed {seed}] {name}: {s}")
     _check_start(s)
     assert converged(s), s
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("name", ["RIBVS", "UVC"])
+def test_isotropic_noise_converges(name, seed, record_property):
+    """Noise that moves P off its border (2 px on y_v as on x_v): the laws converge as
+    with along-border noise (P is moved back along the measured line, not to a corner)."""
+    s = run(name, True, seed, isotropic=True)
+    record_property("summary", s)
+    print(f"\n[isotropic seed {seed}] {name}: {s}")
+    _check_start(s)
+    assert converged(s), s
+    assert converged(run(name, True, seed)) == converged(s)
 
 
 def test_perturbed_ibvs_report(record_property, capsys):

@@ -22,7 +22,7 @@ from crowrow_env.sim.kinematics import KinematicRobot, unicycle_to_wheels, wrap_
 from crowrow_env.sim.robot import RobotSpec
 from crowrow_env.study.trace import TraceRecorder
 from crowrow_env.vision.camera import CameraModel
-from crowrow_env.vision.sensing import SampleAndHold, noisy_features
+from crowrow_env.vision.sensing import NOISE_MODES, SampleAndHold, noisy_features
 
 
 class PolicyPredictor(Protocol):
@@ -54,7 +54,8 @@ class HarnessConfig:
         v_d: forward speed (m/s). duration: simulated time (s).
         control_dt: control period h (s). camera_hz: feature rate (Hz), sample-and-hold.
         lag: wheel-speed lag lambda of D(s) = 1 / (lambda s + 1) (s).
-        noise_px, noise_rad: feature noise (std of P along its border, px; of theta_v, rad).
+        noise_px, noise_rad: feature noise (std of P, px; of theta_v, rad).
+        noise_mode: ``"along_border"`` or ``"isotropic"`` (:mod:`crowrow_env.vision.sensing`).
         wheel_radius, track: r and d (m). wheel_speed_max: |wheel speed| limit (rad/s).
     """
 
@@ -65,6 +66,7 @@ class HarnessConfig:
     lag: float = 0.0
     noise_px: float = _SCENARIO.noise.px
     noise_rad: float = _SCENARIO.noise.rad
+    noise_mode: str = _SCENARIO.noise.mode
     start_pose: tuple[float, float, float] = (0.0, 1.0, 0.0)
     wheel_radius: float = _ROBOT.wheel_radius
     track: float = _ROBOT.track
@@ -80,6 +82,9 @@ class HarnessConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"HarnessConfig.{name} must be finite and >= 0, got {value!r}")
+        if self.noise_mode not in NOISE_MODES:
+            raise ValueError(f"HarnessConfig.noise_mode must be one of {list(NOISE_MODES)}, "
+                             f"got {self.noise_mode!r}")
         if len(self.start_pose) != 3 or not all(math.isfinite(v) for v in self.start_pose):
             raise ValueError(f"HarnessConfig.start_pose must be 3 finite numbers (x, y, "
                              f"theta), got {self.start_pose!r}")
@@ -103,7 +108,7 @@ class HarnessConfig:
             "v_d": sc.v_d, "duration": sc.duration, "control_dt": sc.control_dt,
             "camera_hz": float(sc.rates.camera_hz),
             "lag": 0.5 * (lo + hi) if lag is None else float(lag),
-            "noise_px": sc.noise.px, "noise_rad": sc.noise.rad,
+            "noise_px": sc.noise.px, "noise_rad": sc.noise.rad, "noise_mode": sc.noise.mode,
             "start_pose": (sc.start.x, sc.start.y, sc.start.theta),
             "wheel_radius": spec.wheel_radius, "track": spec.track,
             "wheel_speed_max": spec.wheel_speed_limit,
@@ -146,7 +151,8 @@ def run_closed_loop(
         pose = robot.pose.copy()
         true = cam.line_features(pose, p0, d)
         if camera_clock.due(t):
-            camera_clock.held = noisy_features(true, cam, cfg.noise_px, cfg.noise_rad, rng)
+            camera_clock.held = noisy_features(true, cam, cfg.noise_px, cfg.noise_rad, rng,
+                                                  cfg.noise_mode)
         measured = camera_clock.held
         obs = measured.as_observation()
         action, _ = policy.predict(obs, None, episode_start, True)
