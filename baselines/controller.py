@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.approach import approach_angle, bound_approach
 from baselines.jacobians import Rows, image_jacobians
 from baselines.switching import Mode, border_point, clamp_to_mode, next_mode
 from crowrow_env.vision.camera import CameraModel
@@ -60,6 +61,9 @@ class FeatureController:
             :mod:`baselines.switching`.
         hold_tau: with ``valid = 0`` the last omega decays as exp(-t / hold_tau).
         feedforward: include -J_omega^+ J_v v_d.
+        approach_max: a bound (rad) on the approach angle toward the row in the column
+            primitive (:mod:`baselines.approach`), or None (the paper's laws, unbounded).
+        approach_gain: k_alpha (1/s) of that bound.
 
     ``predict`` follows SB3's ``PolicyPredictor``: it accepts one observation of shape
     (4,) or a batch (n, 4), keeps one :class:`Memory` per batch index, resets it where
@@ -82,6 +86,8 @@ class FeatureController:
         exit_px: float = 16.0,
         hold_tau: float = 0.5,
         feedforward: bool | None = None,
+        approach_max: float | None = None,
+        approach_gain: float = 2.0,
     ) -> None:
         if rows not in ("exact", "classic"):
             raise ValueError(f"rows must be 'exact' or 'classic', got {rows!r}")
@@ -99,6 +105,13 @@ class FeatureController:
         self.hold_tau = float(hold_tau)
         self.hold_decay = math.exp(-dt / hold_tau) if hold_tau > 0 else 0.0
         self.feedforward = self.feedforward_default if feedforward is None else bool(feedforward)
+        if approach_max is not None and not (0.0 < approach_max < math.pi / 2):
+            raise ValueError(f"approach_max must lie in (0, pi/2) rad or be None, "
+                             f"got {approach_max!r}")
+        if not (approach_gain > 0 and math.isfinite(approach_gain)):
+            raise ValueError(f"approach_gain must be finite and > 0, got {approach_gain!r}")
+        self.approach_max = None if approach_max is None else float(approach_max)
+        self.approach_gain = float(approach_gain)
         self._memories: list[Memory] = []
         self.last_mode: Mode | None = None
         self._env: object | None = None  # set by from_env: re-read on each episode start
@@ -210,7 +223,14 @@ class FeatureController:
         if self.feedforward:
             nu = nu + J_v * self.v_d
         omega = -float(J_w @ nu) / max(float(J_w @ J_w), 1e-12)
-        saturated = abs(omega) > self.omega_max
+        bounded = False
+        if mode == "column" and self.approach_max is not None:
+            a = approach_angle(x_v, y_v, theta_v, cam)
+            if a is not None:
+                limited = bound_approach(omega, a[0], a[1], self.approach_max,
+                                         self.approach_gain)
+                bounded, omega = limited != omega, limited
+        saturated = bounded or abs(omega) > self.omega_max
         omega = min(max(omega, -self.omega_max), self.omega_max)
         if not saturated:  # conditional integration: no wind-up while saturated
             self.integrate(e, mode, mem)

@@ -290,9 +290,7 @@ class CropRowEnv(gym.Env):
             self.camera, self.nominal_camera = drawn, base
         else:  # "belief": the true camera is nominal, the belief off
             self.camera, self.nominal_camera = base, drawn
-        st = sc.start
-        pose = (st.x, st.y + r["start"].uniform(-st.jitter_y, st.jitter_y),
-                st.theta + r["start"].uniform(-st.jitter_theta, st.jitter_theta))
+        pose = self._draw_start(r["start"])
         spec = self.spec_robot
         w0 = unicycle_to_wheels(sc.v_d, 0.0, spec.wheel_radius, spec.track)
         ct0, _, self._s = self.field.track(pose[:2])
@@ -337,6 +335,24 @@ class CropRowEnv(gym.Env):
         info["lag"] = self.lag
         info["episode_seed"] = ep
         return self._obs(), info
+
+    def _draw_start(self, rng: np.random.Generator) -> tuple[float, float, float]:
+        """The start pose (``Scenario.start``): jitter, mirroring, and the in-view redraw
+        (the extra draws only where ``both_sides`` / ``in_view`` ask for them)."""
+        st = self.scenario.start
+        assert self.field is not None
+        for _ in range(1000):
+            pose = (st.x, st.y + rng.uniform(-st.jitter_y, st.jitter_y),
+                    st.theta + rng.uniform(-st.jitter_theta, st.jitter_theta))
+            if st.both_sides and rng.random() < 0.5:
+                pose = (pose[0], -pose[1], -pose[2])
+            if not st.in_view:
+                return pose
+            p, d = self.field.row_line(pose, t_x=self.camera.t_x)
+            if self.camera.line_features(np.asarray(pose), p[:2], d[:2]).valid:
+                return pose
+        raise ValueError(f"scenario {self.scenario.name!r}: no start with the row in view "
+                         "in 1000 draws of start (in_view: true)")
 
     def _make_renderer(self, rng: np.random.Generator) -> None:
         from crowrow_env.vision.render import Appearance, Renderer

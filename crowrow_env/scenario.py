@@ -83,13 +83,21 @@ class Noise:
 
 @dataclass(frozen=True)
 class Start:
-    """Start pose relative to the followed row's start (m, rad), with uniform jitter."""
+    """Start pose relative to the followed row's start (m, rad), with uniform jitter:
+    y in y +- jitter_y (m, +y to the row's left), theta in theta +- jitter_theta (rad).
+
+    ``both_sides``: mirror the drawn start across the row (y -> -y, theta -> -theta)
+    with probability 1/2. ``in_view``: redraw the start (at most 1000 times) until the
+    true camera, on flat ground, sees the followed row.
+    """
 
     x: float = 0.0
     y: float = 0.0
     theta: float = 0.0
     jitter_y: float = 0.0
     jitter_theta: float = 0.0
+    both_sides: bool = False
+    in_view: bool = False
 
 
 @dataclass(frozen=True)
@@ -164,6 +172,9 @@ class Scenario:
         _check(0 < r.camera_hz <= r.control_hz, "rates.camera_hz", r.camera_hz,
                "in (0, control_hz]")
         _check(self.noise.px >= 0 and self.noise.rad >= 0, "noise", self.noise, ">= 0")
+        _check(self.start.jitter_y >= 0, "start.jitter_y", self.start.jitter_y, ">= 0 (m)")
+        _check(self.start.jitter_theta >= 0, "start.jitter_theta", self.start.jitter_theta,
+               ">= 0 (rad)")
         tr, te = self.seeds.train, self.seeds.test
         _check(tr[0] <= tr[1] and te[0] <= te[1], "seeds", self.seeds, "ranges lo <= hi")
         _check(tr[1] < te[0] or te[1] < tr[0], "seeds", self.seeds,
