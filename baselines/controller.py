@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.approach import approach_angle, bound_approach
+from baselines.approach import approach_angle, bound_approach, ground_line
 from baselines.jacobians import Rows, image_jacobians
 from baselines.switching import Mode, border_point, clamp_to_mode, next_mode
 from crowrow_env.vision.camera import CameraModel
@@ -33,6 +33,12 @@ class Memory:
     int_e: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
     zeta: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
     omega: float = 0.0
+    #: the side the row was last seen on (+1 left, -1 right, 0 never seen)
+    last_side: float = 0.0
+    #: the angle (rad) turned so far while searching for a lost row
+    searched: float = 0.0
+    #: how long (s) the row has been out of view
+    lost_for: float = 0.0
 
     def reset_integrators(self) -> None:
         self.int_e[:] = 0.0
@@ -64,6 +70,16 @@ class FeatureController:
         approach_max: a bound (rad) on the approach angle toward the row in the column
             primitive (:mod:`baselines.approach`), or None (the paper's laws, unbounded).
         approach_gain: k_alpha (1/s) of that bound.
+        lost_row: what the controller does while ``valid = 0``: ``"decay"`` (the paper's:
+            the last omega decays as exp(-t / hold_tau), so the robot ends up driving
+            straight) or ``"search"`` (as ``"decay"`` for ``search_delay`` seconds, so a
+            dropped frame or two changes nothing; then turn at ``search_rate`` toward the
+            side the row was last seen on (:meth:`row_side`) until ``search_angle`` has
+            been turned; then let omega decay as in ``"decay"``). When the row is seen
+            again after a search, the primitive and the integrators start afresh.
+        search_rate: |omega| of the search (rad/s, at most ``omega_max``).
+        search_angle: the most the search turns (rad).
+        search_delay: how long (s) the row must be out of view before the search.
 
     ``predict`` follows SB3's ``PolicyPredictor``: it accepts one observation of shape
     (4,) or a batch (n, 4), keeps one :class:`Memory` per batch index, resets it where
@@ -88,6 +104,10 @@ class FeatureController:
         feedforward: bool | None = None,
         approach_max: float | None = None,
         approach_gain: float = 2.0,
+        lost_row: str = "decay",
+        search_rate: float = 0.5,
+        search_angle: float = 1.2,
+        search_delay: float = 0.2,
     ) -> None:
         if rows not in ("exact", "classic"):
             raise ValueError(f"rows must be 'exact' or 'classic', got {rows!r}")
@@ -112,6 +132,16 @@ class FeatureController:
             raise ValueError(f"approach_gain must be finite and > 0, got {approach_gain!r}")
         self.approach_max = None if approach_max is None else float(approach_max)
         self.approach_gain = float(approach_gain)
+        if lost_row not in ("decay", "search"):
+            raise ValueError(f"lost_row must be 'decay' or 'search', got {lost_row!r}")
+        for name, value in (("search_rate", search_rate), ("search_angle", search_angle)):
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        self.lost_row = lost_row
+        self.search_rate, self.search_angle = float(search_rate), float(search_angle)
+        if not (search_delay >= 0 and math.isfinite(search_delay)):
+            raise ValueError(f"search_delay must be finite and >= 0, got {search_delay!r}")
+        self.search_delay = float(search_delay)
         self._memories: list[Memory] = []
         self.last_mode: Mode | None = None
         self._env: object | None = None  # set by from_env: re-read on each episode start
@@ -204,9 +234,22 @@ class FeatureController:
         x_v, y_v, theta_v, valid = (float(v) for v in obs)
         if not (valid >= 0.5 and math.isfinite(x_v) and math.isfinite(y_v)
                 and math.isfinite(theta_v)):
-            mem.omega *= self.hold_decay
+            mem.lost_for += self.dt
+            if (self.lost_row == "search" and mem.last_side != 0.0
+                    and mem.lost_for > self.search_delay + 1e-9
+                    and mem.searched < self.search_angle):
+                mem.omega = mem.last_side * min(self.search_rate, self.omega_max)
+                mem.searched += abs(mem.omega) * self.dt
+            else:
+                mem.omega *= self.hold_decay
             return mem.omega
         cam = self.camera
+        mem.lost_for = 0.0
+        if mem.searched > 0.0:  # the row is back after a search: start afresh
+            mem.searched, mem.mode = 0.0, None
+            mem.reset_integrators()
+        if self.lost_row == "search":
+            mem.last_side = self.row_side(x_v, y_v, theta_v)
         x_v, y_v = border_point(x_v, y_v, theta_v, cam.W, cam.H)
         mode = next_mode(mem.mode, x_v, y_v, cam.W, cam.H, self.enter_px, self.exit_px)
         if mode != mem.mode:
@@ -236,6 +279,21 @@ class FeatureController:
             self.integrate(e, mode, mem)
         mem.omega = omega
         return omega
+
+    #: The look-ahead (m) along the row of the point whose side a search turns to.
+    search_lookahead = 2.0
+
+    def row_side(self, x_v: float, y_v: float, theta_v: float) -> float:
+        """The side of the row (+1 left, -1 right): of the row's point
+        ``search_lookahead`` metres on from where it crosses the robot's y axis, on the
+        nominal camera's ground line; the image side of P where that fails."""
+        g = ground_line(x_v, y_v, theta_v, self.camera)
+        if g is not None:
+            phi, lateral = g
+            side = lateral + self.search_lookahead * math.sin(phi)
+            if side != 0.0:
+                return 1.0 if side > 0 else -1.0
+        return -1.0 if x_v > 0 else 1.0
 
     def law(self, e: NDArray[np.float64], mode: Mode, mem: Memory) -> NDArray[np.float64]:
         """nu for error ``e`` in primitive ``mode`` (subclasses)."""
