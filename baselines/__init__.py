@@ -1,7 +1,10 @@
 """The paper's analytic controllers as policies: what a controller believes.
 
-``from baselines import IBVS, RIBVS, UVC``. Each implements Stable-Baselines3's
-``PolicyPredictor`` protocol on the env's feature observation (x_v, y_v, theta_v, valid).
+``from baselines import IBVS, RIBVS, UVC``: the paper's laws (Eqs. 9-19). Each
+implements Stable-Baselines3's ``PolicyPredictor`` protocol on the env's feature
+observation (x_v, y_v, theta_v, valid). ``FieldRIBVS`` and ``FieldUVC`` turn on the
+approach bound and the lost-row search; ``SpeedAwareRIBVS`` adds a speed-scheduled
+look-ahead to the row primitive (see ``docs/baselines.md``).
 
 ``RIBVS.from_env(env)`` (``env`` from ``gymnasium.make``, its unwrapped env, or a
 one-env ``DummyVecEnv``) gives a controller bound to that env: it re-reads the env's
@@ -21,8 +24,10 @@ in a plain loop and in SB3's ``evaluate_policy`` alike::
             break
 """
 
+from baselines.field import FieldRIBVS, FieldUVC
 from baselines.ibvs import IBVS
 from baselines.ribvs import RIBVS
+from baselines.speed import SpeedAwareRIBVS
 from baselines.uvc import UVC
 
-__all__ = ["IBVS", "RIBVS", "UVC"]
+__all__ = ["IBVS", "RIBVS", "UVC", "FieldRIBVS", "FieldUVC", "SpeedAwareRIBVS"]

@@ -28,7 +28,7 @@ from crowrow_env.vision.camera import CameraModel
 _SECOND_POINT_PX = 100.0
 
 
-def _ground(x_v: float, y_v: float, cam: CameraModel) -> tuple[float, float] | None:
+def ground_point(x_v: float, y_v: float, cam: CameraModel) -> tuple[float, float] | None:
     """(forward, left) of the ground point seen at (x_v, y_v), from the robot axle (m)."""
     X = (x_v - cam.x_v0) / cam.fx
     Y = (y_v - cam.y_v0) / cam.fy
@@ -46,8 +46,8 @@ def ground_line(x_v: float, y_v: float, theta_v: float,
     row's far direction in the robot frame (counter-clockwise from forward), lateral
     (m, + left) the row's offset at the axle along the robot's y axis. None when the
     line cannot be back-projected (above the horizon, or parallel to the robot's y)."""
-    p = _ground(x_v, y_v, cam)
-    q = _ground(x_v + _SECOND_POINT_PX * math.sin(theta_v),
+    p = ground_point(x_v, y_v, cam)
+    q = ground_point(x_v + _SECOND_POINT_PX * math.sin(theta_v),
                 y_v - _SECOND_POINT_PX * math.cos(theta_v), cam)
     if p is None or q is None:
         return None

@@ -258,6 +258,8 @@ class FeatureController:
         self.last_mode = mode
         x_v, y_v = clamp_to_mode(mode, x_v, y_v, cam.W, cam.H)
         if mode == "row":
+            x_v, y_v = self.row_point(x_v, y_v, theta_v)
+        if mode == "row":
             e = np.array([x_v - 0.0, theta_v - 0.0])
         else:
             e = np.array([y_v - cam.H / 2.0, theta_v - 0.0])
@@ -279,6 +281,11 @@ class FeatureController:
             self.integrate(e, mode, mem)
         mem.omega = omega
         return omega
+
+    def row_point(self, x_v: float, y_v: float, theta_v: float) -> tuple[float, float]:
+        """The point of the measured line that the row primitive regulates (px): P on
+        the bottom row here; :class:`~baselines.speed.SpeedAwareRIBVS` looks farther."""
+        return x_v, y_v
 
     #: The look-ahead (m) along the row of the point whose side a search turns to.
     search_lookahead = 2.0
