@@ -1,7 +1,7 @@
 """The row on the ground as the controller believes it, and a bound on the approach.
 
 :func:`ground_line` back-projects the measured image line (P, theta_v) onto the ground
-plane with the NOMINAL camera (MATH.md: 1/Z = (sin psi + Y cos psi) / t_z; a point
+plane with the NOMINAL camera (docs/math.md: 1/Z = (sin psi + Y cos psi) / t_z; a point
 Z (X, Y, 1) of the camera frame lies Z (cos psi - Y sin psi) ahead of the camera's
 ground foot and Z X to the right). It returns the row's direction in the robot frame
 and its lateral offset at the axle.

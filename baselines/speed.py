@@ -13,7 +13,7 @@ The schedule. :class:`SpeedAwareRIBVS` regulates the line's point on the image r
 that sees the ground L(v_d) = max(L_0, v_d T_a) ahead of the axle (on the NOMINAL
 camera's ground plane), so the pursuit time constant stays T_a. The error is
 (x*, theta_v); x* is the line's abscissa on that image row, and its Jacobian row is the
-exact sliding-point row of MATH.md (P slides along the line on a fixed image row), so
+exact sliding-point row of docs/math.md (P slides along the line on a fixed image row), so
 the row primitive's equilibrium (x_v = 0, theta_v = 0) is unchanged. The column
 primitive is rIBVS's. The approach bound and the lost-row search are on by default
 (``approach_max = 0.5`` rad, ``lost_row = "search"``), so this is the strongest analytic
@@ -29,7 +29,7 @@ from baselines.ribvs import RIBVS
 
 def image_row_for_distance(distance: float, cam: object) -> float:
     """y_v (px) of the image row that sees the ground ``distance`` m ahead of the axle
-    (on the camera's ground plane; MATH.md's 1/Z = (sin psi + Y cos psi) / t_z)."""
+    (on the camera's ground plane; docs/math.md's 1/Z = (sin psi + Y cos psi) / t_z)."""
     F = distance - cam.t_x  # type: ignore[attr-defined]
     s, c, tz = math.sin(cam.psi), math.cos(cam.psi), cam.t_z  # type: ignore[attr-defined]
     Y = (tz * c - F * s) / (F * c + tz * s)

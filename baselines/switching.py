@@ -6,7 +6,7 @@ few pixels off its border (at the lowest detected plant, or rounded), so P is fi
 moved along the measured line, the line through P at angle theta_v, to that line's
 crossing with the image border nearest the robot (:func:`border_point`): its bottom-row
 crossing if it has one inside the image, else its lowest side-column crossing. This is
-the definition of P (``shared/MATH.md``) applied to the measured line, so a P already on
+the definition of P (``docs/math.md``) applied to the measured line, so a P already on
 its border is unchanged, and the point is a continuous function of (x_v, y_v, theta_v):
 at a bottom corner both crossings coincide.
 
