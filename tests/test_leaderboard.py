@@ -80,7 +80,8 @@ def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> No
             assert sorted(p["rank"] for p in cell["policies"].values())[0] == 1
         assert {r["policy"] for r in track["overall"]} == set(
             next(iter(track["scenarios"].values()))["policies"])
-    assert n_eps == table["episodes"] == 2 * (2 * 3 + 3 + 1)
+    planned = sum(len(cfg.quick_scenarios[t.name]) * len(t.policies) for t in cfg.tracks)
+    assert n_eps == table["episodes"] == cfg.quick_seeds * planned
 
 
 def test_schema_rejects_a_malformed_table(quick_run: Path) -> None:
