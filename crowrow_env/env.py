@@ -221,7 +221,7 @@ class CropRowEnv(gym.Env):
         self._n_steps = 0
         self._traj_every = max(1, int(round(0.1 / self.dt)))  # top-down trail every 0.1 s
         self.distance = 0.0
-        self._omega_prev = 0.0
+        self._omega_cmd_prev = 0.0
         self._damage_prev = 0
         self._reached = False
         self._ct_start = abs(ct0)
@@ -361,14 +361,13 @@ class CropRowEnv(gym.Env):
         truncated = (not terminated) and (
             t >= sc.duration - 1e-9 or s >= self.field.row_length - sc.end_margin)
         damaged = dyn.plants_damaged
-        m = self._meas
-        e_x, e_th = (m.x_v / (0.5 * self.camera.W), m.theta_v) if m.valid else (1.0, 1.0)
+        omega_cmd = (wr_cmd - wl_cmd) * self._r / self._d
         terms = reward_terms(
-            self.weights, h=self.dt, v_d=sc.v_d, ds=ds, e_x_norm=e_x, e_theta=e_th,
-            ct_norm=ct / half, heading_error=heading_error, omega_norm=omega / self.omega_max,
-            d_omega_norm=(omega - self._omega_prev) / self.omega_max,
+            self.weights, h=self.dt, v_d=sc.v_d, ds=ds, ct=ct, heading_error=heading_error,
+            omega_norm=omega / self.omega_max,
+            d_omega_cmd_norm=(omega_cmd - self._omega_cmd_prev) / self.omega_max,
             new_damage=damaged - self._damage_prev, failed=terminated)
-        self._omega_prev, self._damage_prev = omega, damaged
+        self._omega_cmd_prev, self._damage_prev = omega_cmd, damaged
         self._ct_history.append(ct)
         if self._n_steps % self._traj_every == 0:
             self._trajectory.append(pose[:2])

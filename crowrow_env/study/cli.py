@@ -4,11 +4,14 @@
 * ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's test seeds.
 * ``crowrow sweep``: RMSE of e_x against v_d for each controller (``sweep.png``);
   geometry features and 3 seeds by default.
+* ``crowrow train CONFIG``: train an SB3 agent from ``configs/agents/<name>.yaml``
+  (``agents.training``, imported at run time: the env package never imports agents).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import sys
@@ -67,7 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument("--speeds", type=_positive_float, nargs="+",
                     default=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
     sw.set_defaults(feature_source="geometry", seeds=3)  # 6 speeds: keep it minutes
+    training = importlib.import_module("agents.training")
+    training.add_arguments(sub.add_parser("train", help="train an SB3 agent from a config"))
     args = parser.parse_args(argv)
+    if args.command == "train":
+        return training.main(args)
     try:
         return _command(args)
     except StudySetupError as exc:  # raised before any episode runs
