@@ -191,13 +191,14 @@ class ActionRepeat(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.repeat = int(repeat)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        total = 0.0
-        for k in range(self.repeat):
+        total, n = 0.0, 0
+        while n < self.repeat:
             obs, reward, terminated, truncated, info = self.env.step(action)
             total += float(reward)
+            n += 1
             if terminated or truncated:
                 break
-        info["repeat_steps"] = k + 1
+        info["repeat_steps"] = n
         return obs, total, terminated, truncated, info
 
 
