@@ -13,6 +13,7 @@ env_kwargs:
   dynamics: pybullet
   obs_type: features
   action_type: omega
+  scenario_overrides: {miscalibrate: camera}  # the true camera off by up to 20%
 env_variants:  # cycled over the n_envs: the kinematic plant for cheap samples, PyBullet
   - {scenario: paper, dynamics: pybullet}
   - {scenario: fast, dynamics: pybullet}
