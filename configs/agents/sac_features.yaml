@@ -1,6 +1,6 @@
 # SAC on line features (geometry features + the scenario's noise), one decision (and one
 # gradient step per VecEnv step) per camera frame, trained on `paper` and `fast` at once,
-# on PyBullet and the kinematic plant; validated on PyBullet.
+# on PyBullet.
 name: sac_features
 algo: sac
 policy: MlpPolicy
@@ -14,11 +14,9 @@ env_kwargs:
   obs_type: features
   action_type: omega
   scenario_overrides: {miscalibrate: camera}  # the true camera off by up to 20%
-env_variants:  # cycled over the n_envs: the kinematic plant for cheap samples, PyBullet
-  - {scenario: paper, dynamics: pybullet}
-  - {scenario: fast, dynamics: pybullet}
-  - {scenario: paper, dynamics: kinematic}
-  - {scenario: fast, dynamics: kinematic}
+env_variants:  # cycled over the n_envs
+  - {scenario: paper}
+  - {scenario: fast}
 wrappers:
   - ActionRepeat: {repeat: 3}
   - UnitAction: {low: -1.0, high: 1.0}
@@ -43,5 +41,4 @@ seeds: {train: [0, 99000], validation: [99000, 99010]}
 eval:
   freq: 20000
   n_episodes: 3
-  env_variants: [{scenario: paper, dynamics: pybullet}, {scenario: fast, dynamics: pybullet}]
 checkpoint: {freq: 50000}
