@@ -119,6 +119,7 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
           out: str | Path | None = None, progress_bar: bool = True,
           verbose: int = 0) -> TrainResult:
     """Train ``cfg`` (a config or its path) with ``seed``; see the module docstring."""
+    import torch
     from stable_baselines3.common.callbacks import (
         BaseCallback,
         CallbackList,
@@ -129,6 +130,9 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
 
     if not isinstance(cfg, AgentConfig):
         cfg = load_config(cfg)
+    # one intra-op thread: the nets are small, and on a shared 2-core machine more
+    # threads only spin against the envs
+    torch.set_num_threads(1)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     steps = cfg.n_timesteps if n_timesteps is None else int(n_timesteps)
