@@ -172,7 +172,12 @@ class LearnedPolicy:
         self.raw = raw
         self.repeat, self.wrappers = _split_repeat(list(self.meta["config"].get("wrappers")
                                                         or []), self.path)
-        probe = _Replay(raw, self.wrappers)
+        try:
+            probe = _Replay(raw, self.wrappers)
+        except ValueError as exc:
+            raise ValueError(f"checkpoint {self.path}: its wrappers do not fit this env "
+                             f"(observation {raw.observation_space}, action "
+                             f"{raw.action_space}): {exc}") from exc
         if probe.env.observation_space != self.model.observation_space:
             raise ValueError(f"checkpoint {self.path}: its observation space "
                              f"{self.model.observation_space} does not match this env's "
