@@ -12,6 +12,9 @@ A config is a mapping with these keys (``*`` required)::
     env_kwargs: {...}           # CropRowEnv keywords; split is forced to "train"
     env_variants: [{...}, ...]  # optional: per-env keyword overrides, cycled over the
                                 # n_envs (e.g. scenario paper on env 0, fast on env 1)
+    train_wrappers: [...]       # optional: wrappers of the TRAINING envs only, directly on
+                                # the raw env (e.g. FeatureGlitches, sensor faults); not
+                                # part of the agent, never replayed by its predictor
     wrappers: [...]             # crowrow_env.wrappers.apply_wrappers specs, innermost first
     normalize: {...}            # optional: VecNormalize keywords (norm_obs, norm_reward, ...)
     hyperparams: {...}          # the algorithm's constructor keywords; a schedule is
@@ -48,8 +51,8 @@ POLICIES = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
 VEC_ENVS = ("dummy", "subproc")
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 KEYS = ("name", "algo", "policy", "n_timesteps", "n_envs", "vec_env", "env_id", "env_kwargs",
-        "env_variants", "wrappers", "normalize", "hyperparams", "policy_kwargs", "seeds",
-        "eval", "checkpoint")
+        "env_variants", "train_wrappers", "wrappers", "normalize", "hyperparams",
+        "policy_kwargs", "seeds", "eval", "checkpoint")
 REQUIRED = ("algo", "policy", "n_timesteps")
 EVAL_KEYS = ("freq", "n_episodes", "deterministic", "env_kwargs", "env_variants")
 #: Where the shipped agents' configs live.
@@ -116,6 +119,7 @@ class AgentConfig:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     env_variants: list[dict[str, Any]] = field(default_factory=list)
     wrappers: list[Any] = field(default_factory=list)
+    train_wrappers: list[Any] = field(default_factory=list)
     normalize: dict[str, Any] | None = None
     hyperparams: dict[str, Any] = field(default_factory=dict)
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -182,6 +186,11 @@ def parse_config(raw: Mapping[str, Any], name: str = "agent") -> AgentConfig:
         wrapper_specs(wrappers)
     except (TypeError, ValueError) as exc:
         raise AgentConfigError(f"wrappers: {exc}") from exc
+    try:
+        train_wrappers = list(cfg.get("train_wrappers") or [])
+        wrapper_specs(train_wrappers)
+    except (TypeError, ValueError) as exc:
+        raise AgentConfigError(f"train_wrappers: {exc}") from exc
     normalize = cfg.get("normalize")
     if normalize is not None and not isinstance(normalize, Mapping):
         raise AgentConfigError(f"normalize: must be a mapping or absent, got {normalize!r}")
@@ -232,6 +241,7 @@ def parse_config(raw: Mapping[str, Any], name: str = "agent") -> AgentConfig:
         name=run_name, algo=algo, policy=cfg["policy"], n_timesteps=n_timesteps,
         n_envs=n_envs, vec_env=cfg["vec_env"], env_id=bare, env_kwargs=env_kwargs,
         env_variants=[dict(v) for v in variants], wrappers=wrappers,
+        train_wrappers=train_wrappers,
         normalize=dict(normalize) if normalize is not None else None, hyperparams=hyper,
         policy_kwargs=pkw, train_seeds=tr, validation_seeds=va, eval=ev,
         checkpoint_freq=ck_freq, raw=copy.deepcopy(dict(raw)))

@@ -49,7 +49,7 @@ def git_commit() -> str:
 def make_env(cfg: AgentConfig, rank: int, seeds: range, order: str, rng_seed: int,
              validation: bool = False, monitor: bool = True) -> Any:
     """One env of the run: ``crowrow_env:<env_id>`` with (training or ``validation``)
-    env ``rank``'s keywords, reset
+    env ``rank``'s keywords (a training env with the config's ``train_wrappers``), reset
     only on ``seeds`` (:class:`~crowrow_env.wrappers.ResetSeeds`), the config's wrappers,
     and SB3's ``Monitor`` outermost."""
     import gymnasium as gym
@@ -60,6 +60,8 @@ def make_env(cfg: AgentConfig, rank: int, seeds: range, order: str, rng_seed: in
 
     kw = cfg.env_kwargs_for(rank, validation)
     env = gym.make(f"crowrow_env:{cfg.env_id}", **kw)
+    if not validation:
+        env = apply_wrappers(env, cfg.train_wrappers)
     env = ResetSeeds(env, seeds, order=order, rng_seed=rng_seed)
     env = apply_wrappers(env, cfg.wrappers)
     return Monitor(env, info_keywords=("is_success",)) if monitor else env

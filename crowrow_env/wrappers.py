@@ -263,6 +263,65 @@ class ResetSeeds(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self.env.reset(seed=int(seed), options=options)
 
 
+class FeatureGlitches(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Training-time sensor faults on the RAW features (px, rad), like a detector that
+    briefly locks onto a wrong line or loses the row: from each control step a glitch
+    starts with probability ``p_start``, lasts a geometric number of steps (mean
+    ``mean_steps``), and for its length either reports no line (probability
+    ``p_invalid``) or offsets the features by a constant drawn at its start (x_v, y_v by
+    U(-px, px), theta_v by U(-rad, rad)). Its generator is re-seeded from each explicit
+    reset seed (not from the env's, whose draws it leaves untouched). For training
+    configs' ``train_wrappers`` only: the predictor never replays it (it models the
+    sensor, not the agent).
+    """
+
+    def __init__(self, env: gym.Env, p_start: float = 0.003, mean_steps: float = 15.0,
+                 px: float = 150.0, rad: float = 0.3, p_invalid: float = 0.3) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, p_start=p_start, mean_steps=mean_steps,
+                                                 px=px, rad=rad, p_invalid=p_invalid)
+        super().__init__(env)
+        box = _box_1d(env.observation_space, "FeatureGlitches")
+        if box.shape != (4,):
+            raise ValueError(f"FeatureGlitches needs the raw (4,) features, got {box.shape}")
+        for name, v, hi in (("p_start", p_start, 1.0), ("p_invalid", p_invalid, 1.0)):
+            if not (0.0 <= v <= hi):
+                raise ValueError(f"FeatureGlitches.{name} must lie in [0, 1], got {v!r}")
+        if not (mean_steps >= 1.0 and px >= 0.0 and rad >= 0.0):
+            raise ValueError(f"FeatureGlitches: need mean_steps >= 1, px >= 0, rad >= 0, got "
+                             f"{mean_steps!r}, {px!r}, {rad!r}")
+        self.p_start, self.p_end = float(p_start), 1.0 / float(mean_steps)
+        self.px, self.rad, self.p_invalid = float(px), float(rad), float(p_invalid)
+        self._rng = np.random.default_rng(0)
+        self._left = 0
+        self._offset: NDArray | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        if kwargs.get("seed") is not None:  # its own stream: the env's draws are untouched
+            self._rng = np.random.default_rng([int(kwargs["seed"]), 0x6C17C4])
+        self._left = 0
+        return obs, info
+
+    def observation(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
+        rng = self._rng
+        if self._left == 0 and rng.random() < self.p_start:
+            self._left = int(rng.geometric(self.p_end))
+            if rng.random() < self.p_invalid:
+                self._offset = None
+            else:
+                self._offset = np.array([rng.uniform(-self.px, self.px),
+                                         rng.uniform(-self.px, self.px),
+                                         rng.uniform(-self.rad, self.rad), 0.0])
+        if self._left == 0:
+            return observation
+        self._left -= 1
+        if self._offset is None:
+            return np.zeros(4, np.float32)
+        if observation[3] < 0.5:
+            return observation
+        return (np.asarray(observation, np.float64) + self._offset).astype(np.float32)
+
+
 def resolve_wrapper(name: str) -> type[gym.Wrapper]:
     """The wrapper class named ``"module:Class"`` or a bare ``Class`` of
     :data:`WRAPPER_MODULES`; ValueError naming it otherwise."""

@@ -221,3 +221,26 @@ def test_reset_seeds_draw_from_the_list_only():
     assert got == [3, 4, 5, 3] and cyc.last_seed == 3
     with pytest.raises(ValueError, match="order"):
         ResetSeeds(_env(), [1], order="shuffled")
+
+
+def test_feature_glitches_corrupt_some_frames_reproducibly():
+    from crowrow_env.wrappers import FeatureGlitches
+
+    def run(seed):
+        env = FeatureGlitches(_env(), p_start=0.05, mean_steps=5, px=200.0, rad=0.3,
+                              p_invalid=0.5)
+        env.reset(seed=seed)
+        out = []
+        for _ in range(200):
+            obs, *_ = env.step(np.zeros(1, np.float32))
+            out.append((obs.copy(), env.unwrapped._meas_obs.copy()))
+        return out
+
+    a, b = run(4), run(4)
+    glitched = [not np.allclose(o, m) for o, m in a]
+    assert 5 < sum(glitched) < 150  # some frames, not all
+    assert any(o[3] == 0.0 and m[3] == 1.0 for o, m in a)  # a lost row
+    assert any(o[3] == 1.0 and abs(o[0] - m[0]) > 1.0 for o, m in a)  # a wrong line
+    assert all(np.array_equal(x[0], y[0]) for x, y in zip(a, b))  # same seed, same faults
+    with pytest.raises(ValueError, match="p_start"):
+        FeatureGlitches(_env(), p_start=2.0)

@@ -1,6 +1,6 @@
 # PPO on line features (geometry features + the scenario's noise) at the camera rate,
 # trained on `paper` and `fast` at once on PyBullet (the variants
-# are cycled over the envs of the VecEnv).
+# are cycled over the envs of the VecEnv), with brief simulated detector faults.
 name: ppo_features
 algo: ppo
 policy: MlpPolicy
@@ -17,6 +17,8 @@ env_kwargs:
 env_variants:  # cycled over the n_envs
   - {scenario: paper}
   - {scenario: fast}
+train_wrappers:  # training envs only: brief detector faults (wrong line, lost row)
+  - FeatureGlitches: {p_start: 0.003, mean_steps: 15, px: 250.0, rad: 0.4, p_invalid: 0.3}
 wrappers:
   - ActionRepeat: {repeat: 3}
   - UnitAction: {low: -1.0, high: 1.0}
