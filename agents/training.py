@@ -244,3 +244,26 @@ def main(args: argparse.Namespace) -> int:
     print(f"trained {res.timesteps} steps in {res.wall_s:.0f} s; final model {res.final}"
           + (f", best on validation {res.best}" if res.best else ""))
     return 0
+
+
+def ship(src: str | Path, name: str, dest: str | Path | None = None) -> Path:
+    """Copy checkpoint ``src`` (its ``.zip``, ``.json`` and any ``VecNormalize``
+    statistics) to ``dest/<name>.zip`` (default ``agents/checkpoints/``), the metadata
+    pointing at the renamed statistics. Returns the new ``.zip``."""
+    import shutil
+
+    src = Path(src)
+    dest = Path(dest) if dest is not None else REPO / "agents" / "checkpoints"
+    if not src.is_file() or not src.with_suffix(".json").is_file():
+        raise ValueError(f"checkpoint {src}: needs its .zip and .json")
+    dest.mkdir(parents=True, exist_ok=True)
+    meta = json.loads(src.with_suffix(".json").read_text(encoding="utf-8"))
+    out = dest / f"{name}.zip"
+    shutil.copyfile(src, out)
+    if meta.get("vecnormalize"):
+        vn = f"{name}.vecnormalize.pkl"
+        shutil.copyfile(src.parent / meta["vecnormalize"], dest / vn)
+        meta["vecnormalize"] = vn
+    meta["shipped_from"] = f"{src.parent.name}/{src.name}"
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
+    return out
