@@ -192,3 +192,19 @@ def test_shipped_agents_are_policy_specs():
     assert PPOFeatures.default_checkpoint.name == "ppo_features.zip"
     with pytest.raises(ValueError, match="no checkpoint"):
         LearnedPolicy.from_env(gym.make("crowrow_env:CropRow-v0").unwrapped)
+
+
+def test_ship_copies_a_run_checkpoint_that_loads(tiny_runs, tmp_path):
+    from agents.training import ship
+
+    out = ship(tiny_runs["ppo"] / "best" / "best_model.zip", "tiny", tmp_path)
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["vecnormalize"] == "tiny.vecnormalize.pkl"
+    assert (tmp_path / meta["vecnormalize"]).is_file()
+    env = gym.make("crowrow_env:CropRow-v0", scenario="paper", dynamics="kinematic")
+    obs, _ = env.reset(seed=0)
+    pol = LearnedPolicy.from_env(env.unwrapped, checkpoint=out)
+    action, _ = pol.predict(obs, None, np.array([True]), True)
+    assert action.shape == (1,) and abs(float(action[0])) <= 1.5
+    with pytest.raises(ValueError, match="needs its .zip and .json"):
+        ship(tmp_path / "nothing.zip", "x", tmp_path)
