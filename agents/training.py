@@ -8,9 +8,10 @@ The run (``out``, by default ``results/agents/<name>/seed<S>``) holds:
 * ``best/best_model.zip``: the best checkpoint on the validation seeds (``EvalCallback``),
   and ``evaluations.npz`` there, its log;
 * ``final.zip``: the model at the end of training;
-* beside every ``.zip`` a ``.json`` with the config, the seed, the git commit ("unknown"
-  outside git), the timesteps and the wall time so far, and beside it the
-  ``VecNormalize`` statistics (``.vecnormalize.pkl``) when the config normalises.
+* beside every ``.zip`` a ``.json`` with the config, the seed, the git commit (with
+  ``+dirty`` if tracked files were modified, "unknown" outside git), the timesteps and
+  the wall time so far, and beside it the ``VecNormalize`` statistics
+  (``.vecnormalize.pkl``) when the config normalises.
 
 Seeds: every training env resets only on reset seeds drawn from the config's
 ``seeds.train`` range, and the validation env cycles through ``seeds.validation``;
@@ -37,11 +38,17 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def git_commit() -> str:
-    """The repository's HEAD commit, or ``"unknown"`` outside git."""
+    """The repository's HEAD commit, with ``+dirty`` when tracked files differ from it,
+    or ``"unknown"`` outside git."""
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
                              text=True, timeout=10, check=True)
-        return out.stdout.strip() or "unknown"
+        head = out.stdout.strip()
+        if not head:
+            return "unknown"
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                            cwd=REPO, capture_output=True, text=True, timeout=10, check=True)
+        return head + ("+dirty" if st.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 

@@ -64,7 +64,8 @@ def test_train_smoke_writes_models_logs_and_metadata(tiny_runs, algo):
     meta = json.loads((run / "final.json").read_text())
     assert meta["seed"] == 3 and meta["algo"] == algo and meta["timesteps"] >= 128
     assert meta["config"]["name"] == f"tiny_{algo}"
-    assert meta["commit"] == "unknown" or len(meta["commit"]) == 40
+    commit = meta["commit"]
+    assert commit == "unknown" or len(commit.removesuffix("+dirty")) == 40
     ckpts = sorted((run / "checkpoints").glob("*.zip"))
     assert ckpts and all(c.with_suffix(".json").is_file() for c in ckpts)
     assert (run / "best" / "best_model.zip").is_file()

@@ -4,7 +4,7 @@
 name: ppo_features
 algo: ppo
 policy: MlpPolicy
-n_timesteps: 300000
+n_timesteps: 100000
 n_envs: 4
 vec_env: dummy
 env_id: CropRow-v0
