@@ -30,8 +30,8 @@ from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 
 #: Metres of travel along the heading that the physics ground window covers ahead of
 #: the robot's contact footprint (``World(terrain_window=...)``): at 1.5 m/s the window
-#: is rebuilt about every 3 s, ~9 ms each on rough ground.
-TERRAIN_WINDOW = 4.0
+#: is rebuilt about every 2.2 s (``benchmarks/bench_reset.py`` times one).
+TERRAIN_WINDOW = 3.0
 
 
 class PyBulletDynamics:
@@ -74,8 +74,7 @@ class PyBulletDynamics:
         # start rolling: the paper's robot is already at v_d when the experiment starts
         x, y, th = pose
         v = 0.5 * self.spec.wheel_radius * (wheel_speeds[0] + wheel_speeds[1])
-        import pybullet as p
-
+        from crowrow_env.sim.bullet import p
         from crowrow_env.sim.world import WHEEL_JOINTS
 
         p.resetBaseVelocity(self.world.robot_id, [v * math.cos(th), v * math.sin(th), 0.0],

@@ -15,13 +15,16 @@ correction, and only penetrating points of the compliant contacts are solved
 (``contactProcessingThreshold`` 0), which keeps the solver to the real contacts.
 
 Ground under the robot only (``terrain_window``): Bullet builds a heightfield at about
-5 us per grid cell (its internal-edge map is most of it), so a 100 m rough row costs
+4-5 us per grid cell (its internal-edge map is most of it), so a 100 m rough row costs
 ~0.35 s. With a window, the heightfield covers only the ground the robot's wheels and
 castors can touch in the next ``terrain_window`` metres of travel along its heading (plus
 a margin); when the contact footprint comes within :data:`WINDOW_KEEP` of the window's
 edge, the window is rebuilt around the robot (the same heights, cropped on the same
-grid). :meth:`World.reset` always rebuilds it at the start pose, so the physics state
-after a reset depends only on the field and the pose, not on earlier episodes.
+grid). :meth:`World.reset` empties the client and rebuilds the window (at the start
+pose) and the robot, so the physics state after a reset depends only on the field and
+the pose, not on earlier episodes. PyBullet keeps a removed heightfield allocated
+(about 1 MB for a window) until ``resetSimulation``: the rebuilds of one episode are
+freed at the next reset.
 
 Crop damage: every ``damage_every`` physics steps the wheel contacts are swept by
 :class:`~crowrow_env.sim.damage.DamageCounter` (the rule both dynamics share).
@@ -33,10 +36,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
 from numpy.typing import NDArray
 
-from crowrow_env.sim.bullet import BulletClient
+from crowrow_env.sim.bullet import BulletClient, p
 from crowrow_env.sim.damage import DamageCounter
 from crowrow_env.sim.field import Field
 from crowrow_env.sim.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path
@@ -48,7 +50,7 @@ HEIGHTFIELD_FLAGS = p.GEOM_CONCAVE_INTERNAL_EDGE
 #: Terrain window margins (m): a window is built with the contact footprint this far
 #: inside its edges, and rebuilt once the footprint comes within ``WINDOW_KEEP`` of them
 #: (checked every damage sweep, 20 ms: at the 3 m/s top speed the robot moves 6 cm).
-WINDOW_PAD, WINDOW_KEEP = 0.5, 0.25
+WINDOW_PAD, WINDOW_KEEP = 0.5, 0.2
 
 
 def _yaw(q: tuple[float, float, float, float]) -> float:
@@ -101,8 +103,8 @@ class World(BulletClient):
         terrain_window: if given (m), the heightfield covers only the ground the robot
             can touch in the next ``terrain_window`` metres along its heading, inside
             the corridor (or the whole terrain), and follows the robot (see the module
-            docstring and :meth:`follow`). A reset then builds ~2,000 cells instead of
-            ~70,000 (``benchmarks/bench_reset.py``).
+            docstring and :meth:`follow`). A ``paper`` reset then builds ~1,900 cells
+            instead of the corridor's ~86,000 (``benchmarks/bench_reset.py``).
 
     One world serves many episodes: :meth:`set_field` swaps in a new field, and
     :meth:`reset` puts the robot at its start.

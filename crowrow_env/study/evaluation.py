@@ -50,6 +50,18 @@ def resolve(spec: str) -> Any:
     return obj
 
 
+def resolve_policy(spec: str) -> Any:
+    """:func:`resolve` ``spec`` and check that it names a policy: a class or object with
+    ``from_env``, a built policy (with ``predict``) or a callable factory; ValueError
+    naming the spec otherwise (``"numpy:pi"`` is a float, not a policy)."""
+    obj = resolve(spec)
+    if hasattr(obj, "from_env") or hasattr(obj, "predict") or callable(obj):
+        return obj
+    raise ValueError(f"policy spec {spec!r} names a {type(obj).__name__}, not a policy "
+                     f"(a class with from_env(env), or a factory(env) returning an object "
+                     f"with predict)")
+
+
 def make_policy(policy: str | Any, env: gym.Env, **kwargs: Any) -> Any:
     """Build the policy for ``env`` (after its reset) from a spec, class or factory."""
     obj = resolve(policy) if isinstance(policy, str) else policy
@@ -71,6 +83,9 @@ class EpisodeResult:
     trace: dict[str, NDArray] = field(repr=False)
     terminated: bool = False
     steps: int = 0
+    #: The sum of the env's rewards over the episode (what SB3's ``evaluate_policy``
+    #: reports per episode).
+    episode_return: float = 0.0
 
 
 def run_episode(env: gym.Env, policy: str | Any, seed: int,
@@ -83,22 +98,25 @@ def run_episode(env: gym.Env, policy: str | Any, seed: int,
     start = np.array([True])
     terminated = truncated = False
     steps = 0
+    total = 0.0
     while not (terminated or truncated):
         action, _ = pol.predict(obs, None, start, True)
         start = np.array([False])
         action = np.asarray(action, dtype=np.float32).reshape(env.action_space.shape)
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += float(reward)
         recorder.add(info["t"], info["pose"], info)
         steps += 1
         if max_steps is not None and steps >= max_steps:
             break
     trace = recorder.arrays()
     trace["is_success"] = np.array([float(info.get("is_success", False))])
+    trace["terminated"] = np.array([float(terminated)])
     H = env.unwrapped.camera.H
     m = episode_metrics(trace, H, steady_from=0.5 * env.unwrapped.scenario.duration)
     m["terminated"] = float(terminated)
     m["duration"] = float(trace["t"][-1]) if len(trace.get("t", [])) else 0.0
-    return EpisodeResult(int(seed), m, trace, bool(terminated), steps)
+    return EpisodeResult(int(seed), m, trace, bool(terminated), steps, total)
 
 
 def evaluate(policy: str | Any, env_id: str = "crowrow_env:CropRow-v0",
