@@ -4,6 +4,7 @@
 ``configs/agents/*.yaml``) stays the one place these files are edited; the build maps it
 to the package ``crowrow_env.configs``, so a wheel holds them as ``crowrow_env/configs/``
 and an editable install reads them in place. :mod:`crowrow_env.scenario` finds them.
+The shipped agents' checkpoints (``agents/checkpoints/``) are package data of ``agents``.
 """
 
 from setuptools import find_packages, setup
@@ -13,6 +14,7 @@ setup(
     + ["crowrow_env.configs"],
     package_dir={"crowrow_env.configs": "configs"},
     package_data={"crowrow_env": ["sim/assets/*"],
+                  "agents": ["checkpoints/*"],
                   "crowrow_env.configs": ["*.yaml", "*/*.yaml"]},
     include_package_data=False,
 )

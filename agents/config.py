@@ -46,6 +46,8 @@ from typing import Any
 
 import yaml
 
+from crowrow_env.scenario import CONFIG_DIR as _SHIPPED
+
 ALGOS = ("ppo", "a2c", "sac", "td3")
 POLICIES = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
 VEC_ENVS = ("dummy", "subproc")
@@ -55,8 +57,8 @@ KEYS = ("name", "algo", "policy", "n_timesteps", "n_envs", "vec_env", "env_id", 
         "policy_kwargs", "seeds", "eval", "checkpoint")
 REQUIRED = ("algo", "policy", "n_timesteps")
 EVAL_KEYS = ("freq", "n_episodes", "deterministic", "env_kwargs", "env_variants")
-#: Where the shipped agents' configs live.
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "agents"
+#: Where the shipped agents' configs live (``configs/agents``, packaged with the scenarios).
+CONFIG_DIR = _SHIPPED / "agents"
 
 
 class AgentConfigError(ValueError):
