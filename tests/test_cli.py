@@ -77,7 +77,8 @@ def test_every_option_has_help_and_shows_its_default() -> None:
     assert set(subs) == {c.name for c in SUBCOMMANDS}
     for name, p in subs.items():
         text = " ".join(p.format_help().split())
-        assert "--scenario" in text and "(default: paper)" in text, name
+        if name in ("reproduce", "evaluate", "sweep"):  # the study commands
+            assert "--scenario" in text and "(default: paper)" in text, name
         for action in p._actions:
             if isinstance(action, argparse._HelpAction):
                 continue

@@ -1,11 +1,11 @@
 # SAC on line features (geometry features + the scenario's noise), one decision (and one
 # gradient step per VecEnv step) per camera frame, trained on `paper` and `fast` at once,
-# on PyBullet, with brief simulated detector faults.
+# on PyBullet.
 name: sac_features
 algo: sac
 policy: MlpPolicy
-n_timesteps: 150000
-n_envs: 2
+n_timesteps: 200000
+n_envs: 4
 vec_env: dummy
 env_id: CropRow-v0
 env_kwargs:
@@ -17,8 +17,6 @@ env_kwargs:
 env_variants:  # cycled over the n_envs
   - {scenario: paper}
   - {scenario: fast}
-train_wrappers:  # training envs only: brief detector faults (wrong line, lost row)
-  - FeatureGlitches: {p_start: 0.003, mean_steps: 15, px: 250.0, rad: 0.4, p_invalid: 0.3}
 wrappers:
   - ActionRepeat: {repeat: 3}
   - UnitAction: {low: -1.0, high: 1.0}
@@ -30,14 +28,13 @@ wrappers:
 hyperparams:
   learning_rate: 0.0003
   buffer_size: 200000
-  learning_starts: 2000
+  learning_starts: 5000
   batch_size: 256
   tau: 0.005
   gamma: 0.99
   train_freq: 1
   gradient_steps: 1
-  ent_coef: auto_0.1  # from 0.1, tuned to the target entropy below
-  target_entropy: -2.0  # a narrower policy than SB3's default -dim(A) = -1
+  ent_coef: auto
 policy_kwargs:
   net_arch: [64, 64]
 seeds: {train: [0, 99000], validation: [99000, 99010]}
