@@ -320,7 +320,7 @@ class CropRowEnv(gym.Env):
         self._n_steps = 0
         self._traj_every = max(1, int(round(0.1 / self.dt)))  # top-down trail every 0.1 s
         self.distance = 0.0
-        self._omega_prev = 0.0
+        self._omega_cmd_prev = 0.0
         self._damage_prev = damaged = self._dyn.plants_damaged
         self.task.reset(ct0, self.field.row_length, damaged)
         self._trajectory: list[tuple[float, float]] = [pose[:2]]
@@ -330,7 +330,7 @@ class CropRowEnv(gym.Env):
         heading_error = wrap_angle(pose[2] - row_heading)
         v0, omega0 = wheels_to_unicycle(w0[0], w0[1], self._r, self._d)
         zero_terms = dict.fromkeys(
-            self._reward_terms(0.0, ct0, heading_error, omega0, 0, False), 0.0)
+            self._reward_terms(0.0, ct0, heading_error, omega0, omega0, 0, False), 0.0)
         info = self._info(pose, ct0, heading_error, w0, v0, omega0, damaged, self._s,
                           zero_terms, False, False, w0)
         info["nominal_camera"] = dataclasses.asdict(self.nominal_camera)
@@ -486,9 +486,10 @@ class CropRowEnv(gym.Env):
             self._frame(pose)
         damaged = dyn.plants_damaged
         terminated, truncated = self.task.step(t, ct, s, omega, damaged, self.distance, tipped)
-        terms = self._reward_terms(ds, ct, heading_error, omega, damaged - self._damage_prev,
-                                   terminated)
-        self._omega_prev, self._damage_prev = omega, damaged
+        omega_cmd = (wr_cmd - wl_cmd) * self._r / self._d
+        terms = self._reward_terms(ds, ct, heading_error, omega, omega_cmd,
+                                   damaged - self._damage_prev, terminated)
+        self._omega_cmd_prev, self._damage_prev = omega_cmd, damaged
         if self._n_steps % self._traj_every == 0:
             self._trajectory.append(pose[:2])
         info = self._info(pose, ct, heading_error, wheels, v, omega, damaged, s, terms,
@@ -500,18 +501,15 @@ class CropRowEnv(gym.Env):
         return obs, sum(terms.values()), terminated, truncated, info
 
     def _reward_terms(self, ds: float, ct: float, heading_error: float, omega: float,
-                      new_damage: int, failed: bool) -> dict[str, float]:
+                      omega_cmd: float, new_damage: int, failed: bool) -> dict[str, float]:
         """The step's reward terms (:func:`~crowrow_env.rewards.reward_terms`): ``ds`` arc
         length gained (m), ``ct`` cross-track error (m), ``heading_error`` (rad), applied
-        ``omega`` (rad/s), plants newly damaged, and whether the episode failed. The reset
-        ``info`` takes its keys from here, with every term 0."""
-        m = self._meas
-        e_x, e_th = (m.x_v / (0.5 * self.camera.W), m.theta_v) if m.valid else (1.0, 1.0)
+        ``omega`` and commanded ``omega_cmd`` (rad/s), plants newly damaged, and whether
+        the episode failed. The reset ``info`` takes its keys from here, with every term 0."""
         return reward_terms(
-            self.weights, h=self.dt, v_d=self.scenario.v_d, ds=ds, e_x_norm=e_x, e_theta=e_th,
-            ct_norm=ct / self._half_spacing, heading_error=heading_error,
-            omega_norm=omega / self.omega_max,
-            d_omega_norm=(omega - self._omega_prev) / self.omega_max,
+            self.weights, h=self.dt, v_d=self.scenario.v_d, ds=ds, ct=ct,
+            heading_error=heading_error, omega_norm=omega / self.omega_max,
+            d_omega_cmd_norm=(omega_cmd - self._omega_cmd_prev) / self.omega_max,
             new_damage=new_damage, failed=failed)
 
     def _info(self, pose: tuple[float, float, float], ct: float, heading_error: float,

@@ -9,6 +9,9 @@
 * ``crowrow leaderboard``: every policy on every track and scenario of
   ``configs/leaderboard.yaml``, ranked; writes leaderboard.md, leaderboard.json and
   leaderboard.png under ``results/leaderboard/``.
+* ``crowrow train CONFIG``: train an SB3 agent from ``configs/agents/<name>.yaml``; writes
+  TensorBoard logs, checkpoints and their metadata under ``results/agents/<name>/seed<S>/``
+  (``agents.training``, imported at run time: the env package never imports agents).
 
 A policy SPEC is ``package.module:Name``: a class with ``from_env(env)`` (the baselines
 ``baselines:IBVS``, ``baselines:RIBVS``, ``baselines:UVC``) or a factory ``f(env)``
@@ -21,12 +24,14 @@ returning an object with SB3's ``predict``. Every spec is checked before any epi
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -256,7 +261,19 @@ SUBCOMMANDS: list[Subcommand] = [
                "over its test\nseeds, rank them, and write leaderboard.md, leaderboard.json "
                "and leaderboard.png\nunder --out (default results/leaderboard/).",
                _leaderboard_parser, _run_leaderboard),
+    Subcommand("train", "train an SB3 agent from a YAML config; writes results/agents/",
+               "Train a Stable-Baselines3 agent from configs/agents/<name>.yaml (or a path), "
+               "e.g.\n  crowrow train configs/agents/ppo_features.yaml --seed 0\nWrites "
+               "TensorBoard logs, checkpoints with their metadata, the best model on the\n"
+               "validation seeds and final.zip under --out (default "
+               "results/agents/<name>/seed<S>/).",
+               lambda p: _training().add_arguments(p), lambda a: _training().main(a)),
 ]
+
+
+def _training() -> Any:
+    """``agents.training``, imported at run time (the env package never imports agents)."""
+    return importlib.import_module("agents.training")
 
 
 def build_parser() -> argparse.ArgumentParser:
