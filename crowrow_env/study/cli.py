@@ -131,9 +131,12 @@ def _run_study(args: argparse.Namespace) -> int:
     from crowrow_env.study.reproduce import run_study, table_markdown
 
     written: list[Path] = []
-    table = run_study(out=args.out, written=written, **_study_kwargs(args))
+    notes: list[str] = []
+    table = run_study(out=args.out, written=written, notes=notes, **_study_kwargs(args))
     print(table_markdown(table))
     print(_wrote(written))
+    for line in notes:
+        print(line)
     if table["errors"]:
         print(f"{len(table['errors'])} episode(s) failed; see {args.out / 'table1.json'} "
               f"'errors'", file=sys.stderr)
@@ -152,15 +155,38 @@ def _sweep_parser(p: argparse.ArgumentParser) -> None:
 
 def _run_sweep(args: argparse.Namespace) -> int:
     from crowrow_env.study.figures import speed_sweep
-    from crowrow_env.study.reproduce import run_study
+    from crowrow_env.study.outputs import (
+        OutputDirError,
+        OutputSet,
+        atomic_write_text,
+        check_out_dir,
+    )
+    from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError, run_study
 
+    try:
+        check_out_dir(args.out)
+    except OutputDirError as exc:
+        raise StudySetupError(str(exc)) from exc
     kw = _study_kwargs(args)
     rows: dict[str, tuple[list[float], list[float]]] = {}
     success: dict[str, list[float]] = {}
     summary = []
     failed = 0
     for v in args.speeds:
-        table = run_study(out=None, v_d=v, **kw)
+        try:
+            table = run_study(out=None, v_d=v, **kw)
+        except StudyInterrupted as stop:  # keep the speeds that finished
+            done = sorted({row["v_d"] for row in summary})
+            outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
+            outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(
+                {"incomplete": True, "speeds_done": done,
+                 "speeds_missing": [s for s in args.speeds if s not in done],
+                 "rows": summary}, indent=2)))
+            outputs.finish()
+            raise StudyInterrupted(f"interrupted at v_d = {v} m/s; the {len(done)} "
+                                   f"finished speed(s) are in {args.out / 'sweep.json'} "
+                                   "(marked incomplete)", outputs.written, stop.missing) \
+                from stop
         for name, c in table["controllers"].items():
             none = {"mean": None, "ci95": None, "n": 0}
             st = c["metrics"].get("rmse_x_v", none)
@@ -173,14 +199,19 @@ def _run_sweep(args: argparse.Namespace) -> int:
                             "success": c["metrics"].get("is_success", none)})
         failed += len(table["errors"])
     args.out.mkdir(parents=True, exist_ok=True)
+    outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
     speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
                                           for k, (m, c) in rows.items()},
                 args.out / "sweep.png",
                 success={k: np.asarray(v) for k, v in success.items()})
-    (args.out / "sweep.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    outputs.add(args.out / "sweep.png")
+    outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(summary, indent=2)))
+    outputs.finish()
     for row in summary:
         print(row)
-    print(_wrote([args.out / "sweep.png", args.out / "sweep.json"]))
+    print(_wrote(outputs.written))
+    if outputs.summary():
+        print(outputs.summary())
     if failed:
         print(f"{failed} episode(s) failed", file=sys.stderr)
     return 1 if failed else 0
@@ -208,11 +239,15 @@ def _run_leaderboard(args: argparse.Namespace) -> int:
     from crowrow_env.study.leaderboard import leaderboard_markdown, run_leaderboard
 
     written: list[Path] = []
+    notes: list[str] = []
     table = run_leaderboard(args.config, quick=args.quick, n_seeds=args.seeds,
                             miscalibrate=args.miscalibrate, workers=args.workers,
-                            out=args.out, progress=not args.no_progress, written=written)
+                            out=args.out, progress=not args.no_progress, written=written,
+                            notes=notes)
     print(leaderboard_markdown(table))
     print(_wrote(written))
+    for line in notes:
+        print(line)
     if table["errors"]:
         print(f"{len(table['errors'])} episode(s) failed; see "
               f"{args.out / 'leaderboard.json'} 'errors'", file=sys.stderr)
@@ -272,8 +307,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
+
+
 def main(argv: list[str] | None = None) -> int:
-    from crowrow_env.study.reproduce import StudySetupError
+    """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed), 2 (a usage
+    error, before any episode runs) or 130 (Ctrl-C: the finished episodes are written
+    as a table marked incomplete, and one line says where)."""
+    from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -281,6 +323,13 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args))
     except StudySetupError as exc:  # raised before any episode runs
         parser.exit(2, f"crowrow {args.command}: error: {exc}\n")
+    except StudyInterrupted as stop:
+        print(f"crowrow {args.command}: {stop.message}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        print(f"crowrow {args.command}: interrupted before any result was written",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     return 2  # not reached: parser.exit raises SystemExit
 
 

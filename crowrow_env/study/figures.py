@@ -16,6 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
+from crowrow_env.study.outputs import atomic_savefig  # noqa: E402
+
 Traces = Mapping[str, Mapping[str, NDArray]]
 
 #: The followed row's colour in Fig. 7 (a green; no controller is drawn in green).
@@ -82,8 +84,10 @@ def _legend(fig: plt.Figure, ax: plt.Axes) -> None:
 def _save(fig: plt.Figure, path: Path) -> None:
     """Lay out (room for the title and legend), write (PNG, 110 dpi) and close ``fig``."""
     fig.tight_layout(rect=(0, 0, 1, 0.93))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        atomic_savefig(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def _masked(trace: Mapping[str, NDArray], col: int, offset: float = 0.0) -> NDArray:

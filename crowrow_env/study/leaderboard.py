@@ -41,12 +41,20 @@ import yaml
 
 from crowrow_env.scenario import load_scenario
 from crowrow_env.study.evaluation import resolve, test_seeds
-from crowrow_env.study.reproduce import StudySetupError, _names
+from crowrow_env.study.outputs import (
+    OutputDirError,
+    OutputSet,
+    atomic_savefig,
+    atomic_write_text,
+    check_out_dir,
+)
+from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError, _names
 from crowrow_env.study.runner import (
     MISCALIBRATE_MODES,
     Backend,
     EpisodeJob,
     EpisodeOutcome,
+    RunInterrupted,
     miscalibrate_override,
     run_jobs,
 )
@@ -369,16 +377,31 @@ def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick:
                     n_seeds: int | None = None, miscalibrate: str | None = None,
                     workers: int = 2, out: Path | None = Path("results/leaderboard"),
                     progress: bool = True, backend: Backend | None = None,
-                    written: list[Path] | None = None) -> dict[str, Any]:
+                    written: list[Path] | None = None,
+                    notes: list[str] | None = None) -> dict[str, Any]:
     """Run the leaderboard; write ``leaderboard.{md,json,png}`` under ``out`` (if not
     None) and return the table (:data:`LEADERBOARD_SCHEMA`). ``written``, if given,
-    receives the paths of the files written."""
+    receives the paths of the files written, ``notes`` a line naming the earlier
+    outputs replaced. ``out`` is checked before any episode runs; Ctrl-C writes the
+    finished episodes as a table marked ``incomplete`` and raises
+    :class:`~crowrow_env.study.reproduce.StudyInterrupted`."""
     cfg = config if isinstance(config, LeaderboardConfig) else load_config(config)
     mis = miscalibrate if miscalibrate is not None else cfg.miscalibrate
     jobs, cells = plan_jobs(cfg, quick, n_seeds, mis)
+    if out is not None:
+        try:
+            check_out_dir(out)
+        except OutputDirError as exc:
+            raise StudySetupError(str(exc)) from exc
     t0 = time.perf_counter()
-    outcomes = run_jobs(jobs, workers=workers, progress=progress, desc="leaderboard",
-                        backend=backend)
+    missing: list[dict[str, Any]] = []
+    try:
+        outcomes = run_jobs(jobs, workers=workers, progress=progress, desc="leaderboard",
+                            backend=backend)
+    except RunInterrupted as stop:
+        outcomes = stop.outcomes
+        missing = [{"track": j.tag[0], "scenario": j.tag[1], "spec": j.spec, "seed": j.seed}
+                   for j in stop.missing]
     elapsed = time.perf_counter() - t0
     table = {"schema": "crowrow.leaderboard/1", "quick": bool(quick),
              "miscalibrate": mis, "n_seeds": len(next(iter(cells.values()))["seeds"]),
@@ -388,10 +411,21 @@ def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick:
              "metrics": [{"key": k, "label": lab, "unit": u, "better": b}
                          for k, lab, u, b in METRICS]}
     table.update(summarise(cfg, cells, outcomes))
+    table["incomplete"], table["missing"] = bool(missing), missing
+    files: list[Path] = []
     if out is not None:
-        files = write_outputs(table, Path(out))
+        outputs = OutputSet(out, LEADERBOARD_FILES)
+        files = write_outputs(table, Path(out), outputs)
         if written is not None:
             written.extend(files)
+        if notes is not None and outputs.summary():
+            notes.append(outputs.summary())
+    if missing:
+        raise StudyInterrupted(
+            f"interrupted: {len(outcomes)} of {len(jobs)} episode(s) finished; "
+            + (f"the table (marked incomplete, naming the {len(missing)} missing) is in "
+               f"{Path(out) / 'leaderboard.json'}" if out is not None else "nothing written"),
+            files, missing)
     return table
 
 
@@ -422,6 +456,10 @@ def leaderboard_markdown(table: Mapping[str, Any]) -> str:
              f"({table['episode_cpu_s']:.0f} CPU-seconds of episodes).", "",
              "Mean [95% bootstrap CI] over the seeds. Ranking: " + table["ranking_rule"] + ".",
              ""]
+    if table.get("incomplete"):
+        lines += ["**INCOMPLETE: interrupted before these episodes finished:** "
+                  + ", ".join(f"{m['spec']} on {m['track']}/{m['scenario']} seed {m['seed']}"
+                              for m in table["missing"]), ""]
     labels = [(k, lab, u) for k, lab, u, _ in METRICS]
     for tname, track in table["tracks"].items():
         lines += [f"## Track `{tname}`", "", track["description"], "",
@@ -500,18 +538,27 @@ def leaderboard_plot(table: Mapping[str, Any], path: Path) -> None:
                  f"miscalibrate {table['miscalibrate']}"
                  f"{', quick' if table['quick'] else ''} (mean, 95% bootstrap CI)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        atomic_savefig(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
-def write_outputs(table: Mapping[str, Any], out: Path) -> list[Path]:
-    """Write leaderboard.json, leaderboard.md and leaderboard.png under ``out``; returns
-    the paths written."""
+#: The files ``leaderboard`` writes under ``--out``.
+LEADERBOARD_FILES = ("leaderboard.md", "leaderboard.json", "leaderboard.png")
+
+
+def write_outputs(table: Mapping[str, Any], out: Path,
+                  outputs: OutputSet | None = None) -> list[Path]:
+    """Write leaderboard.json, leaderboard.md and leaderboard.png under ``out``, each
+    atomically; returns the paths written (``outputs`` records what was replaced)."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "leaderboard.json").write_text(json.dumps(table, indent=1), encoding="utf-8")
-    (out / "leaderboard.md").write_text(leaderboard_markdown(table), encoding="utf-8")
+    outputs = outputs if outputs is not None else OutputSet(out, LEADERBOARD_FILES)
+    outputs.add(atomic_write_text(out / "leaderboard.md", leaderboard_markdown(table)))
+    outputs.add(atomic_write_text(out / "leaderboard.json", json.dumps(table, indent=1)))
     leaderboard_plot(table, out / "leaderboard.png")
-    return [out / "leaderboard.md", out / "leaderboard.json", out / "leaderboard.png"]
+    outputs.add(out / "leaderboard.png")
+    return outputs.finish()
 
 
 # ---------------------------------------------------------------------------- schema
@@ -587,6 +634,9 @@ LEADERBOARD_SCHEMA: dict[str, Any] = {
                                    "rank": {"type": "integer", "minimum": 1},
                                    "mean_rank": {"type": "number"},
                                    "mean_success": _NUM}}}}}},
+        "incomplete": {"type": "boolean"},
+        "missing": {"type": "array", "items": {
+            "type": "object", "required": ["track", "scenario", "spec", "seed"]}},
         "errors": {"type": "array", "items": {
             "type": "object", "required": ["track", "scenario", "spec", "seed", "error"],
             "properties": {"track": {"type": "string"}, "scenario": {"type": "string"},

@@ -23,7 +23,19 @@ from tqdm import tqdm
 
 from crowrow_env.scenario import load_scenario
 from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve_policy, test_seeds
-from crowrow_env.study.runner import EpisodeJob, EpisodeOutcome, miscalibrate_override, run_jobs
+from crowrow_env.study.outputs import (
+    OutputDirError,
+    OutputSet,
+    atomic_write_text,
+    check_out_dir,
+)
+from crowrow_env.study.runner import (
+    EpisodeJob,
+    EpisodeOutcome,
+    RunInterrupted,
+    miscalibrate_override,
+    run_jobs,
+)
 
 DEFAULT_POLICIES = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
 
@@ -82,6 +94,10 @@ TABLE1_SCHEMA: dict[str, Any] = {
                                    "metrics": {"type": "object", "additionalProperties": {
                                        "type": ["number", "null"]}}}}}}}},
         "paper": {"type": "object"},
+        "incomplete": {"type": "boolean"},
+        "missing": {"type": "array", "items": {
+            "type": "object", "required": ["spec", "seed"],
+            "properties": {"spec": {"type": "string"}, "seed": {"type": "integer"}}}},
         "errors": {"type": "array", "items": {
             "type": "object", "required": ["spec", "seed", "error"],
             "properties": {"spec": {"type": "string"}, "seed": {"type": "integer"},
@@ -91,7 +107,21 @@ TABLE1_SCHEMA: dict[str, Any] = {
 
 
 class StudySetupError(ValueError):
-    """A study that cannot start: an unknown policy spec or scenario, too many seeds."""
+    """A study that cannot start: an unknown policy spec or scenario, too many seeds, an
+    ``--out`` that cannot be written."""
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a study: the finished episodes were written (``written``) as a
+    table marked ``incomplete`` that names the ``missing`` episodes."""
+
+    def __init__(self, message: str, written: list[Path], missing: list[dict[str, Any]]):
+        super().__init__(message)
+        self.message, self.written, self.missing = message, written, missing
+
+
+#: The files ``reproduce`` and ``evaluate`` write under ``--out`` (one consistent set).
+STUDY_FILES = ("table1.md", "table1.json", "fig6.png", "fig7.png", "fig8.png")
 
 
 def _names(specs: tuple[str, ...]) -> dict[str, str]:
@@ -112,12 +142,17 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
               image_size: tuple[int, int] = (640, 480), v_d: float | None = None,
               workers: int = 2, out: Path | None = Path("results/paper"),
               progress: bool = True, written: list[Path] | None = None,
-              miscalibrate: str | None = "belief") -> dict[str, Any]:
+              miscalibrate: str | None = "belief",
+              notes: list[str] | None = None) -> dict[str, Any]:
     """Run the study; write the table and figures under ``out`` (if not None).
 
-    Every policy spec, the scenario and the number of seeds are checked before any
-    episode runs (:class:`StudySetupError`). ``written``, if given, receives the paths
-    of the files actually written (no figures when no episode of the first seed ran).
+    Every policy spec, the scenario, the number of seeds and ``out`` are checked before
+    any episode runs (:class:`StudySetupError`). ``written``, if given, receives the
+    paths of the files actually written (no figures when no episode of the first seed
+    ran); ``notes`` a line saying which earlier outputs were replaced or removed
+    (:class:`~crowrow_env.study.outputs.OutputSet`). Ctrl-C stops the workers, writes
+    the finished episodes as a table marked ``incomplete`` and raises
+    :class:`StudyInterrupted`.
     ``miscalibrate``: ``"belief"`` (default, the paper's Table I), ``"camera"`` or None
     (the scenario's own), see :data:`~crowrow_env.study.runner.MISCALIBRATE_MODES`.
     """
@@ -136,7 +171,9 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
             resolve_policy(spec)
         sc = load_scenario(scenario, overrides or None)
         seeds = test_seeds(sc, n_seeds)
-    except ValueError as exc:
+        if out is not None:
+            check_out_dir(out)
+    except (ValueError, OutputDirError) as exc:
         raise StudySetupError(str(exc)) from exc
     env_kwargs = {"scenario": scenario, "scenario_overrides": overrides or None,
                   "feature_source": feature_source, "dynamics": dynamics,
@@ -150,8 +187,14 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     def report(o: EpisodeOutcome) -> None:
         tqdm.write(f"episode {o.job.spec} seed {o.job.seed} failed: {o.error}")
 
-    for o in run_jobs(jobs, workers=workers, progress=progress, desc=f"{scenario} study",
-                      on_error=report):
+    missing: list[dict[str, Any]] = []
+    try:
+        outcomes = run_jobs(jobs, workers=workers, progress=progress,
+                            desc=f"{scenario} study", on_error=report)
+    except RunInterrupted as stop:
+        outcomes = stop.outcomes
+        missing = [{"spec": j.spec, "seed": j.seed} for j in stop.missing]
+    for o in outcomes:
         if o.result is not None:
             results[o.job.spec].append(o.result)
         else:
@@ -164,6 +207,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         "dynamics": dynamics, "v_d": sc.v_d, "duration": sc.duration, "seeds": seeds,
         "elapsed_s": elapsed, "paper": PAPER_TABLE1, "errors": errors,
         "miscalibrate": getattr(sc, "miscalibrate", "belief"),
+        "incomplete": bool(missing), "missing": missing,
         "controllers": {
             names[spec]: {
                 "spec": spec,
@@ -173,11 +217,21 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
                                                           r.metrics.items()}} for r in res],
             } for spec, res in results.items()},
     }
+    files: list[Path] = []
     if out is not None:
+        outputs = OutputSet(out, STUDY_FILES)
         files = write_outputs(table, {names[s]: r[0].trace for s, r in results.items()
-                                      if r and r[0].seed == seeds[0]}, Path(out))
+                                      if r and r[0].seed == seeds[0]}, Path(out), outputs)
         if written is not None:
             written.extend(files)
+        if notes is not None and outputs.summary():
+            notes.append(outputs.summary())
+    if missing:
+        raise StudyInterrupted(
+            f"interrupted: {len(outcomes)} of {len(jobs)} episode(s) finished; "
+            + (f"the table (marked incomplete, naming the {len(missing)} missing) is in "
+               f"{Path(out) / 'table1.json'}" if out is not None else "nothing written"),
+            files, missing)
     return table
 
 
@@ -203,9 +257,13 @@ def table_markdown(table: dict[str, Any]) -> str:
              f"v_d = {table['v_d']} m/s, {table['duration']} s, "
              + ("true camera miscalibrated (`miscalibrate: camera`), "
                 if table.get("miscalibrate") == "camera" else "")
-             + f"{len(table['seeds'])} seeds (mean ± 95% CI)", "",
-             "| metric | unit | " + " | ".join(f"{n} (ours) | {n} (paper)" for n in names)
-             + " |", "|---|---|" + "---|---|" * len(names)]
+             + f"{len(table['seeds'])} seeds (mean ± 95% CI)", ""]
+    if table.get("incomplete"):
+        lines += ["**INCOMPLETE: interrupted before these episodes finished:** "
+                  + ", ".join(f"{m['spec']} seed {m['seed']}" for m in table["missing"]), ""]
+    lines += ["| metric | unit | "
+              + " | ".join(f"{n} (ours) | {n} (paper)" for n in names) + " |",
+              "|---|---|" + "---|---|" * len(names)]
     for key, label, unit in TABLE1_ROWS:
         cells = []
         for n in names:
@@ -232,16 +290,18 @@ def table_markdown(table: dict[str, Any]) -> str:
 
 
 def write_outputs(table: dict[str, Any], traces: dict[str, dict[str, Any]],
-                  out: Path) -> list[Path]:
+                  out: Path, outputs: OutputSet | None = None) -> list[Path]:
     """Write table1.md, table1.json and (given a trace) fig6-8.png under ``out``, for
-    the first seed; returns the paths written."""
+    the first seed, each atomically; returns the paths written. The earlier outputs of
+    :data:`STUDY_FILES` this call does not write are removed (``outputs`` records what
+    was replaced and removed)."""
     from crowrow_env.study.figures import fig6, fig7, fig8
     from crowrow_env.vision.camera import CameraModel
 
     out.mkdir(parents=True, exist_ok=True)
-    files = [out / "table1.md", out / "table1.json"]
-    files[1].write_text(json.dumps(table, indent=2), encoding="utf-8")
-    files[0].write_text(table_markdown(table), encoding="utf-8")
+    outputs = outputs if outputs is not None else OutputSet(out, STUDY_FILES)
+    outputs.add(atomic_write_text(out / "table1.md", table_markdown(table)))
+    outputs.add(atomic_write_text(out / "table1.json", json.dumps(table, indent=2)))
     traces = {k: v for k, v in traces.items() if v}
     if traces:
         seed = table["seeds"][0]
@@ -249,5 +309,6 @@ def write_outputs(table: dict[str, Any], traces: dict[str, dict[str, Any]],
         fig6(traces, H, out / "fig6.png", seed=seed)
         fig7(traces, out / "fig7.png", seed=seed)
         fig8(traces, out / "fig8.png", seed=seed)
-        files += [out / "fig6.png", out / "fig7.png", out / "fig8.png"]
-    return files
+        for name in ("fig6.png", "fig7.png", "fig8.png"):
+            outputs.add(out / name)
+    return outputs.finish()

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import signal
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -108,6 +109,38 @@ def run_job(job: EpisodeJob) -> EpisodeOutcome:
     return EpisodeOutcome(job, res, None, time.perf_counter() - t0, time.process_time() - c0)
 
 
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) during :func:`run_jobs`: the workers were stopped; ``outcomes``
+    holds the finished episodes (in job order) and ``missing`` the jobs that did not
+    finish. A :class:`KeyboardInterrupt`, so a caller that does not handle it still
+    stops as on any Ctrl-C."""
+
+    def __init__(self, outcomes: list[EpisodeOutcome], missing: list[EpisodeJob]) -> None:
+        super().__init__(f"interrupted: {len(outcomes)} episode(s) finished, "
+                         f"{len(missing)} missing")
+        self.outcomes = outcomes
+        self.missing = missing
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C in a terminal reaches the whole process group; the
+    workers ignore it and the parent stops them (:meth:`LocalBackend.imap_unordered`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(pool: ProcessPoolExecutor, pending: dict[Any, int]) -> None:
+    """Cancel what has not started and terminate the running workers now (a pool's own
+    shutdown would wait for their episodes to end)."""
+    for fut in pending:
+        fut.cancel()
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(timeout=5.0)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 class Backend(Protocol):
     """Where episodes run: yields ``(index, fn(items[index]))`` as each one finishes."""
 
@@ -132,16 +165,18 @@ class LocalBackend:
                 yield i, fn(item)
             return
         n = min(self.workers, len(items))
-        with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn")) as pool:
-            pending = {pool.submit(fn, item): i for i, item in enumerate(items)}
-            try:
-                while pending:
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in done:
-                        yield pending.pop(fut), fut.result()
-            finally:  # Ctrl-C or a consumer that stops early: drop what has not started
-                for fut in pending:
-                    fut.cancel()
+        pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"),
+                                   initializer=_ignore_sigint)
+        pending = {pool.submit(fn, item): i for i, item in enumerate(items)}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    yield pending.pop(fut), fut.result()
+        except BaseException:  # Ctrl-C, or a consumer that stops early (GeneratorExit)
+            _stop_pool(pool, pending)
+            raise
+        pool.shutdown(wait=True)
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], workers: int = 2, progress: bool = True,
@@ -150,18 +185,28 @@ def run_jobs(jobs: Sequence[EpisodeJob], workers: int = 2, progress: bool = True
              ) -> list[EpisodeOutcome]:
     """Run every job (on ``backend``, default a :class:`LocalBackend` of ``workers``);
     the outcomes in job order. Failures are reported through ``on_error`` (default: a
-    line under the progress bar) as they come."""
+    line under the progress bar) as they come. Ctrl-C stops the workers and raises
+    :class:`RunInterrupted` holding the finished outcomes and the missing jobs."""
     backend = backend if backend is not None else LocalBackend(workers)
+    jobs = list(jobs)
     outcomes: list[EpisodeOutcome | None] = [None] * len(jobs)
-    with tqdm(total=len(jobs), desc=desc, unit="episode", disable=not progress) as bar:
-        for i, outcome in backend.imap_unordered(run_job, list(jobs)):
-            outcomes[i] = outcome
-            if not outcome.ok:
-                if on_error is not None:
-                    on_error(outcome)
-                else:
-                    first = (outcome.error or "").splitlines()[:1]
-                    tqdm.write(f"episode {outcome.job.spec} seed {outcome.job.seed} failed: "
-                               f"{first[0] if first else ''}")
-            bar.update()
+    stream = backend.imap_unordered(run_job, jobs)
+    try:
+        with tqdm(total=len(jobs), desc=desc, unit="episode", disable=not progress) as bar:
+            for i, outcome in stream:
+                outcomes[i] = outcome
+                if not outcome.ok:
+                    if on_error is not None:
+                        on_error(outcome)
+                    else:
+                        first = (outcome.error or "").splitlines()[:1]
+                        tqdm.write(f"episode {outcome.job.spec} seed {outcome.job.seed} "
+                                   f"failed: {first[0] if first else ''}")
+                bar.update()
+    except KeyboardInterrupt as exc:
+        close = getattr(stream, "close", None)
+        if close is not None:
+            close()  # stops the workers (LocalBackend) if the generator is still open
+        raise RunInterrupted([o for o in outcomes if o is not None],
+                             [j for j, o in zip(jobs, outcomes) if o is None]) from exc
     return [o for o in outcomes if o is not None]

@@ -1,0 +1,169 @@
+"""Bad input gets a clear error, and no run loses its results.
+
+Each test here failed before the hardening it checks: a bad ``--out`` found only after
+every episode, non-atomic writes, stale outputs beside a new table, Ctrl-C losing the
+finished episodes, and the scenario / action / seed cases of docs/reliability.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from crowrow_env.study import runner
+from crowrow_env.study.cli import main
+from crowrow_env.study.outputs import (
+    OutputDirError,
+    OutputSet,
+    atomic_savefig,
+    atomic_write_text,
+    check_out_dir,
+)
+from crowrow_env.study.reproduce import TABLE1_SCHEMA, run_study, write_outputs
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The cheapest real episodes: exact geometry, the lagged unicycle, 1 s.
+CHEAP = ["--seeds", "1", "--duration", "1", "--feature-source", "geometry",
+         "--dynamics", "kinematic", "--workers", "1", "--no-progress"]
+
+
+# ------------------------------------------------------------------ --out, checked first
+@pytest.mark.parametrize("command", ["reproduce", "evaluate", "sweep", "leaderboard"])
+@pytest.mark.parametrize("kind", ["file", "under_file", "unwritable"])
+def test_bad_out_is_a_usage_error_before_any_episode(
+        command: str, kind: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "afile").write_text("x")
+    out = {"file": tmp_path / "afile", "under_file": tmp_path / "afile" / "sub",
+           "unwritable": Path("/proc/crowrow-not-writable")}[kind]
+
+    def no_episode(*a: object, **k: object) -> None:
+        raise AssertionError("an episode ran before --out was checked")
+
+    monkeypatch.setattr(runner, "run_job", no_episode)
+    argv = [command, "--out", str(out), "--no-progress"]
+    if command != "leaderboard":
+        argv += ["--seeds", "1", "--duration", "1"]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(out) in err[0] and "Traceback" not in err[0]
+
+
+def test_check_out_dir_creates_a_missing_folder(tmp_path: Path) -> None:
+    out = check_out_dir(tmp_path / "a" / "b")
+    assert out.is_dir() and list(out.iterdir()) == []  # the probe file is gone
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(OutputDirError, match="not a folder"):
+        check_out_dir(tmp_path / "f")
+
+
+# ------------------------------------------------------------------ atomic writes
+def test_a_failed_write_keeps_the_previous_file_and_leaves_no_temp(tmp_path: Path) -> None:
+    path = atomic_write_text(tmp_path / "t.json", '{"a": 1}')
+    assert json.loads(path.read_text()) == {"a": 1}
+
+    class Boom:
+        def savefig(self, target: Path, **kw: object) -> None:
+            Path(target).write_bytes(b"half a png")  # a write cut short ...
+            raise KeyboardInterrupt  # ... by Ctrl-C
+
+    (tmp_path / "f.png").write_bytes(b"old")
+    with pytest.raises(KeyboardInterrupt):
+        atomic_savefig(Boom(), tmp_path / "f.png", dpi=50)
+    assert (tmp_path / "f.png").read_bytes() == b"old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "t.json"]
+
+
+def test_atomic_savefig_writes_a_png(tmp_path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure()
+    atomic_savefig(fig, tmp_path / "x.png", dpi=20)
+    plt.close(fig)
+    assert (tmp_path / "x.png").read_bytes()[:4] == b"\x89PNG"
+
+
+# ------------------------------------------------------------------ one consistent set
+def test_a_second_run_replaces_and_removes_the_previous_outputs(tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("mine")  # not a crowrow output: kept
+    notes: list[str] = []
+    table = run_study(("baselines:IBVS",), n_seeds=1, duration=1.0, feature_source="geometry",
+                      dynamics="kinematic", workers=1, out=tmp_path, progress=False,
+                      notes=notes)
+    assert notes == []  # nothing was there before
+    assert (tmp_path / "fig6.png").exists()
+    outputs = OutputSet(tmp_path, ("table1.md", "table1.json", "fig6.png", "fig7.png",
+                                   "fig8.png"))
+    files = write_outputs(table, {}, tmp_path, outputs)  # a run without a trace
+    assert sorted(p.name for p in files) == ["table1.json", "table1.md"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "table1.json",
+                                                          "table1.md"]
+    text = outputs.summary()
+    assert "replaced table1.md, table1.json" in text
+    assert "removed fig6.png, fig7.png, fig8.png" in text
+
+
+# ------------------------------------------------------------------ Ctrl-C
+def test_run_jobs_interrupted_keeps_the_finished_outcomes() -> None:
+    jobs = [runner.EpisodeJob("baselines:IBVS", {}, s) for s in range(4)]
+
+    class Stops:
+        def imap_unordered(self, fn, items):  # noqa: ANN001, ANN202
+            yield 2, runner.EpisodeOutcome(items[2], None, "x")
+            raise KeyboardInterrupt
+
+    with pytest.raises(runner.RunInterrupted) as exc:
+        runner.run_jobs(jobs, backend=Stops(), progress=False)
+    assert [o.job.seed for o in exc.value.outcomes] == [2]
+    assert [j.seed for j in exc.value.missing] == [0, 1, 3]
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_workers_and_writes_an_incomplete_table(tmp_path: Path) -> None:
+    """SIGINT to the parent alone, once the first episode has finished: the workers stop
+    at once, the finished episodes are written as a table marked incomplete that names
+    the missing ones, and the command exits 130 with one line, no traceback."""
+    n = 12
+    cmd = [sys.executable, "-m", "crowrow_env", "reproduce", "baselines:IBVS",
+           "--seeds", str(n), "--duration", "20", "--feature-source", "geometry",
+           "--dynamics", "kinematic", "--workers", "2", "--out", str(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            cwd=ROOT)
+    err = b""
+    deadline = time.monotonic() + 400
+    try:
+        while not re.search(rb"\b[1-9]\d*/%d\b" % n, err):  # tqdm: k/12 episodes
+            assert proc.poll() is None, err.decode(errors="replace")
+            assert time.monotonic() < deadline, "no episode finished"
+            err += os.read(proc.stderr.fileno(), 4096)
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        out, rest = proc.communicate(timeout=60)
+        stop_s = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err += rest
+    text = err.decode(errors="replace")
+    assert proc.returncode == 130, text
+    assert stop_s < 15, f"took {stop_s:.1f} s to stop"
+    assert "Traceback" not in text
+    assert "interrupted" in text.strip().splitlines()[-1]
+    table = json.loads((tmp_path / "table1.json").read_text())
+    jsonschema.validate(table, TABLE1_SCHEMA)
+    done = table["controllers"]["IBVS"]["episodes"]
+    assert table["incomplete"] is True and len(done) >= 1
+    assert len(done) + len(table["missing"]) == n
+    assert "INCOMPLETE" in (tmp_path / "table1.md").read_text()
