@@ -34,7 +34,7 @@ from typing import Any, Literal
 
 import yaml
 
-from crowrow_env.sim.field import FieldConfig
+from crowrow_env.sim.field import FOLLOWED, MAX_CURVATURE, FieldConfig
 
 
 def _config_dir() -> Path:
@@ -58,7 +58,79 @@ SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
 
 class ScenarioError(ValueError):
-    """A scenario file or mapping is invalid; the message names the key."""
+    """A scenario file or mapping is invalid; the message names the file (where there is
+    one), the key, and the allowed values or range."""
+
+
+#: The allowed range of every numeric scenario key: ``key: (lo, hi, unit)``, both ends
+#: included (the few open ends, e.g. ``v_d > 0``, are checked again by the dataclasses).
+#: Checked on load, before anything is built; documented in docs/env.md. The bounds are
+#: physical: a field a robot can drive (rows 0.2-5 m apart, at most 101 of them, rows up
+#: to 5 km), speeds a field robot reaches, episodes up to an hour.
+RANGES: dict[str, tuple[float, float, str]] = {
+    "v_d": (0.01, 5.0, "m/s"),
+    "duration": (0.01, 3600.0, "s"),
+    "miscalibration": (0.0, 0.99, "fraction"),
+    "lag": (0.0, 2.0, "s"),
+    "end_margin": (0.0, 100.0, "m"),
+    "rates.physics_hz": (200, 10_000, "Hz"),
+    "rates.control_hz": (1, 1000, "Hz"),
+    "rates.camera_hz": (0.1, 1000.0, "Hz"),
+    "noise.px": (0.0, 100.0, "px"),
+    "noise.rad": (0.0, math.pi, "rad"),
+    "start.x": (-50.0, 50.0, "m"),
+    "start.y": (-10.0, 10.0, "m"),
+    "start.theta": (-math.pi, math.pi, "rad"),
+    "start.jitter_y": (0.0, 5.0, "m"),
+    "start.jitter_theta": (0.0, math.pi, "rad"),
+    "appearance.soil": (0.0, 1.0, "fraction"),
+    "appearance.plant": (0.0, 1.0, "fraction"),
+    "appearance.brightness": (0.0, 1.0, "fraction"),
+    "seeds.train": (0, 2**31 - 1, "seed"),
+    "seeds.test": (0, 2**31 - 1, "seed"),
+    "success.window": (0.01, 3600.0, "s"),
+    "success.rms_cross_track": (1e-6, 10.0, "m"),
+    "success.mad_omega": (1e-6, 100.0, "rad/s"),
+    "success.damage_per_100m": (1e-6, 1e6, "plants per 100 m"),
+    "field.n_rows": (1, 101, "rows"),
+    "field.row_spacing": (0.2, 5.0, "m"),
+    "field.row_length": (1.0, 5000.0, "m"),
+    "field.curvature": (-MAX_CURVATURE, MAX_CURVATURE, "1/m"),
+    "field.sine_amplitude": (0.0, 50.0, "m"),
+    "field.sine_wavelength": (1.0, 1000.0, "m"),
+    "field.plant_spacing": (0.02, 10.0, "m"),
+    "field.plant_spacing_jitter": (0.0, 0.99, "fraction"),
+    "field.gap_prob": (0.0, 0.99, "fraction"),
+    "field.lateral_jitter": (0.0, 0.5, "m"),
+    "field.plant_size": (0.01, 2.0, "m"),
+    "field.plant_height": (0.01, 3.0, "m"),
+    "field.size_variation": (0.0, 0.99, "fraction"),
+    "field.weed_density": (0.0, 10.0, "weeds/m^2"),
+    "field.weed_size": (0.005, 1.0, "m"),
+    "field.terrain_roughness": (0.0, 1.0, "m"),
+    "field.terrain_wavelength": (0.2, 100.0, "m"),
+    "field.margin": (0.0, 50.0, "m"),
+}
+#: The most plants (rows x row length / plant spacing) and weeds (density x field area)
+#: a field may hold: each is a mesh instance and a collision body.
+MAX_PLANTS = 200_000
+MAX_WEEDS = 100_000
+#: String keys with a fixed set of values (the Literal-typed keys name theirs too).
+CHOICES: dict[str, tuple[str, ...]] = {"field.followed": FOLLOWED}
+
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that reads ``1e9`` and ``-2.5E-3`` as floats, as YAML 1.2 does
+    (YAML 1.1, PyYAML's default, reads an exponent without a dot as a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    __import__("re").compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""", __import__("re").X),
+    list("-+0123456789."))
 
 
 @dataclass(frozen=True)
@@ -229,16 +301,28 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
             raise ScenarioError(f"scenario key {key!r} must be true/false, got {value!r}")
         return value
     if tp in (int, float):
+        rng = RANGES.get(key)
+        where = f" in [{rng[0]:g}, {rng[1]:g}] {rng[2]}" if rng else ""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"scenario key {key!r} must be a number, got {value!r}")
+            raise ScenarioError(f"scenario key {key!r} must be a number{where}, "
+                                f"got {value!r}")
         if not math.isfinite(value):
-            raise ScenarioError(f"scenario key {key!r} must be finite, got {value!r}")
+            raise ScenarioError(f"scenario key {key!r} must be finite{where}, got {value!r}")
         if tp is int and int(value) != value:
-            raise ScenarioError(f"scenario key {key!r} must be an integer, got {value!r}")
+            raise ScenarioError(f"scenario key {key!r} must be an integer{where}, "
+                                f"got {value!r}")
+        if rng and not rng[0] <= value <= rng[1]:
+            raise ScenarioError(f"scenario key {key!r}: {value!r} is out of range; "
+                                f"allowed:{where}")
         return tp(value)
     if tp is str:
+        choices = CHOICES.get(key)
+        allowed = f"; allowed: {list(choices)}" if choices else ""
         if not isinstance(value, str):
-            raise ScenarioError(f"scenario key {key!r} must be a string, got {value!r}")
+            raise ScenarioError(f"scenario key {key!r} must be a string{allowed}, "
+                                f"got {value!r}")
+        if choices and value not in choices:
+            raise ScenarioError(f"scenario key {key!r}: bad value {value!r}{allowed}")
         return value
     return value
 
@@ -248,6 +332,9 @@ def build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
     kwargs: dict[str, Any] = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario{' key ' + repr(prefix) if prefix else ''} must be a "
+                            f"mapping, got {type(data).__name__} {data!r:.60}")
     for key, value in data.items():
         full = f"{prefix}.{key}" if prefix else str(key)
         if key not in names:
@@ -255,11 +342,29 @@ def build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
                                 f"{' under ' + repr(prefix) if prefix else ''}: {names}")
         kwargs[key] = _convert(hints[key], value, full)
     try:
-        return cls(**kwargs)
+        obj = cls(**kwargs)
     except ScenarioError:
         raise
-    except ValueError as exc:  # FieldConfig's own validation names its field
+    except (ValueError, TypeError, ArithmeticError) as exc:  # FieldConfig names its field
         raise ScenarioError(f"scenario key {prefix or cls.__name__!r}: {exc}") from exc
+    if isinstance(obj, FieldConfig):
+        _check_field_size(obj, prefix)
+    return obj
+
+
+def _check_field_size(fc: FieldConfig, prefix: str) -> None:
+    """Bound the plants and weeds of a field (:data:`MAX_PLANTS`, :data:`MAX_WEEDS`): a
+    field of a million plants would not be built in minutes."""
+    plants = fc.n_rows * fc.row_length / fc.plant_spacing
+    if plants > MAX_PLANTS:
+        raise ScenarioError(
+            f"scenario key {prefix + '.' if prefix else ''}n_rows x row_length / "
+            f"plant_spacing: {plants:.0f} plants; allowed: <= {MAX_PLANTS}")
+    area = (fc.row_length + 2 * fc.margin) * ((fc.n_rows - 1) * fc.row_spacing + 2 * fc.margin)
+    if fc.weed_density * area > MAX_WEEDS:
+        raise ScenarioError(
+            f"scenario key {prefix + '.' if prefix else ''}weed_density: "
+            f"{fc.weed_density * area:.0f} weeds over {area:.0f} m^2; allowed: <= {MAX_WEEDS}")
 
 
 def available_scenarios() -> list[str]:
@@ -272,33 +377,79 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario,
     """A validated :class:`Scenario` from a name, a YAML path, a mapping or a Scenario.
 
     ``overrides`` (a nested mapping, e.g. ``{"v_d": 2.0, "field": {"gap_prob": 0.3}}``)
-    is merged over the file before validation.
+    is merged over the file before validation. Any bad input (an unknown name, a file
+    that is missing, a folder, binary or malformed YAML, a value of the wrong type or
+    out of :data:`RANGES`) raises :class:`ScenarioError`, naming the file and the key.
     """
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ScenarioError(f"scenario_overrides must be a mapping (e.g. {{'v_d': 2.0}}), "
+                            f"got {type(overrides).__name__} {overrides!r:.60}")
     if isinstance(scenario, Scenario) and not overrides:
         return scenario
+    source = ""
     if isinstance(scenario, Scenario):
         data: dict[str, Any] = dataclasses.asdict(scenario)
     elif isinstance(scenario, dict):
         data = dict(scenario)
-    else:
-        path = Path(scenario)
-        if path.suffix not in (".yaml", ".yml"):
-            named = SCENARIO_DIR / f"{scenario}.yaml"
-            if not named.exists():
-                raise ScenarioError(f"unknown scenario {str(scenario)!r}; available: "
-                                    f"{available_scenarios()} (or a path to a .yaml file)")
-            path = named
-        if not path.exists():
-            raise ScenarioError(f"scenario file not found: {path}")
-        with open(path, encoding="utf-8") as fh:
-            loaded = yaml.safe_load(fh) or {}
-        if not isinstance(loaded, dict):
-            raise ScenarioError(f"scenario file {path} must hold a mapping")
-        data = loaded
+    elif isinstance(scenario, (str, Path)):
+        path = _scenario_path(scenario)
+        source = f"scenario file {path}: "
+        data = _read_yaml(path)
         data.setdefault("name", path.stem)
+    else:
+        raise ScenarioError(f"scenario must be a name ({', '.join(available_scenarios())}), "
+                            f"a .yaml path, a mapping or a Scenario; got "
+                            f"{type(scenario).__name__} {scenario!r:.60}")
     if overrides:
         data = _merge(data, overrides)
-    return build(Scenario, data)
+    try:
+        return build(Scenario, data)
+    except ScenarioError as exc:
+        if not source:
+            raise
+        raise ScenarioError(source + str(exc)) from exc
+
+
+def _scenario_path(scenario: str | Path) -> Path:
+    path = Path(scenario)
+    if path.suffix not in (".yaml", ".yml"):
+        named = SCENARIO_DIR / f"{scenario}.yaml"
+        if not str(scenario) or not named.is_file():
+            raise ScenarioError(f"unknown scenario {str(scenario)!r}; available: "
+                                f"{available_scenarios()} (or a path to a .yaml file)")
+        return named
+    if not path.exists():
+        raise ScenarioError(f"scenario file not found: {path}")
+    if not path.is_file():
+        raise ScenarioError(f"scenario file {path}: is a folder, not a YAML file")
+    return path
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    """The mapping in YAML file ``path`` (read with :class:`_Loader`), or a ScenarioError
+    naming the file (and the line, for malformed YAML)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"scenario file {path}: not a UTF-8 text file "
+                            f"(byte {exc.start}); expected YAML") from exc
+    except OSError as exc:
+        raise ScenarioError(f"scenario file {path}: cannot be read "
+                            f"({exc.strerror or exc})") from exc
+    try:
+        loaded = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ScenarioError(f"scenario file {path}: malformed YAML{where}: {problem}") \
+            from exc
+    if loaded is None:
+        loaded = {}
+    if not isinstance(loaded, dict):
+        raise ScenarioError(f"scenario file {path} must hold a mapping of scenario keys, "
+                            f"got {type(loaded).__name__}")
+    return loaded
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:

@@ -129,7 +129,15 @@ def test_run_jobs_interrupted_keeps_the_finished_outcomes() -> None:
     assert [j.seed for j in exc.value.missing] == [0, 1, 3]
 
 
+def _spawned_workers(pid: int) -> list[int]:
+    """The pids of the spawned pool workers of process ``pid`` (Linux /proc)."""
+    kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    return [int(k) for k in kids
+            if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
+
+
 @pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_stops_the_workers_and_writes_an_incomplete_table(tmp_path: Path) -> None:
     """SIGINT to the parent alone, once the first episode has finished: the workers stop
     at once, the finished episodes are written as a table marked incomplete that names
@@ -148,18 +156,22 @@ def test_ctrl_c_stops_the_workers_and_writes_an_incomplete_table(tmp_path: Path)
             assert proc.poll() is None, err.decode(errors="replace")
             assert time.monotonic() < deadline, "no episode finished"
             err += os.read(proc.stderr.fileno(), 4096)
+        workers = _spawned_workers(proc.pid)
+        assert workers, "no worker processes found"
         proc.send_signal(signal.SIGINT)
         t0 = time.monotonic()
-        out, rest = proc.communicate(timeout=60)
-        stop_s = time.monotonic() - t0
+        while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() - t0 < 30:
+            time.sleep(0.1)
+        stop_s = time.monotonic() - t0  # the workers' episodes run 20 s each: not awaited
+        out, rest = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
     err += rest
     text = err.decode(errors="replace")
     assert proc.returncode == 130, text
-    assert stop_s < 15, f"took {stop_s:.1f} s to stop"
-    assert "Traceback" not in text
+    assert stop_s < 10, f"the workers took {stop_s:.1f} s to stop"
+    assert "Traceback" not in text, text
     assert "interrupted" in text.strip().splitlines()[-1]
     table = json.loads((tmp_path / "table1.json").read_text())
     jsonschema.validate(table, TABLE1_SCHEMA)
@@ -167,3 +179,105 @@ def test_ctrl_c_stops_the_workers_and_writes_an_incomplete_table(tmp_path: Path)
     assert table["incomplete"] is True and len(done) >= 1
     assert len(done) + len(table["missing"]) == n
     assert "INCOMPLETE" in (tmp_path / "table1.md").read_text()
+
+
+# ------------------------------------------------------------------ scenarios
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from crowrow_env.scenario import RANGES, Scenario, ScenarioError, load_scenario  # noqa: E402
+
+
+def _file(tmp_path: Path, name: str, content: bytes | str | None) -> str:
+    path = tmp_path / name
+    if content is None:
+        path.mkdir()
+    elif isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    return str(path)
+
+
+@pytest.mark.parametrize("scenario, overrides, expect", [
+    ("nominal", {"rates": {"control_hz": 0}}, r"nominal\.yaml.*'rates\.control_hz'.*\[1, 1000\]"),
+    ("nominal", [1, 2], r"scenario_overrides must be a mapping.*list"),
+    ("nominal", "v_d", r"scenario_overrides must be a mapping.*str"),
+    (None, None, r"scenario must be a name .*NoneType"),
+    (5, None, r"scenario must be a name .*int 5"),
+    ("nominal", {"field": {"n_rows": 100001}}, r"'field\.n_rows'.*out of range.*\[1, 101\]"),
+    ("nominal", {"field": {"row_spacing": 1e-9}}, r"'field\.row_spacing'.*\[0\.2, 5\] m"),
+    ("nominal", {"field": {"followed": 2}}, r"'field\.followed'.*\['middle', 'left', 'right'\]"),
+    ("nominal", {"field": {"row_length": 5000, "plant_spacing": 0.02}}, r"plants; allowed"),
+])
+def test_bad_scenario_values_name_the_file_key_and_range(scenario, overrides, expect) -> None:
+    with pytest.raises(ScenarioError, match=expect):
+        load_scenario(scenario, overrides)
+
+
+@pytest.mark.parametrize("name, content, expect", [
+    ("bin.yaml", b"\xff\xfe\x00\x81\x00binary", r"bin\.yaml: not a UTF-8 text file"),
+    ("broken.yaml", "v_d: [1\n", r"broken\.yaml: malformed YAML at line 2"),
+    ("x.yaml", None, r"x\.yaml: is a folder"),
+    ("list.yaml", "- 1\n- 2\n", r"list\.yaml must hold a mapping"),
+    ("huge.yaml", "duration: 1e9\n", r"huge\.yaml: scenario key 'duration'.*\[0\.01, 3600\] s"),
+])
+def test_bad_scenario_files_name_the_file(tmp_path: Path, name, content, expect) -> None:
+    with pytest.raises(ScenarioError, match=expect):
+        load_scenario(_file(tmp_path, name, content))
+
+
+def test_an_exponent_without_a_dot_is_a_number(tmp_path: Path) -> None:
+    sc = load_scenario(_file(tmp_path, "e.yaml", "duration: 1e3\nnoise: {rad: 5E-3}\n"))
+    assert sc.duration == 1000.0 and sc.noise.rad == 0.005
+
+
+def test_every_shipped_scenario_lies_in_the_ranges() -> None:
+    from crowrow_env.scenario import available_scenarios
+
+    for name in available_scenarios():
+        assert isinstance(load_scenario(name), Scenario)
+
+
+def test_evaluate_with_a_malformed_scenario_is_a_usage_error(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    broken = _file(tmp_path, "broken.yaml", "v_d: [1\n")
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", "--scenario", broken, "--out", str(tmp_path / "o"), *CHEAP])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "broken.yaml: malformed YAML" in err and "Traceback" not in err
+
+
+_keys = st.sampled_from(sorted(RANGES) + ["name", "followed", "field.followed", "field.shape",
+                                          "miscalibrate", "bogus", "field.bogus"])
+_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-10**7, 10**7) | st.floats(allow_nan=True)
+    | st.text(max_size=5) | st.sampled_from(["1e9", "middle", "arc", "camera"]),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner,
+                                                              max_size=3),
+    max_leaves=6)
+
+
+def _nest(flat: dict[str, object]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in flat.items():
+        head, _, tail = key.partition(".")
+        if tail:
+            sub = out.setdefault(head, {})
+            if isinstance(sub, dict):
+                sub[tail] = value
+        else:
+            out[head] = value
+    return out
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(_keys, _values, max_size=5), st.booleans())
+def test_any_scenario_mapping_loads_or_raises_scenario_error(flat, as_override) -> None:
+    data = _nest(flat)
+    try:
+        sc = load_scenario("nominal", data) if as_override else load_scenario(data)
+    except ScenarioError:
+        return
+    assert isinstance(sc, Scenario)
