@@ -220,7 +220,11 @@ class FeatureController:
             self._memories.append(Memory())
         starts = np.zeros(n, bool)
         if episode_start is not None:
-            starts = np.broadcast_to(np.asarray(episode_start, bool).reshape(-1), (n,))
+            flags = np.asarray(episode_start, bool).reshape(-1)
+            if flags.size not in (1, n):
+                raise ValueError(f"episode_start must hold one flag per observation ({n}), "
+                                 f"or one for all; got {flags.size}")
+            starts = np.broadcast_to(flags, (n,))
         actions = np.zeros((n, 1), dtype=np.float32)
         for i in range(n):
             if starts[i]:
@@ -267,14 +271,19 @@ class FeatureController:
         nu = self.law(e, mode, mem)
         if self.feedforward:
             nu = nu + J_v * self.v_d
-        omega = -float(J_w @ nu) / max(float(J_w @ J_w), 1e-12)
-        bounded = False
-        if mode == "column" and self.approach_max is not None:
-            a = approach_angle(x_v, y_v, theta_v, cam)
-            if a is not None:
-                limited = bound_approach(omega, a[0], a[1], self.approach_max,
-                                         self.approach_gain)
-                bounded, omega = limited != omega, limited
+        with np.errstate(over="ignore", invalid="ignore"):
+            omega = -float(J_w @ nu) / max(float(J_w @ J_w), 1e-12)
+            bounded = False
+            if mode == "column" and self.approach_max is not None and math.isfinite(omega):
+                a = approach_angle(x_v, y_v, theta_v, cam)
+                if a is not None:
+                    limited = bound_approach(omega, a[0], a[1], self.approach_max,
+                                             self.approach_gain)
+                    bounded, omega = limited != omega, limited
+        if not math.isfinite(omega):  # finite but absurd features (x_v = 1e308) overflow:
+            mem.reset_integrators()   # treated as no measurement, never stored
+            mem.omega *= self.hold_decay
+            return mem.omega
         saturated = bounded or abs(omega) > self.omega_max
         omega = min(max(omega, -self.omega_max), self.omega_max)
         if not saturated:  # conditional integration: no wind-up while saturated

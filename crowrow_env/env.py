@@ -17,8 +17,11 @@ Arguments (all keyword; ``scenario`` fills the rest):
   :class:`~crowrow_env.vision.tracking.RowTracker`, a Kalman filter on the row's ground
   line predicted from the wheel odometry, v and omega, between frames).
 * ``action_type``: ``"omega"`` ([omega] rad/s, v = v_d), ``"unicycle"`` ([v, omega]) or
-  ``"wheels"`` ([omega_L, omega_R] rad/s). Actions outside the Box are clipped to it
-  (``info["action_clipped"]`` says so); a NaN or infinite action raises ValueError.
+  ``"wheels"`` ([omega_L, omega_R] rad/s). Actions outside the Box are clipped to it,
+  and an action whose wheel speeds exceed the wheels' limit (15 rad/s) is saturated by
+  the robot: ``info["action_clipped"]`` is True whenever the applied action differs from
+  the command, for either reason. A NaN or infinite action, or one that is not real
+  numbers (complex, str, object, the string ``"0.1"``), raises ValueError.
 * ``dynamics``: ``"pybullet"`` (default) or ``"kinematic"``.
 * ``image_size``: (W, H) of the rgb observation and of the perception input
   (default (160, 120) for ``obs_type`` rgb/dict, (640, 480) for perception only).
@@ -120,6 +123,13 @@ DYNAMICS = ("pybullet", "kinematic")
 SPLITS = (None, "train", "test")
 #: The random parts of an episode, each drawn from its own stream (see ``reset``).
 RANDOM_PARTS = ("field", "lag", "camera", "start", "noise", "appearance")
+#: The largest image side (pixels) of ``image_size``: a 4096 x 4096 RGB frame is 48 MiB.
+MAX_IMAGE_SIDE = 4096
+#: The reset ``options`` keys the env knows; it uses none of them today, and any other
+#: key is a ValueError (a misspelt option is never ignored without a word).
+RESET_OPTIONS: tuple[str, ...] = ()
+_REAL_KINDS = frozenset("fiu")  # numpy dtype kinds of a real action: float, int, uint
+
 #: Seedless resets without a split draw episode seeds in [0, SEEDLESS_MAX].
 SEEDLESS_MAX = 2**31 - 1
 #: Ranges up to this many seeds are walked as random permutations by seedless resets.
@@ -190,8 +200,9 @@ class CropRowEnv(gym.Env):
         if image_size is None:
             image_size = (160, 120) if obs_type != "features" else (640, 480)
         W, H = (int(v) for v in image_size)
-        if W < 8 or H < 8:
-            raise ValueError(f"image_size must be at least 8x8, got {image_size!r}")
+        if not (8 <= W <= MAX_IMAGE_SIDE and 8 <= H <= MAX_IMAGE_SIDE):
+            raise ValueError(f"image_size must be (W, H) with 8 <= W, H <= {MAX_IMAGE_SIDE} "
+                             f"pixels, got {image_size!r}")
         self.image_size = (W, H)
         self.omega_max, self.v_max = float(omega_max), float(v_max)
         wmax = self.spec_robot.wheel_speed_limit
@@ -206,6 +217,7 @@ class CropRowEnv(gym.Env):
         self._act_hi = self.action_space.high.astype(float).tolist()
         self._act_shape = self.action_space.shape
         self._act_omega = action_type == "omega"
+        self._wmax = float(wmax)
         self._r, self._d = self.spec_robot.wheel_radius, self.spec_robot.track
         self._half_spacing = 0.5 * self.scenario.field.row_spacing
         self.task = RowTask(sc, self.dt)  # termination, truncation, success
@@ -266,7 +278,20 @@ class CropRowEnv(gym.Env):
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         """Start an episode. ``seed``: its seed, mapped into the split's range
         (:meth:`field_seed`); None: the next seed of the env's episode-seed stream, in
-        the split's range too (see the module docstring). ``info["episode_seed"]``."""
+        the split's range too (see the module docstring). ``info["episode_seed"]``.
+        A seed that is not an integer (1.5, True, "3") and any ``options`` key not in
+        :data:`RESET_OPTIONS` raise ValueError."""
+        if seed is not None and (isinstance(seed, (bool, np.bool_))
+                                 or not isinstance(seed, (int, np.integer))):
+            raise ValueError(f"reset seed must be an integer or None, got "
+                             f"{type(seed).__name__} {seed!r}")
+        if options is not None:
+            if not isinstance(options, dict):
+                raise ValueError(f"reset options must be a dict or None, got {options!r}")
+            unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
+            if unknown:
+                raise ValueError(f"unknown reset options {unknown}; allowed keys: "
+                                 f"{list(RESET_OPTIONS)}")
         if seed is not None:
             ep = self.field_seed(seed)
             # the stream of the later seedless resets' episode seeds, apart from the
@@ -437,12 +462,21 @@ class CropRowEnv(gym.Env):
 
     # ------------------------------------------------------------------ step
     def _wheel_commands(self, action: Any) -> tuple[float, float, bool]:
-        """Wheel-speed commands for ``action`` (clipped to the Box), and whether it was
-        clipped. Plain floats after one conversion: this runs every step."""
-        if type(action) is np.ndarray and action.shape == self._act_shape:
+        """Wheel-speed commands for ``action`` (clipped to the Box), and whether the
+        applied action differs from it: clipped to the Box, or (``unicycle``) a (v, omega)
+        whose wheel speeds exceed the wheels' limit, so the robot saturates them. Plain
+        floats after one conversion: this runs every step. A non-real action (complex,
+        str, object, a string such as ``"0.1"``) raises ValueError."""
+        if (type(action) is np.ndarray and action.shape == self._act_shape
+                and action.dtype.kind in _REAL_KINDS):
             vals = action.tolist()  # the common case: the action space's own shape
         else:
-            a = np.asarray(action, dtype=np.float64)
+            a = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+            if a is None or a.dtype.kind not in _REAL_KINDS:
+                raise ValueError(f"action must be real numbers (an array of shape "
+                                 f"{self._act_shape}), got {type(action).__name__} "
+                                 f"{action!r:.60}")
+            a = a.astype(np.float64)
             vals = a.reshape(-1).tolist()
             if len(vals) != len(self._act_lo) or a.ndim > 1 and a.shape != self._act_shape:
                 raise ValueError(f"action must have shape {self._act_shape} for "
@@ -454,14 +488,15 @@ class CropRowEnv(gym.Env):
             lo, hi = self._act_lo[0], self._act_hi[0]
             w = lo if x < lo else (hi if x > hi else x)
             wl, wr = unicycle_to_wheels(self.scenario.v_d, w, self._r, self._d)
-            return wl, wr, w != x
+            return wl, wr, w != x or abs(wl) > self._wmax or abs(wr) > self._wmax
         if not all(map(math.isfinite, vals)):
             raise ValueError(f"action must be finite, got {vals}")
         clipped = [min(max(x, lo), hi) for x, lo, hi in zip(vals, self._act_lo, self._act_hi)]
         if self.action_type == "unicycle":
             wl, wr = unicycle_to_wheels(clipped[0], clipped[1], self._r, self._d)
-        else:
-            wl, wr = clipped[0], clipped[1]
+            wmax = self._wmax
+            return wl, wr, clipped != vals or abs(wl) > wmax or abs(wr) > wmax
+        wl, wr = clipped[0], clipped[1]
         return wl, wr, clipped != vals
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:

@@ -52,6 +52,16 @@ def _at_least(lo: int) -> Callable[[str], int]:
     return parse
 
 
+def _int_in(lo: int, hi: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        value = int(text)
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be in [{lo}, {hi}], got {value}")
+        return value
+    parse.__name__ = f"integer in [{lo}, {hi}]"
+    return parse
+
+
 def _positive_float(text: str) -> float:
     value = float(text)
     if not (value > 0 and math.isfinite(value)):
@@ -61,6 +71,7 @@ def _positive_float(text: str) -> float:
 
 def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     """The options of every study subcommand (policies, scenario, seeds, ..., --out)."""
+    from crowrow_env.env import MAX_IMAGE_SIDE
     from crowrow_env.scenario import available_scenarios
     from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
@@ -86,8 +97,10 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"],
                    help="the robot's simulation: PyBullet rigid bodies on the terrain, or "
                         "the lagged unicycle")
-    p.add_argument("--image-size", type=_at_least(8), nargs=2, default=[640, 480],
-                   metavar=("W", "H"), help="camera image size in pixels (perception input)")
+    p.add_argument("--image-size", type=_int_in(8, MAX_IMAGE_SIDE), nargs=2,
+                   default=[640, 480], metavar=("W", "H"),
+                   help=f"camera image size in pixels (perception input), each side in "
+                        f"[8, {MAX_IMAGE_SIDE}]")
     p.add_argument("--workers", type=_at_least(1), default=2,
                    help="parallel worker processes (1: run in this process)")
     p.add_argument("--miscalibrate", choices=["belief", "camera"], default="belief",

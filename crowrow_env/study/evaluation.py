@@ -39,9 +39,12 @@ def resolve(spec: str) -> Any:
     if not isinstance(spec, str) or ":" not in spec:
         raise ValueError(f"policy spec must look like 'package.module:Name', got {spec!r}")
     module_name, _, attr = spec.partition(":")
+    if not module_name.strip() or not attr.strip() or any(not p for p in attr.split(".")):
+        raise ValueError(f"policy spec {spec!r} must look like 'package.module:Name', with "
+                         f"a module before the ':' and a name after it")
     try:
         obj: Any = importlib.import_module(module_name)
-    except ImportError as exc:
+    except (ImportError, ValueError, TypeError) as exc:
         raise ValueError(f"policy spec {spec!r}: cannot import {module_name!r}: {exc}") from exc
     for part in attr.split("."):
         if not hasattr(obj, part):

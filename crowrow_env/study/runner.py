@@ -128,17 +128,17 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _stop_pool(pool: ProcessPoolExecutor, pending: dict[Any, int]) -> None:
-    """Cancel what has not started and terminate the running workers now (a pool's own
-    shutdown would wait for their episodes to end)."""
-    for fut in pending:
-        fut.cancel()
-    procs = list((getattr(pool, "_processes", None) or {}).values())
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Drop the episodes that have not started and terminate the running workers now (a
+    pool's own shutdown would wait for their episodes to end). The pool cancels its
+    queued futures itself (``cancel_futures``): a future cancelled from outside would
+    make its manager thread fail on marking it broken (CPython 3.11)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # shutdown clears it
+    pool.shutdown(wait=False, cancel_futures=True)
     for proc in procs:
         proc.terminate()
     for proc in procs:
         proc.join(timeout=5.0)
-    pool.shutdown(wait=False, cancel_futures=True)
 
 
 class Backend(Protocol):
@@ -174,7 +174,7 @@ class LocalBackend:
                 for fut in done:
                     yield pending.pop(fut), fut.result()
         except BaseException:  # Ctrl-C, or a consumer that stops early (GeneratorExit)
-            _stop_pool(pool, pending)
+            _stop_pool(pool)
             raise
         pool.shutdown(wait=True)
 
