@@ -382,3 +382,9 @@ def test_a_spec_without_module_or_name_is_named(spec: str) -> None:
 
     with pytest.raises(ValueError, match=re.escape(repr(spec))):
         resolve(spec)
+
+
+def test_docs_env_lists_every_scenario_range() -> None:
+    text = (ROOT / "docs" / "env.md").read_text(encoding="utf-8")
+    for key, (lo, hi, unit) in RANGES.items():
+        assert f"| `{key}` | {lo:g} | {hi:g} | {unit} |" in text, key
