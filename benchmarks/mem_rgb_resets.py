@@ -1,0 +1,51 @@
+"""RSS growth per reset of an rgb env (docs/reliability.md).
+
+    PYTHONPATH=$PWD python benchmarks/mem_rgb_resets.py N [kinematic|pybullet] [--trim]
+
+Builds ``CropRowEnv("nominal", obs_type="rgb", image_size=(64, 48))``, makes 10 warm-up
+resets, then N more, and prints the RSS (``VmRSS`` of /proc/self/status, MB) before and
+after and the growth per reset (KB). ``--trim`` calls glibc's ``malloc_trim(0)`` after
+each reset (Linux).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import time
+
+from crowrow_env.env import CropRowEnv
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status", encoding="ascii") as fh:
+        for line in fh:
+            if line.startswith("VmRSS"):
+                return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmRSS in /proc/self/status")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("n", type=int)
+    ap.add_argument("dynamics", nargs="?", default="kinematic")
+    ap.add_argument("--trim", action="store_true")
+    args = ap.parse_args()
+    trim = ctypes.CDLL("libc.so.6").malloc_trim if args.trim else None
+    env = CropRowEnv("nominal", obs_type="rgb", image_size=(64, 48), dynamics=args.dynamics)
+    for i in range(10):
+        env.reset(seed=i)
+    r0, t0 = rss_mb(), time.perf_counter()
+    for i in range(args.n):
+        env.reset(seed=i)
+        if trim is not None:
+            trim(0)
+    r1 = rss_mb()
+    print(f"{args.dynamics}: after warm-up {r0:.1f} MB, after {args.n} more resets "
+          f"{r1:.1f} MB: {(r1 - r0) * 1024 / args.n:.1f} KB/reset, "
+          f"{time.perf_counter() - t0:.1f} s")
+    env.close()
+
+
+if __name__ == "__main__":
+    main()
