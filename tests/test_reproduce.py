@@ -100,7 +100,7 @@ def test_column_names_never_collide() -> None:
     (["--seeds", "0"], "--seeds: must be >= 1"),
     (["--duration", "-1"], "--duration: must be finite and > 0"),
     (["--duration", "nan"], "--duration: must be finite and > 0"),
-    (["--image-size", "0", "0"], "--image-size: must be >= 8"),
+    (["--image-size", "0", "0"], "--image-size: must be in [8, 4096]"),
     (["--workers", "0"], "--workers: must be >= 1"),
     (["--scenario", "nope"], "unknown scenario 'nope'"),
     (["--policies", "nope"], "policy spec must look like"),
