@@ -367,9 +367,11 @@ def wrapper_specs(specs: Sequence[Any] | None) -> list[tuple[str, dict[str, Any]
 
 
 def apply_wrappers(env: gym.Env, specs: Sequence[Any] | None) -> gym.Env:
-    """``env`` wrapped by each spec in turn (the first is innermost)."""
+    """``env`` wrapped by each spec in turn (the first is innermost). A list argument
+    (YAML has no tuples) is passed as a tuple, e.g. ``ResizeObservation: {shape: [60, 80]}``."""
     for name, kwargs in wrapper_specs(specs):
         cls = resolve_wrapper(name)
+        kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
         try:
             env = cls(env, **kwargs)
         except TypeError as exc:
