@@ -119,6 +119,21 @@ def load_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], Any]:
     return _CACHE[key]
 
 
+def _model_space(space: gym.Space) -> gym.Space:
+    """The space SB3 stores in a model trained on ``space``: channels first for a
+    channels-last image (SB3's ``VecTransposeImage``), else ``space`` itself."""
+    from stable_baselines3.common.preprocessing import (
+        is_image_space,
+        is_image_space_channels_first,
+    )
+    from stable_baselines3.common.vec_env import VecTransposeImage
+
+    if isinstance(space, gym.spaces.Box) and is_image_space(space) \
+            and not is_image_space_channels_first(space):
+        return VecTransposeImage.transpose_space(space)
+    return space
+
+
 class _Replay:
     """The wrapper stack of one env index, fed by raw observations."""
 
@@ -178,7 +193,7 @@ class LearnedPolicy:
             raise ValueError(f"checkpoint {self.path}: its wrappers do not fit this env "
                              f"(observation {raw.observation_space}, action "
                              f"{raw.action_space}): {exc}") from exc
-        if probe.env.observation_space != self.model.observation_space:
+        if _model_space(probe.env.observation_space) != self.model.observation_space:
             raise ValueError(f"checkpoint {self.path}: its observation space "
                              f"{self.model.observation_space} does not match this env's "
                              f"{probe.env.observation_space} (after the checkpoint's wrappers)")

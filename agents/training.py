@@ -135,7 +135,11 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         CheckpointCallback,
         EvalCallback,
     )
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.preprocessing import (
+        is_image_space,
+        is_image_space_channels_first,
+    )
+    from stable_baselines3.common.vec_env import VecNormalize, VecTransposeImage
 
     if not isinstance(cfg, AgentConfig):
         cfg = load_config(cfg)
@@ -167,6 +171,11 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         eval_venv = VecNormalize(eval_venv, training=False, norm_reward=False,
                                  **{k: v for k, v in cfg.normalize.items()
                                     if k in ("norm_obs", "clip_obs", "epsilon")})
+    space = venv.observation_space
+    if is_image_space(space) and not is_image_space_channels_first(space):
+        # SB3 would put channels first on the training env only; do it on both, so that
+        # the EvalCallback's VecNormalize sync walks the same wrapper stacks
+        venv, eval_venv = VecTransposeImage(venv), VecTransposeImage(eval_venv)
 
     def write_meta(zip_path: Path, model: Any) -> None:
         meta = {"name": cfg.name, "algo": cfg.algo, "config": cfg.raw, "seed": seed,
