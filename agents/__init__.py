@@ -7,7 +7,8 @@
   RAW env through the same harness as the baselines.
 
 The shipped agents are policy specs like the baselines' (``crowrow evaluate
-agents:PPOFeatures``): :class:`PPOFeatures` and :class:`SACFeatures`, each a checkpoint in
+agents:PPOFeatures``): :class:`PPOFeatures`, :class:`SACFeatures` (line features) and
+:class:`PPOPixels` (rgb images, a CNN), each a checkpoint in
 ``agents/checkpoints/`` re-trainable by ``crowrow train configs/agents/<name>.yaml``.
 A checkpoint is a pickle: load only trusted ones.
 """
@@ -27,4 +28,12 @@ class SACFeatures(LearnedPolicy):
     default_checkpoint = CHECKPOINT_DIR / "sac_features.zip"
 
 
-__all__ = ["LearnedPolicy", "PPOFeatures", "SACFeatures", "CHECKPOINT_DIR"]
+class PPOPixels(LearnedPolicy):
+    """PPO with a CNN (SB3's NatureCNN) on the rgb image, resized to 80x60 inside the
+    predictor, at the camera rate (``configs/agents/ppo_pixels.yaml``). Built for the
+    pixels track's 160x120 rgb env; it sees only the image."""
+
+    default_checkpoint = CHECKPOINT_DIR / "ppo_pixels.zip"
+
+
+__all__ = ["LearnedPolicy", "PPOFeatures", "SACFeatures", "PPOPixels", "CHECKPOINT_DIR"]

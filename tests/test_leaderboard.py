@@ -116,7 +116,7 @@ def test_rank_scenario_orders_by_success_then_rmse_then_mad() -> None:
     assert rank_scenario(table) == {"B": 1, "D": 1, "E": 3, "A": 4, "C": 5, "F": 6}
 
 
-def test_rank_overall_is_the_mean_rank_then_the_mean_success() -> None:
+def test_rank_overall_is_the_mean_success_then_the_mean_rank() -> None:
     ranks = {"s1": {"A": 1, "B": 2, "C": 3}, "s2": {"A": 3, "B": 2, "C": 1},
              "s3": {"A": 2, "B": 2, "C": 2}}
     success = {"s1": {"A": 1.0, "B": 1.0, "C": 0.4},
@@ -126,8 +126,16 @@ def test_rank_overall_is_the_mean_rank_then_the_mean_success() -> None:
     assert [r["policy"] for r in rows] == ["B", "A", "C"]
     assert [r["rank"] for r in rows] == [1, 2, 3]
     assert rows[0]["mean_rank"] == 2.0 and rows[0]["mean_success"] == pytest.approx(29 / 30)
+    # a better mean rank does not beat a higher success rate: precise on the easy field
+    # (A ranks 1 on s1) but losing the row on s2 ranks below following both (B)
+    rows = rank_overall({"s1": {"A": 1, "B": 2}, "s2": {"A": 2, "B": 1}, "s3": {"A": 1, "B": 2}},
+                        {"s1": {"A": 1.0, "B": 1.0}, "s2": {"A": 0.5, "B": 1.0},
+                         "s3": {"A": 1.0, "B": 1.0}})
+    assert [(r["policy"], r["rank"]) for r in rows] == [("B", 1), ("A", 2)]
+    assert rows[1]["mean_rank"] < rows[0]["mean_rank"]
+    # equal success: the mean per-scenario rank decides
     rows = rank_overall({"s1": {"A": 1, "B": 3}, "s2": {"A": 1, "B": 1}},
-                        {"s1": {"A": 1.0, "B": 0.0}, "s2": {"A": 1.0, "B": 1.0}})
+                        {"s1": {"A": 1.0, "B": 1.0}, "s2": {"A": 1.0, "B": 1.0}})
     assert [(r["policy"], r["rank"], r["mean_rank"]) for r in rows] == [("A", 1, 1.0),
                                                                           ("B", 2, 2.0)]
 

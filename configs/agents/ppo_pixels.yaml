@@ -36,6 +36,7 @@ hyperparams:
   max_grad_norm: 0.5
 policy_kwargs:
   log_std_init: -1.0
+  features_extractor_kwargs: {features_dim: 128}  # NatureCNN's last layer (default 512)
 seeds: {train: [0, 99000], validation: [99000, 99010]}
 eval:
   freq: 20000

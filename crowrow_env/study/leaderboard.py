@@ -23,8 +23,10 @@ Ranking rule (:func:`rank_scenario`, :func:`rank_overall`):
   (lower first), then MAD omega (lower first); a missing value (no finished episode)
   is the worst; policies equal on all three share the best of their ranks
   (competition ranking, 1, 2, 2, 4);
-* overall (per track) by the mean of the per-scenario ranks (lower first), ties broken
-  by the mean success rate over the track's scenarios (higher first), ties again shared.
+* overall (per track) by the mean success rate over the track's scenarios (higher
+  first), ties broken by the mean of the per-scenario ranks (lower first), ties again
+  shared. Following the row comes first; among policies that follow it equally often,
+  the per-scenario ranks (precision, then smoothness) decide.
 """
 
 from __future__ import annotations
@@ -80,8 +82,8 @@ METRIC_KEYS = tuple(k for k, *_ in METRICS)
 EPISODE_EXTRA = ("terminated", "duration", "reach_time")
 RANKING_RULE = ("per scenario: success rate (higher first), then RMSE x_v (lower), then "
                 "MAD ω (lower), missing values worst, ties share the best rank; overall "
-                "per track: mean per-scenario rank (lower first), then mean success rate "
-                "(higher first)")
+                "per track: mean success rate over the scenarios (higher first), then mean "
+                "per-scenario rank (lower first)")
 
 #: Keys of the config file, of a track, and the env kwargs a track may set.
 CONFIG_KEYS = ("seeds", "miscalibrate", "tracks", "quick")
@@ -264,8 +266,8 @@ def rank_overall(ranks: Mapping[str, Mapping[str, int]],
         ss = [s[p] for s in success.values() if s.get(p) is not None]
         rows[p] = {"policy": p, "mean_rank": sum(rs) / len(rs),
                    "mean_success": (sum(ss) / len(ss)) if ss else None}
-    keys = {p: (r["mean_rank"], -(r["mean_success"] if r["mean_success"] is not None
-                                  else -1.0)) for p, r in rows.items()}
+    keys = {p: (-(r["mean_success"] if r["mean_success"] is not None else -1.0),
+                r["mean_rank"]) for p, r in rows.items()}
     final = _competition(keys)
     for p in rows:
         rows[p]["rank"] = final[p]
@@ -463,10 +465,10 @@ def leaderboard_markdown(table: Mapping[str, Any]) -> str:
     labels = [(k, lab, u) for k, lab, u, _ in METRICS]
     for tname, track in table["tracks"].items():
         lines += [f"## Track `{tname}`", "", track["description"], "",
-                  "| rank | policy | mean scenario rank | mean success |", "|---|---|---|---|"]
+                  "| rank | policy | mean success | mean scenario rank |", "|---|---|---|---|"]
         for row in track["overall"]:
-            lines.append(f"| {row['rank']} | {row['policy']} | {row['mean_rank']:.2f} | "
-                         f"{_fmt(row['mean_success'])} |")
+            lines.append(f"| {row['rank']} | {row['policy']} | {_fmt(row['mean_success'])} | "
+                         f"{row['mean_rank']:.2f} |")
         for sc, cell in track["scenarios"].items():
             lines += ["", f"### `{tname}` / `{sc}` (v_d = {cell['v_d']} m/s, "
                       f"{cell['duration']} s, seeds {cell['seeds'][0]}–{cell['seeds'][-1]})", "",
