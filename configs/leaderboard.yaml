@@ -27,7 +27,7 @@ tracks:
     description: "160x120 rgb observations, PyBullet; the policy sees only the image (and, if analytic, the nominal camera)"
     env: {obs_type: rgb, feature_source: geometry, dynamics: pybullet, image_size: [160, 120]}
     scenarios: [nominal]
-    policies: ["agents.pipeline:PerceptionRIBVS"]
+    policies: ["agents.pipeline:PerceptionRIBVS", "agents:PPOPixels"]
     reference: "agents.pipeline:PerceptionRIBVS"
 
 # --quick: a smoke test of every track (2 seeds, short episodes, 2 features scenarios)

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 import crowrow_env  # noqa: F401  (registers the ids)
-from agents import CHECKPOINT_DIR, PPOFeatures, SACFeatures
+from agents import CHECKPOINT_DIR, PPOFeatures, PPOPixels, SACFeatures
 from agents.config import CONFIG_DIR, AgentConfigError, load_config, parse_config
 from agents.policy import LearnedPolicy, load_checkpoint
 from crowrow_env.study.cli import main as cli_main
@@ -25,15 +25,20 @@ SHORT = {"scenario": "paper", "feature_source": "geometry", "dynamics": "pybulle
 
 
 def _tiny_config(algo: str, tmp_path: Path) -> Path:
-    """The shipped config of ``algo``, shrunk to a smoke run on the kinematic plant."""
-    raw = yaml.safe_load((CONFIG_DIR / f"{algo}_features.yaml").read_text())
+    """The shipped config ``algo`` (``ppo``, ``sac``: on features; ``ppo_pixels``: the CNN
+    on rgb), shrunk to a smoke run on the kinematic plant."""
+    name = algo if algo == "ppo_pixels" else f"{algo}_features"
+    raw = yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
     raw["name"] = f"tiny_{algo}"
     raw["n_envs"] = 2
+    raw["vec_env"] = "dummy"
     raw["env_kwargs"]["dynamics"] = "kinematic"
+    if algo == "ppo_pixels":
+        raw["env_kwargs"]["image_size"] = [96, 72]
     raw["eval"] = {"freq": 64, "n_episodes": 1,
                    "env_kwargs": {"scenario_overrides": {"duration": 0.5}}}
     raw["checkpoint"] = {"freq": 64}
-    if algo == "ppo":
+    if algo.startswith("ppo"):
         raw["hyperparams"].update(n_steps=32, batch_size=32, n_epochs=1)
     else:
         raw["hyperparams"].update(learning_starts=32, buffer_size=1000, batch_size=32)
@@ -47,7 +52,7 @@ def tiny_runs(tmp_path_factory):
     """``crowrow train`` smoke runs of 128 steps, one per algorithm (the CLI entry point)."""
     tmp = tmp_path_factory.mktemp("train")
     out = {}
-    for algo in ("ppo", "sac"):
+    for algo in ("ppo", "sac", "ppo_pixels"):
         cfg = _tiny_config(algo, tmp)
         run = tmp / f"run_{algo}"
         rc = cli_main(["train", str(cfg), "--seed", "3", "--n-timesteps", "128",
@@ -57,12 +62,13 @@ def tiny_runs(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "ppo_pixels"])
 def test_train_smoke_writes_models_logs_and_metadata(tiny_runs, algo):
     run = tiny_runs[algo]
     assert (run / "final.zip").is_file()
     meta = json.loads((run / "final.json").read_text())
-    assert meta["seed"] == 3 and meta["algo"] == algo and meta["timesteps"] >= 128
+    assert meta["seed"] == 3 and meta["algo"] == algo.split("_")[0]
+    assert meta["timesteps"] >= 128
     assert meta["config"]["name"] == f"tiny_{algo}"
     commit = meta["commit"]
     assert commit == "unknown" or len(commit.removesuffix("+dirty")) == 40
@@ -72,7 +78,7 @@ def test_train_smoke_writes_models_logs_and_metadata(tiny_runs, algo):
     assert (run / "best" / "best_model.json").is_file()
     assert (run / "best" / "evaluations.npz").is_file()  # the EvalCallback's log
     assert any((run / "tb").rglob("events.out.tfevents.*"))
-    if algo == "ppo":  # normalises rewards: the statistics travel with each checkpoint
+    if algo.startswith("ppo"):  # normalises rewards: the statistics travel with each one
         assert (run / meta["vecnormalize"]).is_file()
 
 
@@ -170,17 +176,48 @@ def test_mismatched_spaces_raise_naming_the_path(tiny_runs):
         LearnedPolicy.from_env(rgb.unwrapped, checkpoint=path)
 
 
-@pytest.mark.parametrize("spec,name", [("agents:PPOFeatures", "ppo_features"),
-                                       ("agents:SACFeatures", "sac_features")])
-def test_shipped_checkpoint_evaluates_through_the_harness(spec, name):
-    """A shipped agent loads with its metadata and runs a short paper episode through the
+def test_cnn_predictor_runs_on_the_raw_rgb_env(tiny_runs):
+    """The CNN agent's predictor resizes the raw rgb image itself (its wrappers) and
+    matches the model's channels-first space; a features env is refused."""
+    path = tiny_runs["ppo_pixels"] / "final.zip"
+    model, meta, _ = load_checkpoint(path)
+    assert model.observation_space.shape == (3, 60, 80)  # SB3 stores channels first
+    kw = {"scenario": "nominal", "dynamics": "kinematic", "obs_type": "rgb",
+          "image_size": (96, 72)}
+    raw = gym.make("crowrow_env:CropRow-v0", **kw)
+    obs, _ = raw.reset(seed=5)
+    pol = LearnedPolicy.from_env(raw.unwrapped, checkpoint=path)
+    wrapped = apply_wrappers(gym.make("crowrow_env:CropRow-v0", **kw),
+                             meta["config"]["wrappers"])
+    wobs, _ = wrapped.reset(seed=5)
+    assert wobs.shape == (60, 80, 3)
+    a, _ = model.predict(wobs, deterministic=True)
+    ra, _ = pol.predict(obs, None, np.array([True]), True)
+    np.testing.assert_allclose(ra, 1.5 * np.asarray(a), rtol=1e-6, atol=1e-6)
+    feats = gym.make("crowrow_env:CropRow-v0", scenario="nominal", dynamics="kinematic")
+    feats.reset(seed=0)
+    with pytest.raises(ValueError, match="final.zip"):
+        LearnedPolicy.from_env(feats.unwrapped, checkpoint=path)
+
+
+PIXELS_SHORT = {"scenario": "nominal", "obs_type": "rgb", "image_size": [160, 120],
+                "dynamics": "pybullet", "scenario_overrides": {"duration": 3.0,
+                                                               "miscalibrate": "camera"}}
+
+
+@pytest.mark.parametrize("spec,name,kwargs,max_bytes", [
+    ("agents:PPOFeatures", "ppo_features", SHORT, 1_000_000),
+    ("agents:SACFeatures", "sac_features", SHORT, 1_000_000),
+    ("agents:PPOPixels", "ppo_pixels", PIXELS_SHORT, 5_000_000)])
+def test_shipped_checkpoint_evaluates_through_the_harness(spec, name, kwargs, max_bytes):
+    """A shipped agent loads with its metadata and runs a short episode through the
     harness on the raw env; the same seeds give identical metrics."""
     zip_path = CHECKPOINT_DIR / f"{name}.zip"
-    assert zip_path.is_file() and zip_path.stat().st_size < 1_000_000
+    assert zip_path.is_file() and zip_path.stat().st_size < max_bytes
     meta = json.loads(zip_path.with_suffix(".json").read_text())
     assert meta["config"]["name"] == name and "commit" in meta and "seed" in meta
-    a = evaluate(spec, "crowrow_env:CropRow-v0", seeds=[1000000], env_kwargs=SHORT)
-    b = evaluate(spec, "crowrow_env:CropRow-v0", seeds=[1000000], env_kwargs=SHORT)
+    a = evaluate(spec, "crowrow_env:CropRow-v0", seeds=[1000000], env_kwargs=kwargs)
+    b = evaluate(spec, "crowrow_env:CropRow-v0", seeds=[1000000], env_kwargs=kwargs)
     assert a[0].steps == b[0].steps == 300
     assert a[0].metrics.keys() == b[0].metrics.keys()
     for k, v in a[0].metrics.items():
@@ -190,7 +227,9 @@ def test_shipped_checkpoint_evaluates_through_the_harness(spec, name):
 
 def test_shipped_agents_are_policy_specs():
     assert issubclass(PPOFeatures, LearnedPolicy) and issubclass(SACFeatures, LearnedPolicy)
+    assert issubclass(PPOPixels, LearnedPolicy)
     assert PPOFeatures.default_checkpoint.name == "ppo_features.zip"
+    assert PPOPixels.default_checkpoint.name == "ppo_pixels.zip"
     with pytest.raises(ValueError, match="no checkpoint"):
         LearnedPolicy.from_env(gym.make("crowrow_env:CropRow-v0").unwrapped)
 

@@ -5,7 +5,7 @@
 name: ppo_pixels
 algo: ppo
 policy: CnnPolicy
-n_timesteps: 400000
+n_timesteps: 200000
 n_envs: 4
 vec_env: subproc
 env_id: CropRow-v0
