@@ -263,6 +263,48 @@ class ResetSeeds(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self.env.reset(seed=int(seed), options=options)
 
 
+class MirrorEpisodes(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Training-time mirror symmetry on the RAW rgb env: each episode is mirrored with
+    probability ``p``, its images flipped left-right and its ω commands negated. A
+    mirrored episode is the mirror field (y -> -y, θ -> -θ) seen through the same
+    camera: the differential-drive plant and the reward are symmetric, so an agent
+    trained on both halves meets every start from both sides equally often. The draw
+    comes from its own generator, re-seeded from each explicit reset seed (the env's
+    draws are untouched). For training configs' ``train_wrappers`` only: the predictor
+    never replays it."""
+
+    def __init__(self, env: gym.Env, p: float = 0.5) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, p=p)
+        super().__init__(env)
+        space = env.observation_space
+        if not (isinstance(space, gym.spaces.Box) and len(space.shape) == 3):
+            raise ValueError(f"MirrorEpisodes needs rgb (H, W, 3) observations, got {space}")
+        act = env.action_space
+        if not (isinstance(act, gym.spaces.Box) and act.shape == (1,)
+                and np.allclose(act.low, -act.high)):
+            raise ValueError(f"MirrorEpisodes needs a symmetric (1,) omega action, got {act}")
+        if not 0.0 <= float(p) <= 1.0:
+            raise ValueError(f"MirrorEpisodes.p must lie in [0, 1], got {p!r}")
+        self.p = float(p)
+        self._rng = np.random.default_rng(0)
+        self.mirrored = False
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        if kwargs.get("seed") is not None:
+            self._rng = np.random.default_rng([int(kwargs["seed"]), 0x3144])
+        self.mirrored = bool(self._rng.random() < self.p)
+        return self._obs(obs), info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        a = -np.asarray(action, dtype=np.float32) if self.mirrored else action
+        obs, reward, terminated, truncated, info = self.env.step(a)
+        return self._obs(obs), reward, terminated, truncated, info
+
+    def _obs(self, obs: NDArray) -> NDArray:
+        return np.ascontiguousarray(obs[:, ::-1]) if self.mirrored else obs
+
+
 class FeatureGlitches(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Training-time sensor faults on the RAW features (px, rad), like a detector that
     briefly locks onto a wrong line or loses the row: from each control step a glitch

@@ -1,7 +1,7 @@
 # PPO with a CNN (SB3's NatureCNN) on rgb images: the env renders 160x120 (the pixels
 # track's size), the agent sees it resized to 80x60, one decision per camera frame.
 # Trained on `nominal` on PyBullet, with wider starts than the scenario's so that it
-# also meets recoveries; the true camera is drawn within 20% per episode.
+# also meets recoveries; half the training episodes are mirrored (MirrorEpisodes).
 name: ppo_pixels
 algo: ppo
 policy: CnnPolicy
@@ -19,6 +19,8 @@ env_kwargs:
   scenario_overrides:
     miscalibrate: camera
     start: {y: 0.0, theta: 0.0, jitter_y: 0.4, jitter_theta: 0.15}
+train_wrappers:  # training envs only: every other episode seen in the mirror
+  - MirrorEpisodes: {p: 0.5}
 wrappers:
   - ActionRepeat: {repeat: 3}
   - UnitAction: {low: -1.0, high: 1.0}
@@ -40,5 +42,5 @@ policy_kwargs:
 seeds: {train: [0, 99000], validation: [99000, 99010]}
 eval:
   freq: 20000
-  n_episodes: 3
+  n_episodes: 6
 checkpoint: {freq: 50000}
