@@ -13,8 +13,10 @@ import contextlib
 import ctypes
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from types import ModuleType
+
+import numpy as np
 
 
 @contextlib.contextmanager
@@ -52,6 +54,62 @@ def _import_pybullet() -> ModuleType:
 
 
 p = _import_pybullet()
+
+_Py_DecRef = ctypes.pythonapi.Py_DecRef
+_Py_DecRef.argtypes = [ctypes.py_object]
+_Py_DecRef.restype = None
+
+
+def _distinct_objects(arrays: dict[str, Sequence]) -> list[object]:
+    """The sequences of ``arrays`` and the rows of the per-vertex ones, each once."""
+    seen: dict[int, object] = {}
+    for name, seq in arrays.items():
+        seen.setdefault(id(seq), seq)
+        if name != "indices":
+            for row in seq:
+                seen.setdefault(id(row), row)
+    return list(seen.values())
+
+
+def create_mesh_visual_shape(cid: int, vertices: Sequence, indices: Sequence,
+                             normals: Sequence | None = None, uvs: Sequence | None = None,
+                             **kw: object) -> int:
+    """``p.createVisualShape(p.GEOM_MESH, vertices=..., indices=...)`` without its leak.
+
+    PyBullet (3.2.7, ``pybullet.c``) takes two references to each of the ``vertices``,
+    ``indices``, ``normals`` and ``uvs`` sequences and to each of their rows
+    (``PySequence_GetItem`` without ``Py_DECREF``) and never gives them back, so every
+    mesh passed as lists stays alive for the life of the process: with a new field per
+    episode, an rgb env grew by ~300 KB per reset (docs/reliability.md). Here the
+    reference counts of those objects (each distinct object once) are read before and
+    after the call, and only the excess is released, so a PyBullet that does not leak
+    is left alone.
+
+    Args:
+        cid: the PyBullet client.
+        vertices: (n, 3) vertex positions (m): a list of 3-lists (an array is
+            converted to one: PyBullet would leak row views it makes itself).
+        indices: triangle vertex indices, a flat sequence of 3k ints.
+        normals: optional (n, 3) unit vertex normals.
+        uvs: optional (n, 2) texture coordinates.
+        **kw: passed on to ``p.createVisualShape`` (``rgbaColor``, ``meshScale``, ...).
+
+    Returns:
+        The visual shape id.
+    """
+    arrays = {k: v if isinstance(v, (list, tuple)) else np.asarray(v).tolist()
+              for k, v in (("vertices", vertices), ("indices", indices), ("normals", normals),
+                           ("uvs", uvs)) if v is not None}
+    objs = _distinct_objects(arrays)
+    before = [sys.getrefcount(o) for o in objs]
+    try:
+        return p.createVisualShape(p.GEOM_MESH, physicsClientId=cid, **arrays, **kw)
+    finally:
+        # measured exactly as before (a zip or enumerate would hold one more reference)
+        after = [sys.getrefcount(o) for o in objs]
+        for k in range(len(objs)):
+            for _ in range(after[k] - before[k]):
+                _Py_DecRef(objs[k])
 
 
 class BulletClient:

@@ -43,7 +43,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from crowrow_env.sim.bullet import BulletClient, p
+from crowrow_env.sim.bullet import BulletClient, create_mesh_visual_shape, p
 from crowrow_env.sim.field import Field, Plants
 from crowrow_env.sim.meshes import BUSHES, plant_mesh, soil_texture
 from crowrow_env.vision.camera import CameraModel
@@ -254,12 +254,12 @@ class Renderer(BulletClient):
 
     def _mesh_shape(self, verts: list, inds: list, normals: list,
                     uvs: list | None = None) -> int:
-        """A visual mesh shape. TinyRenderer takes the arrays; the EGL plugin only reads
-        mesh files (it crashes on array meshes), so for it the mesh is written as OBJ."""
-        if self.backend == "tiny":
-            kw = {"uvs": uvs} if uvs is not None else {}
-            return p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=inds,
-                                       normals=normals, physicsClientId=self._cid, **kw)
+        """A visual mesh shape. TinyRenderer takes the arrays (through
+        :func:`~crowrow_env.sim.bullet.create_mesh_visual_shape`, which gives back the
+        references PyBullet keeps to them); the EGL plugin only reads mesh files (it
+        crashes on array meshes), so for it the mesh is written as OBJ."""
+        if self.backend == "tiny":  # (PyBullet's reference leak on the lists worked around)
+            return create_mesh_visual_shape(self._cid, verts, inds, normals, uvs)
         self._n_meshes += 1
         path = Path(self._mesh_dir.name) / f"mesh{self._n_meshes}.obj"
         lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in verts]
