@@ -4,14 +4,16 @@
 
 Builds ``CropRowEnv("nominal", obs_type="rgb", image_size=(64, 48))``, makes 10 warm-up
 resets, then N more, and prints the RSS (``VmRSS`` of /proc/self/status, MB) before and
-after and the growth per reset (KB). ``--trim`` calls glibc's ``malloc_trim(0)`` after
-each reset (Linux).
+after, the growth per reset (KB), and the growth of the gc-tracked Python objects (lists,
+dicts, ...) per reset. ``--trim`` calls glibc's ``malloc_trim(0)`` after each reset
+(Linux).
 """
 
 from __future__ import annotations
 
 import argparse
 import ctypes
+import gc
 import time
 
 from crowrow_env.env import CropRowEnv
@@ -35,15 +37,18 @@ def main() -> None:
     env = CropRowEnv("nominal", obs_type="rgb", image_size=(64, 48), dynamics=args.dynamics)
     for i in range(10):
         env.reset(seed=i)
-    r0, t0 = rss_mb(), time.perf_counter()
+    gc.collect()
+    n0, r0, t0 = len(gc.get_objects()), rss_mb(), time.perf_counter()
     for i in range(args.n):
         env.reset(seed=i)
         if trim is not None:
             trim(0)
-    r1 = rss_mb()
+    r1, dt = rss_mb(), time.perf_counter() - t0
+    gc.collect()
+    n1 = len(gc.get_objects())
     print(f"{args.dynamics}: after warm-up {r0:.1f} MB, after {args.n} more resets "
           f"{r1:.1f} MB: {(r1 - r0) * 1024 / args.n:.1f} KB/reset, "
-          f"{time.perf_counter() - t0:.1f} s")
+          f"{(n1 - n0) / args.n:.0f} gc-tracked objects/reset, {dt:.1f} s")
     env.close()
 
 

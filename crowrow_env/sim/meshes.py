@@ -13,15 +13,22 @@ from crowrow_env.sim.field import Plants
 
 
 def soil_texture(app: Any, size: int = 512) -> NDArray[np.uint8]:
-    """A seamlessly tiling (size x size x 3) RGB soil texture."""
+    """A seamlessly tiling (size x size x 3) RGB soil texture: three octaves of white
+    noise, Gaussian-blurred (sigma 1, 4 and 16 texels, weights 0.5, 0.8, 1) on a wrapped
+    canvas, summed, normalised and mapped around ``app.soil_rgb`` with relative amplitude
+    ``app.soil_contrast``.
+
+    The canvas is the tile padded by the kernel's radius on each side (``np.pad`` with
+    ``wrap``; OpenCV's float kernel has 2 * round(4 sigma) + 1 taps), which gives the same
+    values as blurring a 3 x 3 tiling at ~1/5 of the pixels."""
     rng = np.random.default_rng(app.texture_seed)
     tex = np.zeros((size, size), np.float32)
     for sigma, w in ((1.0, 0.5), (4.0, 0.8), (16.0, 1.0)):
         n = rng.standard_normal((size, size)).astype(np.float32)
         # blur on a wrapped canvas so the tile stays seamless
-        big = np.tile(n, (3, 3))
-        big = cv2.GaussianBlur(big, (0, 0), sigma)
-        n = big[size:2 * size, size:2 * size]
+        r = (int(round(sigma * 8 + 1)) | 1) // 2
+        big = cv2.GaussianBlur(np.pad(n, r, mode="wrap"), (0, 0), sigma)
+        n = big[r:r + size, r:r + size]
         tex += w * n / max(float(n.std()), 1e-6)
     tex /= float(tex.std()) + 1e-6
     base = np.asarray(app.soil_rgb, np.float32)
