@@ -47,8 +47,9 @@ def client():  # noqa: ANN201
 def test_create_mesh_visual_shape_keeps_no_references(client: int) -> None:
     verts, inds, normals, uvs = _mesh()
     objs = [verts, inds, normals, uvs, *verts, normals[0], *uvs]
+    kws = [{}, {"normals": normals}, {"normals": normals, "uvs": uvs}]  # (before counting)
     before = _refcounts(objs)
-    for kw in ({}, {"normals": normals}, {"normals": normals, "uvs": uvs}):
+    for kw in kws:
         shape = create_mesh_visual_shape(client, verts, inds, **kw)
         assert shape >= 0
     assert _refcounts(objs) == before
