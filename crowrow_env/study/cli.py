@@ -24,11 +24,12 @@ returning an object with SB3's ``predict``. Every spec is checked before any epi
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -106,14 +107,50 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                    default=[640, 480], metavar=("W", "H"),
                    help=f"camera image size in pixels (perception input), each side in "
                         f"[8, {MAX_IMAGE_SIDE}]")
-    p.add_argument("--workers", type=_at_least(1), default=2,
-                   help="parallel worker processes (1: run in this process)")
     p.add_argument("--miscalibrate", choices=["belief", "camera"], default="belief",
                    help="belief: the controllers believe a miscalibrated camera (the "
                         "paper's Table I); camera: the true camera is miscalibrated and "
                         "the controllers believe the nominal one")
+    _run_options(p, out)
+
+
+def _run_options(p: argparse.ArgumentParser, out: str) -> None:
+    """Where the episodes run and where the outputs go: --workers, --backend, --address,
+    --out and --no-progress (reproduce, evaluate, sweep and leaderboard)."""
+    p.add_argument("--workers", type=_at_least(1), default=2,
+                   help="parallel worker processes (1: run in this process); with "
+                        "--backend ray and no --address, the local Ray's CPUs")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local: processes on this machine; ray: one Ray task per episode "
+                        "(needs pip install \"crowrow-env[ray]\")")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="with --backend ray: join this Ray cluster (default: start a "
+                        "local Ray of --workers CPUs)")
     p.add_argument("--out", type=Path, default=Path(out), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+@contextlib.contextmanager
+def _backend(args: argparse.Namespace) -> Iterator[Any]:
+    """The episodes' backend of ``--backend``/``--address``/``--workers``; a Ray started
+    here is shut down on leaving. Bad options or a missing Ray: StudySetupError (exit 2,
+    before any episode runs)."""
+    from crowrow_env.study.reproduce import StudySetupError
+    from crowrow_env.study.runner import LocalBackend
+
+    if args.backend == "local":
+        if args.address is not None:
+            raise StudySetupError("--address needs --backend ray")
+        yield LocalBackend(args.workers)
+        return
+    from crowrow_env.study.ray_backend import RayBackend
+
+    backend = RayBackend(address=args.address,
+                         num_cpus=args.workers if args.address is None else None)
+    try:
+        yield backend
+    finally:
+        backend.close()
 
 
 def _specs(args: argparse.Namespace) -> tuple[str, ...]:
@@ -128,7 +165,7 @@ def _study_kwargs(args: argparse.Namespace) -> dict[str, object]:
                 duration=args.duration, feature_source=args.feature_source,
                 dynamics=args.dynamics, image_size=tuple(args.image_size),
                 workers=args.workers, progress=not args.no_progress,
-                miscalibrate=args.miscalibrate)
+                miscalibrate=args.miscalibrate)  # the caller adds backend=_backend(args)
 
 
 def _wrote(files: list[Path]) -> str:
@@ -150,7 +187,9 @@ def _run_study(args: argparse.Namespace) -> int:
 
     written: list[Path] = []
     notes: list[str] = []
-    table = run_study(out=args.out, written=written, notes=notes, **_study_kwargs(args))
+    with _backend(args) as backend:
+        table = run_study(out=args.out, written=written, notes=notes, backend=backend,
+                          **_study_kwargs(args))
     print(table_markdown(table))
     print(_wrote(written))
     for line in notes:
@@ -172,20 +211,23 @@ def _sweep_parser(p: argparse.ArgumentParser) -> None:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from crowrow_env.study.figures import speed_sweep
-    from crowrow_env.study.outputs import (
-        OutputDirError,
-        OutputSet,
-        atomic_write_text,
-        check_out_dir,
-    )
-    from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError, run_study
+    from crowrow_env.study.outputs import OutputDirError, check_out_dir
+    from crowrow_env.study.reproduce import StudySetupError
 
-    try:
-        check_out_dir(args.out)
-    except OutputDirError as exc:
-        raise StudySetupError(str(exc)) from exc
-    kw = _study_kwargs(args)
+    with _backend(args) as backend:
+        try:
+            check_out_dir(args.out)
+        except OutputDirError as exc:
+            raise StudySetupError(str(exc)) from exc
+        return _sweep(args, backend)
+
+
+def _sweep(args: argparse.Namespace, backend: Any) -> int:
+    from crowrow_env.study.figures import speed_sweep
+    from crowrow_env.study.outputs import OutputSet, atomic_write_text
+    from crowrow_env.study.reproduce import StudyInterrupted, run_study
+
+    kw = dict(_study_kwargs(args), backend=backend)
     rows: dict[str, tuple[list[float], list[float]]] = {}
     success: dict[str, list[float]] = {}
     summary = []
@@ -246,11 +288,7 @@ def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
-    p.add_argument("--workers", type=_at_least(1), default=2,
-                   help="parallel worker processes (1: run in this process)")
-    p.add_argument("--out", type=Path, default=Path("results/leaderboard"),
-                   help="output folder")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _run_options(p, "results/leaderboard")
 
 
 def _run_leaderboard(args: argparse.Namespace) -> int:
@@ -258,10 +296,11 @@ def _run_leaderboard(args: argparse.Namespace) -> int:
 
     written: list[Path] = []
     notes: list[str] = []
-    table = run_leaderboard(args.config, quick=args.quick, n_seeds=args.seeds,
-                            miscalibrate=args.miscalibrate, workers=args.workers,
-                            out=args.out, progress=not args.no_progress, written=written,
-                            notes=notes)
+    with _backend(args) as backend:
+        table = run_leaderboard(args.config, quick=args.quick, n_seeds=args.seeds,
+                                miscalibrate=args.miscalibrate, workers=args.workers,
+                                out=args.out, progress=not args.no_progress,
+                                backend=backend, written=written, notes=notes)
     print(leaderboard_markdown(table))
     print(_wrote(written))
     for line in notes:

@@ -407,7 +407,9 @@ def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick:
     elapsed = time.perf_counter() - t0
     table = {"schema": "crowrow.leaderboard/1", "quick": bool(quick),
              "miscalibrate": mis, "n_seeds": len(next(iter(cells.values()))["seeds"]),
-             "workers": int(workers), "episodes": len(jobs), "elapsed_s": elapsed,
+             "backend": getattr(backend, "name", "local"),
+             "workers": int(getattr(backend, "workers", workers)), "episodes": len(jobs),
+             "elapsed_s": elapsed,
              "episode_cpu_s": sum(o.cpu_s for o in outcomes),
              "ranking_rule": RANKING_RULE,
              "metrics": [{"key": k, "label": lab, "unit": u, "better": b}
@@ -454,7 +456,8 @@ def leaderboard_markdown(table: Mapping[str, Any]) -> str:
              "and scenario"
              f"{' (--quick: short episodes)' if table['quick'] else ''}; "
              f"`miscalibrate: {table['miscalibrate']}`; {table['episodes']} episodes in "
-             f"{table['elapsed_s']:.0f} s on {table['workers']} worker process(es) "
+             f"{table['elapsed_s']:.0f} s on {table['workers']} "
+             f"{'Ray CPU(s)' if table.get('backend') == 'ray' else 'worker process(es)'} "
              f"({table['episode_cpu_s']:.0f} CPU-seconds of episodes).", "",
              "Mean [95% bootstrap CI] over the seeds. Ranking: " + table["ranking_rule"] + ".",
              ""]
@@ -612,6 +615,7 @@ LEADERBOARD_SCHEMA: dict[str, Any] = {
         "quick": {"type": "boolean"},
         "miscalibrate": {"enum": list(MISCALIBRATE_MODES)},
         "n_seeds": {"type": "integer", "minimum": 1},
+        "backend": {"enum": ["local", "ray"]},
         "workers": {"type": "integer", "minimum": 1},
         "episodes": {"type": "integer", "minimum": 0},
         "elapsed_s": {"type": "number", "minimum": 0},

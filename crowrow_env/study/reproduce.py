@@ -30,6 +30,7 @@ from crowrow_env.study.outputs import (
     check_out_dir,
 )
 from crowrow_env.study.runner import (
+    Backend,
     EpisodeJob,
     EpisodeOutcome,
     RunInterrupted,
@@ -143,7 +144,8 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
               workers: int = 2, out: Path | None = Path("results/paper"),
               progress: bool = True, written: list[Path] | None = None,
               miscalibrate: str | None = "belief",
-              notes: list[str] | None = None) -> dict[str, Any]:
+              notes: list[str] | None = None,
+              backend: Backend | None = None) -> dict[str, Any]:
     """Run the study; write the table and figures under ``out`` (if not None).
 
     Every policy spec, the scenario, the number of seeds and ``out`` are checked before
@@ -155,6 +157,9 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     :class:`StudyInterrupted`.
     ``miscalibrate``: ``"belief"`` (default, the paper's Table I), ``"camera"`` or None
     (the scenario's own), see :data:`~crowrow_env.study.runner.MISCALIBRATE_MODES`.
+    ``backend``: where the episodes run (default a
+    :class:`~crowrow_env.study.runner.LocalBackend` of ``workers`` processes; e.g. a
+    :class:`~crowrow_env.study.ray_backend.RayBackend`); the table does not depend on it.
     """
     try:
         overrides: dict[str, Any] = miscalibrate_override(miscalibrate)
@@ -190,7 +195,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     missing: list[dict[str, Any]] = []
     try:
         outcomes = run_jobs(jobs, workers=workers, progress=progress,
-                            desc=f"{scenario} study", on_error=report)
+                            desc=f"{scenario} study", on_error=report, backend=backend)
     except RunInterrupted as stop:
         outcomes = stop.outcomes
         missing = [{"spec": j.spec, "seed": j.seed} for j in stop.missing]

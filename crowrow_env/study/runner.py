@@ -153,6 +153,8 @@ class LocalBackend:
     """This machine: in this process (``workers=1``) or over ``workers`` spawned processes
     (spawn, not fork: PyBullet and threaded BLAS do not survive a fork)."""
 
+    name = "local"
+
     def __init__(self, workers: int = 2) -> None:
         if int(workers) < 1:
             raise ValueError(f"workers must be >= 1, got {workers!r}")
