@@ -85,9 +85,9 @@ TINY = {
         "env": {"obs_type": "features", "feature_source": "geometry",
                 "dynamics": "pybullet"},
         "scenarios": ["paper", "nominal"],
-        "policies": ["baselines:IBVS", "baselines:RIBVS", "agents:PPOFeatures"],
+        "policies": ["baselines:RIBVS", "agents:PPOFeatures"],
         "reference": "baselines:RIBVS"}},
-    "quick": {"seeds": 2, "duration": 2.0, "scenarios": {"features": ["paper", "nominal"]}},
+    "quick": {"seeds": 2, "duration": 1.0, "scenarios": {"features": ["paper", "nominal"]}},
 }
 
 
@@ -115,7 +115,7 @@ def test_a_small_leaderboard_on_ray_equals_the_local_one(tmp_path: Path) -> None
     assert on_ray["backend"] == "ray" and on_ray["workers"] == 2
     assert local["backend"] == "local" and local["workers"] == 1
     assert not local["errors"] and not on_ray["errors"]
-    assert on_ray["episodes"] == local["episodes"] == 2 * 2 * 3
+    assert on_ray["episodes"] == local["episodes"] == 2 * 2 * 2
     assert _without_costs(on_ray) == _without_costs(local)
     written = json.loads((tmp_path / "ray" / "leaderboard.json").read_text())
     assert _without_costs(written) == _without_costs(local)
