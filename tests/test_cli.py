@@ -1,5 +1,6 @@
 """The ``crowrow`` command line: positional specs, the up-front policy check, what it says
-it wrote, the help texts, and a terminal free of PyBullet's build banner."""
+it wrote, the help texts, a terminal free of PyBullet's build banner, and ``--backend
+ray`` without Ray."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from crowrow_env.study.cli import SUBCOMMANDS, build_parser, main
+from crowrow_env.study.ray_backend import INSTALL_HINT, RayBackend, RayNotInstalledError
 
 REPO = Path(__file__).resolve().parents[1]
 FAST = ["--seeds", "1", "--duration", "1", "--dynamics", "kinematic",
@@ -133,3 +135,28 @@ def test_the_terminal_shows_no_pybullet_banner_from_the_workers(tmp_path: Path) 
     text = b"".join(chunks).decode(errors="replace")
     assert "wrote" in text, text
     assert "pybullet build time" not in text, text
+
+
+# ----------------------------------------------------------------- --backend ray
+def test_backend_ray_without_ray_says_how_to_install_it(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    with pytest.raises(RayNotInstalledError):
+        RayBackend()
+    for cmd in ("leaderboard", "reproduce", "evaluate", "sweep"):
+        with pytest.raises(SystemExit) as exc:
+            main([cmd, "--backend", "ray", "--out", str(tmp_path / cmd)])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.endswith(INSTALL_HINT), err
+        assert not (tmp_path / cmd).exists()
+
+
+def test_address_needs_the_ray_backend(tmp_path: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["leaderboard", "--quick", "--address", "127.0.0.1:6379",
+              "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "--address needs --backend ray" in capsys.readouterr().err

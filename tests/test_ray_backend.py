@@ -1,5 +1,6 @@
 """The Ray backend: one Ray task per episode, the same results as the local backend,
-retries of a failed or lost worker's episode, Ctrl-C, and ``--backend ray`` without Ray.
+retries of a failed or lost worker's episode, and Ctrl-C (``--backend ray`` without Ray:
+tests/test_cli.py).
 
 One local Ray (``num_cpus=2``) serves the whole module. Its workers find this module
 (the test policies below) on the driver's working directory, which Ray puts on their
@@ -9,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,13 +19,8 @@ import yaml
 
 ray = pytest.importorskip("ray")
 
-from crowrow_env.study.cli import main  # noqa: E402
 from crowrow_env.study.leaderboard import run_leaderboard  # noqa: E402
-from crowrow_env.study.ray_backend import (  # noqa: E402
-    INSTALL_HINT,
-    RayBackend,
-    RayNotInstalledError,
-)
+from crowrow_env.study.ray_backend import RayBackend  # noqa: E402
 from crowrow_env.study.reproduce import run_study  # noqa: E402
 from crowrow_env.study.runner import EpisodeJob, RunInterrupted, run_jobs  # noqa: E402
 
@@ -177,31 +172,7 @@ def test_ctrl_c_cancels_the_outstanding_tasks_and_keeps_the_finished(
     assert time.perf_counter() - t0 < 60.0
 
 
-# --------------------------------------------------------------------- the CLI
-def test_backend_ray_without_ray_says_how_to_install_it(
-        monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
-        capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
-    with pytest.raises(RayNotInstalledError):
-        RayBackend()
-    for cmd in ("leaderboard", "reproduce", "evaluate", "sweep"):
-        with pytest.raises(SystemExit) as exc:
-            main([cmd, "--backend", "ray", "--out", str(tmp_path / cmd)])
-        assert exc.value.code == 2
-        err = capsys.readouterr().err.strip()
-        assert len(err.splitlines()) == 1 and err.endswith(INSTALL_HINT), err
-        assert not (tmp_path / cmd).exists()
-
-
-def test_address_needs_the_ray_backend(tmp_path: Path,
-                                       capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["leaderboard", "--quick", "--address", "127.0.0.1:6379",
-              "--out", str(tmp_path)])
-    assert exc.value.code == 2
-    assert "--address needs --backend ray" in capsys.readouterr().err
-
-
+# ------------------------------------------------------------------ arguments
 def test_the_backend_checks_its_arguments() -> None:
     with pytest.raises(ValueError, match="num_cpus"):
         RayBackend(num_cpus=0)
