@@ -32,13 +32,16 @@ attempt's error text, or the lost worker's ``WorkerCrashedError``, plus the numb
 attempts), and the study records it in ``errors`` as any failed episode. The others go
 on.
 
-**Ctrl-C** cancels the outstanding tasks (``ray.cancel(force=True)``: running ones are
-killed, queued ones dropped) and ``run_jobs`` raises
-:class:`~crowrow_env.study.runner.RunInterrupted` with the finished episodes.
+**Ctrl-C** stops the outstanding tasks (running ones killed, queued ones dropped; see
+:meth:`RayBackend._stop`) and ``run_jobs`` raises
+:class:`~crowrow_env.study.runner.RunInterrupted` with the finished episodes. The
+episodes themselves ignore SIGINT (a local Ray's workers share the terminal's process
+group): the driver alone stops them.
 """
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -82,8 +85,20 @@ def import_ray() -> Any:
 
 def _attempt(fn: Callable[[EpisodeJob], EpisodeOutcome], job: EpisodeJob) -> EpisodeOutcome:
     """The body of one Ray task: ``fn(job)``, an error outcome raised as
-    :class:`EpisodeFailedError` (for Ray to retry)."""
-    outcome = fn(job)
+    :class:`EpisodeFailedError` (for Ray to retry).
+
+    The episode ignores SIGINT: a terminal's Ctrl-C reaches the workers of a local Ray
+    too (they share the driver's process group), and the driver alone decides, by
+    cancelling the tasks (``force=True``, which does not use SIGINT)."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread of the worker: leave the handler alone
+        previous = None
+    try:
+        outcome = fn(job)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     if not outcome.ok:
         raise EpisodeFailedError(outcome)
     return outcome
@@ -196,9 +211,25 @@ class RayBackend:
                         outcome = self._failed(items[i], exc)
                     yield i, outcome
         except BaseException:  # Ctrl-C, or a consumer that stops early (GeneratorExit)
-            for ref in pending:
-                try:
-                    ray.cancel(ref, force=True)
-                except Exception:  # noqa: BLE001 - a task that ended meanwhile
-                    pass
+            self._stop(list(pending))
             raise
+
+    def _stop(self, refs: list[Any]) -> None:
+        """Stop the outstanding tasks ``refs`` now.
+
+        A Ray this backend started or joined is shut down: a local Ray's processes end,
+        and a cluster, seeing this driver leave, kills the workers of its job and drops
+        its queued tasks. A Ray the caller started stays up, and each task is cancelled
+        (``ray.cancel(force=True)``). Ray 2.x can abort the driver when a cancellation
+        meets the reply of a task that is finishing at that moment (a race in its task
+        manager, "Tried to complete task that was not pending"); the shutdown path
+        cannot meet it."""
+        ray = self._ray
+        if self._started:
+            self.close()
+            return
+        for ref in refs:
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001 - a task that ended meanwhile
+                pass
