@@ -59,10 +59,18 @@ def attempts_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module", autouse=True)
 def local_ray(attempts_dir: Path) -> Iterator[None]:
-    """One local Ray of 2 CPUs for the module, shut down at its end."""
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             logging_level="warning",
-             runtime_env={"env_vars": {ATTEMPTS_ENV: str(attempts_dir)}})
+    """One local Ray of 2 CPUs for the module, shut down at its end. Ray gives its
+    raylet 30 s to register: on a loaded machine the start is tried up to 3 times."""
+    for attempt in range(3):
+        try:
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                     logging_level="warning",
+                     runtime_env={"env_vars": {ATTEMPTS_ENV: str(attempts_dir)}})
+            break
+        except Exception:  # "The current node timed out during startup"
+            ray.shutdown()
+            if attempt == 2:
+                raise
     yield
     ray.shutdown()
 

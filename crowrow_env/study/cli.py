@@ -13,6 +13,10 @@
   TensorBoard logs, checkpoints and their metadata under ``results/agents/<name>/seed<S>/``
   (``agents.training``, imported at run time: the env package never imports agents).
 
+``reproduce``, ``evaluate``, ``sweep`` and ``leaderboard`` run their episodes on
+``--backend local`` (``--workers`` processes, the default) or ``--backend ray`` (one Ray
+task per episode, on a local Ray or on the cluster at ``--address``; the same results).
+
 A policy SPEC is ``package.module:Name``: a class with ``from_env(env)`` (the baselines
 ``baselines:IBVS``, ``baselines:RIBVS``, ``baselines:UVC``) or a factory ``f(env)``
 returning an object with SB3's ``predict``. Every spec is checked before any episode runs.
@@ -165,7 +169,7 @@ def _study_kwargs(args: argparse.Namespace) -> dict[str, object]:
                 duration=args.duration, feature_source=args.feature_source,
                 dynamics=args.dynamics, image_size=tuple(args.image_size),
                 workers=args.workers, progress=not args.no_progress,
-                miscalibrate=args.miscalibrate)  # the caller adds backend=_backend(args)
+                miscalibrate=args.miscalibrate)  # the caller adds backend= (see _backend)
 
 
 def _wrote(files: list[Path]) -> str:
