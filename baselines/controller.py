@@ -39,6 +39,13 @@ class Memory:
     searched: float = 0.0
     #: how long (s) the row has been out of view
     lost_for: float = 0.0
+    #: the row primitive's output scale g of the gain supervisor (1: the law's own gain)
+    gain: float = 1.0
+    #: the supervisor's running mean of omega and of |omega - mean| (rad/s)
+    omega_mean: float = 0.0
+    omega_dev: float = 0.0
+    #: how long (s) the row primitive has been active without a break
+    row_time: float = 0.0
 
     def reset_integrators(self) -> None:
         self.int_e[:] = 0.0
@@ -80,6 +87,26 @@ class FeatureController:
         search_rate: |omega| of the search (rad/s, at most ``omega_max``).
         search_angle: the most the search turns (rad).
         search_delay: how long (s) the row must be out of view before the search.
+        gain_adapt: the row-gain supervisor (off in the paper's laws). A camera the
+            controller believes wrongly can multiply the row loop's gain (one 20% draw
+            triples it), and a long actuator lag shrinks the loop's margin; on the
+            PyBullet robot either can hold the row loop in a limit cycle, omega swinging
+            +-0.9 rad/s while P stays near the centre. The supervisor watches the applied
+            omega: m' = (omega - m) / adapt_tau, d' = (|omega - m| - d) / adapt_tau, a
+            running mean m and mean absolute deviation d (rad/s). Once the row
+            primitive has been active for ``adapt_delay`` s without a break (so the
+            turn onto the row is not taken for an oscillation), it scales the row
+            primitive's omega by g: g shrinks as g' = -adapt_rate g while
+            d > ``adapt_threshold`` (down to ``adapt_min``), and grows back as
+            g' = adapt_recover g while d < adapt_threshold / 2 (up to 1). At the row
+            equilibrium omega = 0 whatever g, so the equilibrium is unchanged; g
+            lowers the loop gain, and with it the crossover frequency, until the loop
+            is stable through the lag.
+        adapt_threshold: d (rad/s) above which g shrinks (the env's success rule bounds
+            the MAD of omega at 0.2 rad/s; steady following measures 0.01-0.03).
+        adapt_rate, adapt_recover: the shrink and recovery rates of g (1/s).
+        adapt_min: the least g. adapt_tau: the averaging time constant (s).
+        adapt_delay: the row primitive's time (s) before the supervisor acts.
 
     ``predict`` follows SB3's ``PolicyPredictor``: it accepts one observation of shape
     (4,) or a batch (n, 4), keeps one :class:`Memory` per batch index, resets it where
@@ -108,6 +135,13 @@ class FeatureController:
         search_rate: float = 0.5,
         search_angle: float = 1.2,
         search_delay: float = 0.2,
+        gain_adapt: bool = False,
+        adapt_threshold: float = 0.1,
+        adapt_rate: float = 0.5,
+        adapt_recover: float = 0.02,
+        adapt_min: float = 0.25,
+        adapt_tau: float = 1.0,
+        adapt_delay: float = 2.0,
     ) -> None:
         if rows not in ("exact", "classic"):
             raise ValueError(f"rows must be 'exact' or 'classic', got {rows!r}")
@@ -142,6 +176,19 @@ class FeatureController:
         if not (search_delay >= 0 and math.isfinite(search_delay)):
             raise ValueError(f"search_delay must be finite and >= 0, got {search_delay!r}")
         self.search_delay = float(search_delay)
+        self.gain_adapt = bool(gain_adapt)
+        for name, value in (("adapt_threshold", adapt_threshold), ("adapt_rate", adapt_rate),
+                            ("adapt_tau", adapt_tau)):
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        for name, value in (("adapt_recover", adapt_recover), ("adapt_delay", adapt_delay)):
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if not (0.0 < adapt_min <= 1.0):
+            raise ValueError(f"adapt_min must lie in (0, 1], got {adapt_min!r}")
+        self.adapt_threshold, self.adapt_rate = float(adapt_threshold), float(adapt_rate)
+        self.adapt_recover, self.adapt_min = float(adapt_recover), float(adapt_min)
+        self.adapt_tau, self.adapt_delay = float(adapt_tau), float(adapt_delay)
         self._memories: list[Memory] = []
         self.last_mode: Mode | None = None
         self._env: object | None = None  # set by from_env: re-read on each episode start
@@ -284,12 +331,33 @@ class FeatureController:
             mem.reset_integrators()   # treated as no measurement, never stored
             mem.omega *= self.hold_decay
             return mem.omega
+        if self.gain_adapt and mode == "row":
+            omega *= mem.gain
         saturated = bounded or abs(omega) > self.omega_max
         omega = min(max(omega, -self.omega_max), self.omega_max)
         if not saturated:  # conditional integration: no wind-up while saturated
             self.integrate(e, mode, mem)
+        if self.gain_adapt:
+            self.supervise(mode, omega, mem)
         mem.omega = omega
         return omega
+
+    def supervise(self, mode: Mode, omega: float, mem: Memory) -> None:
+        """Advance the row-gain supervisor by one period with the applied ``omega``
+        (rad/s); see ``gain_adapt`` in the class doc."""
+        if mode != "row":
+            mem.row_time = 0.0
+            return
+        mem.row_time += self.dt
+        a = min(1.0, self.dt / self.adapt_tau)
+        mem.omega_mean += a * (omega - mem.omega_mean)
+        mem.omega_dev += a * (abs(omega - mem.omega_mean) - mem.omega_dev)
+        if mem.row_time < self.adapt_delay - 1e-9:
+            return
+        if mem.omega_dev > self.adapt_threshold:
+            mem.gain = max(self.adapt_min, mem.gain * math.exp(-self.adapt_rate * self.dt))
+        elif mem.omega_dev < 0.5 * self.adapt_threshold:
+            mem.gain = min(1.0, mem.gain * math.exp(self.adapt_recover * self.dt))
 
     def row_point(self, x_v: float, y_v: float, theta_v: float) -> tuple[float, float]:
         """The point of the measured line that the row primitive regulates (px): P on

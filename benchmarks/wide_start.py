@@ -9,8 +9,11 @@ heading within 0.3 rad of it, with its own 20% miscalibrated camera, lag and noi
 Geometry features by default, so only the control loop is tested. Prints, per policy,
 the successes (``info["is_success"]``: not terminated, row reached, RMS cross-track
 error under 0.1 m over the last 10 s) and one line per failed draw with its start
-pose (cross-track offset, heading relative to the row), lag and end state.
-``--kwargs`` passes JSON keyword arguments to every policy's ``from_env``.
+pose (cross-track offset, heading relative to the row), lag, end state and the three
+measured values of the success rule over the last 10 s (RMS cross-track error, MAD of
+omega, plants damaged per 100 m; ``info["success_metrics"]``).
+``--kwargs`` passes JSON keyword arguments to every policy's ``from_env``;
+``--only SEED ...`` runs only those seeds of the test range (to look at failures again).
 """
 
 from __future__ import annotations
@@ -41,10 +44,18 @@ def main() -> None:
     ap.add_argument("--feature-source", default="geometry", choices=["geometry", "perception"])
     ap.add_argument("--kwargs", default="{}", help="JSON kwargs for every policy's from_env")
     ap.add_argument("--overrides", default=None, help="JSON scenario overrides")
+    ap.add_argument("--only", type=int, nargs="+", default=None,
+                    help="run only these seeds (each must lie in the --seeds test range)")
     args = ap.parse_args()
     overrides = json.loads(args.overrides) if args.overrides else None
     sc = load_scenario(args.scenario, overrides)
     seeds = test_seeds(sc, args.seeds)
+    if args.only:
+        missing = sorted(set(args.only) - set(seeds))
+        if missing:
+            ap.error(f"--only seeds {missing} are not among the {args.seeds} test seeds "
+                     f"{seeds[0]}..{seeds[-1]}")
+        seeds = [s for s in seeds if s in set(args.only)]
     env = gym.make("crowrow_env:CropRow-v0", scenario=sc, dynamics=args.dynamics,
                    feature_source=args.feature_source)
     kwargs = json.loads(args.kwargs)
@@ -60,9 +71,13 @@ def main() -> None:
             ok += success
             if not success:
                 ct = np.asarray(res.trace["cross_track_error"])
+                sm = env.unwrapped.task.success_metrics()
                 lines.append(f"    seed {seed}: start ct {ct[0]:+.2f} m, heading {th:+.2f} rad,"
                              f" lag {env.unwrapped.lag:.2f} s, terminated {res.terminated}"
-                             f" at t = {res.metrics['duration']:.1f} s, final ct {ct[-1]:+.2f} m")
+                             f" at t = {res.metrics['duration']:.1f} s, final ct {ct[-1]:+.2f} m;"
+                             f" last 10 s: RMS ct {sm['rms_cross_track']:.3f} m, MAD omega"
+                             f" {sm['mad_omega']:.3f} rad/s, damage"
+                             f" {sm['damage_per_100m']:.0f} /100 m")
         dt = time.perf_counter() - t0
         print(f"{spec}: {ok}/{len(seeds)} successes ({dt:.0f} s)")
         for line in lines:
