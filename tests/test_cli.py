@@ -72,6 +72,36 @@ def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentP
     return dict(action.choices)
 
 
+@pytest.mark.parametrize("command", ["reproduce", "evaluate", "sweep"])
+def test_every_study_command_offers_the_tracked_feature_source(command: str) -> None:
+    args = build_parser().parse_args([command, "--feature-source", "tracked"])
+    assert args.feature_source == "tracked"
+
+
+def test_evaluate_runs_with_tracked_perception(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                               ) -> None:
+    from crowrow_env.vision.tracking import RowTracker
+
+    frames: list[bool] = []
+    track = RowTracker.track
+
+    def counted(self: RowTracker, rgb: object) -> object:
+        out = track(self, rgb)
+        frames.append(out.valid)
+        return out
+
+    monkeypatch.setattr(RowTracker, "track", counted)  # workers=1: runs in this process
+    out = tmp_path / "tracked"
+    rc = main(["evaluate", "baselines:RIBVS", "--seeds", "1", "--duration", "1",
+               "--dynamics", "kinematic", "--feature-source", "tracked",
+               "--image-size", "160", "120", "--workers", "1", "--no-progress",
+               "--out", str(out)])
+    assert rc == 0
+    table = json.loads((out / "table1.json").read_text())
+    assert table["feature_source"] == "tracked"
+    assert len(frames) >= 10 and all(frames)  # the tracker saw every frame, row in view
+
+
 def test_every_option_has_help_and_shows_its_default() -> None:
     subs = _subparsers(build_parser())
     assert set(subs) == {c.name for c in SUBCOMMANDS}

@@ -76,7 +76,7 @@ def _positive_float(text: str) -> float:
 
 def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     """The options of every study subcommand (policies, scenario, seeds, ..., --out)."""
-    from crowrow_env.env import MAX_IMAGE_SIDE
+    from crowrow_env.env import FEATURE_SOURCES, MAX_IMAGE_SIDE
     from crowrow_env.scenario import available_scenarios
     from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
@@ -96,9 +96,12 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                    help="simulated seconds per episode (default: the scenario's, "
                         "60 s for paper)")
     p.add_argument("--feature-source", default="perception",
-                   choices=["geometry", "perception"],
-                   help="line features from the rendered image (perception) or from the "
-                        "exact geometry of the followed row")
+                   choices=list(FEATURE_SOURCES),
+                   help="line features from the rendered image, frame by frame "
+                        "(perception), from that detector inside a Kalman filter on the "
+                        "row's ground line predicted by wheel odometry (tracked), or from "
+                        "the exact geometry of the followed row plus the scenario's noise "
+                        "(geometry)")
     p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"],
                    help="the robot's simulation: PyBullet rigid bodies on the terrain, or "
                         "the lagged unicycle")

@@ -21,6 +21,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from crowrow_env.env import FEATURE_SOURCES
 from crowrow_env.scenario import load_scenario
 from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve_policy, test_seeds
 from crowrow_env.study.outputs import (
@@ -77,7 +78,7 @@ TABLE1_SCHEMA: dict[str, Any] = {
     "properties": {
         "schema": {"const": "crowrow.table1/1"},
         "scenario": {"type": "string"},
-        "feature_source": {"enum": ["geometry", "perception"]},
+        "feature_source": {"enum": list(FEATURE_SOURCES)},
         "dynamics": {"enum": ["pybullet", "kinematic"]},
         "v_d": {"type": "number"}, "duration": {"type": "number"},
         "miscalibrate": {"enum": ["belief", "camera"]},
