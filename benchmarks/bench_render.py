@@ -8,9 +8,13 @@ A camera drives along the nominal scenario's test field at 1.5 m/s seen at 30 Hz
 size, each variant renders the same poses (``render``), detects on its own frames
 (``perception``) and does both (``render+perception``); old and new alternate over
 ``--repeats`` rounds and the median frames/s of the rounds is printed (wall clock,
-cv2.setNumThreads(1)). The stage table splits the working tree's render+perception time
-(thread CPU time) into chunk culling, TinyRenderer, ground composite, the rest of
-render, segmentation and the rest of the detector.
+cv2.setNumThreads(1)), then the same from thread CPU time (what one idle core would give
+on a machine shared with other work). ``render+tracked`` is render and
+:class:`~crowrow_env.vision.tracking.RowTracker` (odometry from the pose steps, Kalman
+filter, detection in the predicted RoI), working tree only. The stage table splits the
+working tree's render+perception time (thread CPU time) into chunk culling,
+TinyRenderer, ground composite, the rest of render, segmentation and the rest of the
+detector.
 """
 
 from __future__ import annotations
@@ -31,11 +35,12 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+import crowrow_env.vision.perception as new_perception  # noqa: E402
 import crowrow_env.vision.render as new_render  # noqa: E402
-from crowrow_env import perception as new_perception  # noqa: E402
 from crowrow_env.scenario import load_scenario  # noqa: E402
 from crowrow_env.sim.field import generate_field  # noqa: E402
 from crowrow_env.vision.camera import CameraModel  # noqa: E402
+from crowrow_env.vision.tracking import RowTracker  # noqa: E402
 
 MINE = ("render", "perception", "segmentation")
 
@@ -48,8 +53,7 @@ def load_revision(rev: str) -> dict[str, ModuleType]:
     (tmp / "__init__.py").write_text("")
     mods = {}
     for name in ("segmentation", "render", "perception"):  # dependency order
-        src = subprocess.run(["git", "show", f"{rev}:crowrow_env/{name}.py"], cwd=ROOT,
-                             check=True, capture_output=True, text=True).stdout
+        src = _show(rev, name)
         for m in MINE:
             src = src.replace(f"crowrow_env.{m} ", f"{pkg}.{m} ").replace(
                 f"crowrow_env.{m}\n", f"{pkg}.{m}\n")
@@ -64,15 +68,27 @@ def load_revision(rev: str) -> dict[str, ModuleType]:
     return mods
 
 
+def _show(rev: str, name: str) -> str:
+    """The source of module ``name`` at ``rev`` (``crowrow_env/vision/`` or, before the
+    package's layers, ``crowrow_env/``)."""
+    for path in (f"crowrow_env/vision/{name}.py", f"crowrow_env/{name}.py"):
+        proc = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=ROOT,
+                              capture_output=True, text=True)
+        if proc.returncode == 0:
+            return proc.stdout.replace(f"crowrow_env.vision.{name}", f"crowrow_env.{name}")
+    raise SystemExit(f"{rev} has no {name}.py")
+
+
 def poses(field: Any, n: int) -> list[tuple[float, float, float]]:
     y0 = float(field.row_line((0.0, 0.0, 0.0))[0][1])
     return [(2.0 + 0.05 * i, y0 + 0.1 * np.sin(i / 20), 0.1 * np.cos(i / 15)) for i in range(n)]
 
 
-def _fps(fn: Any, n: int) -> float:
-    t0 = time.perf_counter()
+def _fps(fn: Any, n: int) -> tuple[float, float]:
+    """(wall-clock, thread-CPU) frames/s of ``fn`` over ``n`` frames."""
+    t0, c0 = time.perf_counter(), time.thread_time()
     fn()
-    return n / (time.perf_counter() - t0)
+    return n / (time.perf_counter() - t0), n / (time.thread_time() - c0)
 
 
 def measure(render_mod: ModuleType, perc_mod: ModuleType, field: Any, cam: CameraModel,
@@ -99,8 +115,35 @@ def measure(render_mod: ModuleType, perc_mod: ModuleType, field: Any, cam: Camer
         for q in qs:
             det.detect(r.render_pose(q))
 
-    return {"render": render, "perception": perceive, "render+perception": both,
-            "renderer": r, "detector": det}
+    out = {"render": render, "perception": perceive, "render+perception": both,
+           "renderer": r, "detector": det}
+    if perc_mod is new_perception:  # the tracker exists in the working tree only
+        tracker = RowTracker(detector=perc_mod.RowDetector(camera=cam,
+                                                           plant_height=plant_height))
+        moves = odometry(qs)
+
+        def tracked() -> None:
+            tracker.reset()
+            for q, (v, w) in zip(qs, moves):
+                tracker.odometry(v, w, FRAME_DT)
+                tracker.track(r.render_pose(q))
+
+        out["render+tracked"] = tracked
+    return out
+
+
+#: Camera frame period (s): 30 Hz.
+FRAME_DT = 1.0 / 30.0
+
+
+def odometry(qs: list[tuple[float, float, float]]) -> list[tuple[float, float]]:
+    """(v [m/s], omega [rad/s]) that move each pose of ``qs`` to the next in one frame
+    period (the first: no motion), for :meth:`RowTracker.odometry`."""
+    out = [(0.0, 0.0)]
+    for a, b in zip(qs, qs[1:]):
+        out.append((float(np.hypot(b[0] - a[0], b[1] - a[1])) / FRAME_DT,
+                    (b[2] - a[2]) / FRAME_DT))
+    return out
 
 
 def stages(v: dict[str, Any], qs: list) -> dict[str, float]:
@@ -171,9 +214,10 @@ def main() -> None:
     h = 0.5 * sc.field.plant_height
     print(f"one core, cv2 threads 1, {args.frames} frames x {args.repeats} rounds, median "
           "frames/s (wall)\n")
-    print("| size | variant | render | perception | render+perception |")
-    print("|---|---|---|---|---|")
-    stage_rows = []
+    head = ("| size | variant | render | perception | render+perception | render+tracked |\n"
+            "|---|---|---|---|---|---|")
+    print(head)
+    stage_rows, cpu_rows = [], []
     for size in args.sizes.split(","):
         W, H = (int(v) for v in size.split("x"))
         cam = CameraModel().with_resolution(W, H)
@@ -181,16 +225,24 @@ def main() -> None:
               for k, (rm, pm) in variants.items()}
         res: dict[str, dict[str, list[float]]] = {k: {} for k in vs}
         for _ in range(args.repeats):
-            for key in ("render", "perception", "render+perception"):
+            for key in ("render", "perception", "render+perception", "render+tracked"):
                 for k, v in vs.items():
-                    res[k].setdefault(key, []).append(_fps(v[key], len(qs)))
+                    if key in v:
+                        res[k].setdefault(key, []).append(_fps(v[key], len(qs)))
         for k in vs:
-            med = {key: statistics.median(x) for key, x in res[k].items()}
-            print(f"| {W}x{H} | {k} | {med['render']:.1f} | {med['perception']:.1f} "
-                  f"| {med['render+perception']:.1f} |")
+            for which, rows in ((0, None), (1, cpu_rows)):
+                med = {key: statistics.median(x[which] for x in xs)
+                       for key, xs in res[k].items()}
+                tracked = f"{med['render+tracked']:.1f}" if "render+tracked" in med else "-"
+                line = (f"| {W}x{H} | {k} | {med['render']:.1f} | {med['perception']:.1f} "
+                        f"| {med['render+perception']:.1f} | {tracked} |")
+                print(line) if rows is None else rows.append(line)
         stage_rows.append((size, stages(vs["new"], qs)))
         for v in vs.values():
             v["renderer"].close()
+    print("\nthe same, frames/s of thread CPU time:\n")
+    print(head)
+    print("\n".join(cpu_rows))
     print("\nworking tree, per-frame thread CPU ms by stage:\n")
     keys = list(stage_rows[0][1])
     print("| size | " + " | ".join(keys) + " |")

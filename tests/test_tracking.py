@@ -122,7 +122,36 @@ def test_outlier_is_gated() -> None:
     assert trk.accepted and abs(f.x_v - jt.x_v) < 5.0  # re-acquired after 3 rejections
 
 
+@pytest.mark.parametrize(("t_z", "psi"), [(1.2, 0.85), (0.8, 1.15)])
+def test_a_miscalibrated_camera_does_not_make_the_filter_lag(t_z: float, psi: float) -> None:
+    """The robot drives toward the row at 0.3 rad; the tracker believes a camera 20%
+    off in height and 15% off in tilt, so the odometry predicts the wrong motion of the
+    line in its ground frame. The filter must follow the measurements there (the
+    predicted motion's own noise, q_motion and q_turn), not lag behind them: with the
+    odometry trusted as exact its x_v error reached 3.6 and 6.2 px (per-frame detector:
+    2.1 and 0.9 px)."""
+    import dataclasses
+
+    rng = np.random.default_rng(3)
+    true = CameraModel().with_resolution(W, H)
+    believed = dataclasses.replace(true, t_z=true.t_z * t_z, psi=true.psi * psi)
+    trk = RowTracker(detector=RowDetector(camera=believed, plant_height=SYN_H))
+    spec = FieldSpec(weeds_per_m2=0.0, lateral_jitter=0.0, noise_sigma=2.0,
+                     neighbour_rows=())
+    pose = (0.0, 0.35, -0.3)
+    trk.seed_track(render_synthetic(true, pose, rng, spec)[1])
+    errors = []
+    for _ in range(25):  # 1.1 m, from 0.35 m beside the row to 0.02 m
+        img, truth = render_synthetic(true, pose, rng, spec)
+        f = trk.track(img)
+        assert f.valid and truth.valid and f.border == truth.border
+        errors.append(abs(f.x_v - truth.x_v))
+        pose = _drive(trk, pose, 1.5, 0.0)
+    assert max(errors) < 2.0, errors
+
+
 @pytest.mark.parametrize("bad", [{"sigma_offset": 0.0}, {"q_offset": -1.0},
+                                 {"q_motion": -0.5},
                                  {"gate_chi2": math.nan}, {"reacquire_after": 0}])
 def test_bad_parameters_raise(bad: dict) -> None:
     with pytest.raises(ValueError, match=next(iter(bad))):

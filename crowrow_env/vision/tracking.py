@@ -11,9 +11,17 @@ Prediction (odometry). Between two frames the robot moves by (t_x, t_y) and turn
 dtheta (in the frame of the previous pose), integrated from the applied forward speed v
 and yaw rate omega of Eq. (1), which a real robot knows from its wheel speeds
 (:meth:`RowTracker.odometry`, once per control step). A fixed line seen from the new pose
-is phi' = phi - dtheta, d' = d - n . t (exact for a straight row); the process noise
-grows with the distance travelled (``q_offset``, ``q_heading``: the row's own waviness
-and curvature, and wheel slip) and with the turn (``q_turn``).
+is phi' = phi - dtheta, d' = d - n . t (exact for a straight row and a true camera
+model); the process noise grows with the distance travelled (``q_offset``,
+``q_heading``: the row's own waviness and curvature) and with the predicted change of
+the line itself (``q_motion`` times the lateral shift n . t, ``q_turn`` times the turn
+dtheta). The second part is the model's own error: the ground frame is the one of the
+nominal camera, which may be miscalibrated (20% per parameter on ``paper``), so a
+rigid motion of the robot is not a rigid motion of the line in that frame, and a
+skid-steered robot's wheel odometry slips in turns. Both errors scale with the change
+predicted, so while the robot follows the row (the line barely moves) the filter
+smooths over many frames, and while it reaches the row or turns (the line moves fast)
+it follows the measurements.
 
 Measurement. The per-frame fit of :class:`~crowrow_env.vision.perception.RowDetector`,
 whose RoI is placed on the predicted line: its image line mapped to the ground through
@@ -64,8 +72,12 @@ class RowTracker:
         sigma_heading: floor of the heading noise (rad).
         min_extent_m: floor of the inliers' ground extent in the heading noise (m).
         q_offset, q_heading: process noise variance per metre travelled (m^2/m, rad^2/m).
-        q_turn: process noise of the heading, as a fraction of the turn (odometry yaw
-            error, e.g. wheel slip): variance (q_turn * dtheta)^2.
+        q_turn: process noise of the heading, as a fraction of the predicted turn
+            (odometry yaw error, wheel slip, a miscalibrated camera): variance
+            (q_turn * dtheta)^2 (rad^2).
+        q_motion: process noise of the offset, as a fraction of the predicted lateral
+            shift n . t of the line (a miscalibrated camera, wheel slip): variance
+            (q_motion * n . t)^2 (m^2).
         gate_chi2: squared Mahalanobis distance above which a measurement is an outlier
             (13.8: 99.9% of chi-square with 2 dof).
         reacquire_after: consecutive rejected measurements after which the filter
@@ -78,7 +90,8 @@ class RowTracker:
     sigma_heading: float = 0.002
     q_offset: float = 2.5e-5
     q_heading: float = 2.5e-5
-    q_turn: float = 0.1
+    q_turn: float = 1.0
+    q_motion: float = 1.0
     gate_chi2: float = 13.8
     reacquire_after: int = 5
     max_coast_m: float = 1.0
@@ -90,7 +103,7 @@ class RowTracker:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"RowTracker.{name} must be finite and > 0, got {v!r}")
-        for name in ("q_offset", "q_heading", "q_turn"):
+        for name in ("q_offset", "q_heading", "q_turn", "q_motion"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"RowTracker.{name} must be finite and >= 0, got {v!r}")
@@ -194,9 +207,10 @@ class RowTracker:
             return
         d, phi = self.x
         c, s = math.cos(phi), math.sin(phi)
-        self.x = np.array([d + s * tx - c * ty, _wrap_half(phi - dth)])
+        dd = s * tx - c * ty  # the line's predicted lateral motion
+        self.x = np.array([d + dd, _wrap_half(phi - dth)])
         F = np.array([[1.0, c * tx + s * ty], [0.0, 1.0]])
-        Q = np.diag([self.q_offset * dist,
+        Q = np.diag([self.q_offset * dist + (self.q_motion * dd) ** 2,
                      self.q_heading * dist + (self.q_turn * dth) ** 2])
         self.P = F @ self.P @ F.T + Q
 
