@@ -143,9 +143,12 @@ def test_ctrl_c_stops_the_workers_and_writes_an_incomplete_table(tmp_path: Path)
     at once, the finished episodes are written as a table marked incomplete that names
     the missing ones, and the command exits 130 with one line, no traceback."""
     n = 12
+    # 60 s PyBullet episodes on `nominal` (followed to the end, several CPU-seconds each):
+    # on idle cores the study must not finish before the signal arrives
     cmd = [sys.executable, "-m", "crowrow_env", "reproduce", "baselines:IBVS",
-           "--seeds", str(n), "--duration", "20", "--feature-source", "geometry",
-           "--dynamics", "kinematic", "--workers", "2", "--out", str(tmp_path)]
+           "--scenario", "nominal", "--seeds", str(n), "--duration", "60",
+           "--feature-source", "geometry", "--dynamics", "pybullet", "--workers", "2",
+           "--out", str(tmp_path)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             cwd=ROOT)
@@ -162,7 +165,7 @@ def test_ctrl_c_stops_the_workers_and_writes_an_incomplete_table(tmp_path: Path)
         t0 = time.monotonic()
         while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() - t0 < 30:
             time.sleep(0.1)
-        stop_s = time.monotonic() - t0  # the workers' episodes run 20 s each: not awaited
+        stop_s = time.monotonic() - t0  # the workers' episodes run on: not awaited
         out, rest = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
