@@ -244,3 +244,40 @@ def test_feature_glitches_corrupt_some_frames_reproducibly():
     assert all(np.array_equal(x[0], y[0]) for x, y in zip(a, b))  # same seed, same faults
     with pytest.raises(ValueError, match="p_start"):
         FeatureGlitches(_env(), p_start=2.0)
+
+
+def test_mirror_episodes_flip_the_image_and_negate_omega():
+    """A mirrored episode shows the raw image flipped left-right and applies -omega; the
+    draw is the same for the same reset seed; features envs are refused."""
+    from crowrow_env.wrappers import MirrorEpisodes
+
+    kw = {"obs_type": "rgb", "image_size": (48, 36), "dynamics": "kinematic",
+          "scenario": "nominal"}
+    env = MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=1.0)
+    raw = gym.make("crowrow_env:CropRow-v0", **kw)
+    obs, _ = env.reset(seed=3)
+    robs, _ = raw.reset(seed=3)
+    assert env.mirrored and np.array_equal(obs, robs[:, ::-1])
+    for w in (0.4, -0.2, 0.1):
+        obs, *_, info = env.step(np.array([w], np.float32))
+        robs, *_, rinfo = raw.step(np.array([-w], np.float32))
+        assert np.array_equal(obs, robs[:, ::-1])
+        assert info["omega"] == rinfo["omega"]
+    half = MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=0.5)
+    draws = []
+    for s in range(40):
+        half.reset(seed=s)
+        draws.append(half.mirrored)
+    assert 5 < sum(draws) < 35  # both kinds occur
+    again = []
+    for s in range(40):
+        half.reset(seed=s)
+        again.append(half.mirrored)
+    assert again == draws  # a function of the reset seed
+    none = MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=0.0)
+    obs, _ = none.reset(seed=3)
+    assert not none.mirrored and np.array_equal(obs, raw.reset(seed=3)[0])
+    with pytest.raises(ValueError, match="rgb"):
+        MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", dynamics="kinematic"))
+    with pytest.raises(ValueError, match="p must"):
+        MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=1.5)
