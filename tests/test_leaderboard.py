@@ -217,6 +217,21 @@ def test_a_failing_episode_is_returned_not_raised_and_order_is_kept() -> None:
         LocalBackend(0)
 
 
+def _thread_counts(item: int) -> tuple[str | None, int]:  # runs in a worker process
+    import os
+
+    import torch
+
+    return os.environ.get("OMP_NUM_THREADS"), torch.get_num_threads()
+
+
+def test_each_worker_process_runs_torch_on_one_thread() -> None:
+    """Two workers with torch's default threads each cost twice a CNN episode's CPU time
+    on 2 cores: the pool's workers are limited to one thread."""
+    got = dict(LocalBackend(2).imap_unordered(_thread_counts, [0, 1]))
+    assert got == {0: ("1", 1), 1: ("1", 1)}
+
+
 # ------------------------------------------------------------------ config and setup
 def test_the_shipped_config_has_the_three_tracks() -> None:
     cfg = load_config(DEFAULT_CONFIG)

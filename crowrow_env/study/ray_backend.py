@@ -46,7 +46,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from crowrow_env.study.reproduce import StudySetupError
-from crowrow_env.study.runner import EpisodeJob, EpisodeOutcome
+from crowrow_env.study.runner import EpisodeJob, EpisodeOutcome, one_thread_per_worker
 
 #: The one line that says how to get Ray.
 INSTALL_HINT = 'pip install "crowrow-env[ray]"'
@@ -89,7 +89,10 @@ def _attempt(fn: Callable[[EpisodeJob], EpisodeOutcome], job: EpisodeJob) -> Epi
 
     The episode ignores SIGINT: a terminal's Ctrl-C reaches the workers of a local Ray
     too (they share the driver's process group), and the driver alone decides, by
-    cancelling the tasks (``force=True``, which does not use SIGINT)."""
+    cancelling the tasks (``force=True``, which does not use SIGINT). Each task asks for
+    one CPU and runs its numeric libraries on one thread
+    (:func:`~crowrow_env.study.runner.one_thread_per_worker`)."""
+    one_thread_per_worker()
     try:
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     except ValueError:  # not the main thread of the worker: leave the handler alone

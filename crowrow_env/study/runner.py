@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import os
 import signal
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -122,9 +124,28 @@ class RunInterrupted(KeyboardInterrupt):
         self.missing = missing
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C in a terminal reaches the whole process group; the
-    workers ignore it and the parent stops them (:meth:`LocalBackend.imap_unordered`)."""
+#: The thread-count variables of the numeric libraries (OpenMP, MKL, OpenBLAS), set to
+#: 1 in each worker process.
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def one_thread_per_worker() -> None:
+    """Run this worker's numeric libraries on one thread: the episodes are the
+    parallelism. Without it each worker's torch (a learned policy's network) starts one
+    intra-op thread per core, and on 2 cores with 2 workers a CNN episode cost twice its
+    CPU time (docs/performance.md)."""
+    for var in THREAD_VARS:
+        os.environ[var] = "1"
+    torch = sys.modules.get("torch")  # already imported: set it; else the variables do
+    if torch is not None:
+        torch.set_num_threads(1)
+
+
+def _init_worker() -> None:
+    """Worker initializer: one thread per worker (:func:`one_thread_per_worker`), and
+    SIGINT ignored: Ctrl-C in a terminal reaches the whole process group; the workers
+    ignore it and the parent stops them (:meth:`LocalBackend.imap_unordered`)."""
+    one_thread_per_worker()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -150,8 +171,9 @@ class Backend(Protocol):
 
 
 class LocalBackend:
-    """This machine: in this process (``workers=1``) or over ``workers`` spawned processes
-    (spawn, not fork: PyBullet and threaded BLAS do not survive a fork)."""
+    """This machine: in this process (``workers=1``, with the libraries' own thread
+    counts) or over ``workers`` spawned processes, each on one thread (spawn, not fork:
+    PyBullet and threaded BLAS do not survive a fork)."""
 
     name = "local"
 
@@ -168,7 +190,7 @@ class LocalBackend:
             return
         n = min(self.workers, len(items))
         pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"),
-                                   initializer=_ignore_sigint)
+                                   initializer=_init_worker)
         pending = {pool.submit(fn, item): i for i, item in enumerate(items)}
         try:
             while pending:
