@@ -49,6 +49,7 @@ from crowrow_env.study.outputs import (
     atomic_savefig,
     atomic_write_text,
     check_out_dir,
+    write_output_set,
 )
 from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError, _names
 from crowrow_env.study.runner import (
@@ -416,20 +417,12 @@ def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick:
                          for k, lab, u, b in METRICS]}
     table.update(summarise(cfg, cells, outcomes))
     table["incomplete"], table["missing"] = bool(missing), missing
-    files: list[Path] = []
-    if out is not None:
-        outputs = OutputSet(out, LEADERBOARD_FILES)
-        files = write_outputs(table, Path(out), outputs)
-        if written is not None:
-            written.extend(files)
-        if notes is not None and outputs.summary():
-            notes.append(outputs.summary())
+    files = write_output_set(out, LEADERBOARD_FILES,
+                             lambda outputs: write_outputs(table, Path(out), outputs),
+                             written, notes)
     if missing:
-        raise StudyInterrupted(
-            f"interrupted: {len(outcomes)} of {len(jobs)} episode(s) finished; "
-            + (f"the table (marked incomplete, naming the {len(missing)} missing) is in "
-               f"{Path(out) / 'leaderboard.json'}" if out is not None else "nothing written"),
-            files, missing)
+        raise StudyInterrupted.after(len(outcomes), len(jobs), missing, files,
+                                     Path(out) / "leaderboard.json" if out is not None else None)
     return table
 
 

@@ -122,3 +122,22 @@ class OutputSet:
             parts.append("removed " + ", ".join(p.name for p in self.removed)
                          + " (earlier outputs this run does not write)")
         return "; ".join(parts)
+
+
+def write_output_set(out: str | Path | None, names: Iterable[str],
+                     write: Callable[[OutputSet], list[Path]],
+                     written: list[Path] | None = None,
+                     notes: list[str] | None = None) -> list[Path]:
+    """Write one command's outputs into ``out`` (nothing if None) through an
+    :class:`OutputSet` of ``names``: ``write(outputs)`` writes them and returns the paths.
+    ``written``, if given, receives those paths, and ``notes`` the set's
+    :meth:`~OutputSet.summary` (the earlier outputs replaced or removed), if any."""
+    if out is None:
+        return []
+    outputs = OutputSet(out, names)
+    files = write(outputs)
+    if written is not None:
+        written.extend(files)
+    if notes is not None and outputs.summary():
+        notes.append(outputs.summary())
+    return files

@@ -29,6 +29,7 @@ from crowrow_env.study.outputs import (
     OutputSet,
     atomic_write_text,
     check_out_dir,
+    write_output_set,
 )
 from crowrow_env.study.runner import (
     Backend,
@@ -120,6 +121,16 @@ class StudyInterrupted(KeyboardInterrupt):
     def __init__(self, message: str, written: list[Path], missing: list[dict[str, Any]]):
         super().__init__(message)
         self.message, self.written, self.missing = message, written, missing
+
+    @classmethod
+    def after(cls, finished: int, total: int, missing: list[dict[str, Any]],
+              written: list[Path], table_path: Path | None) -> StudyInterrupted:
+        """The error of a run stopped with ``finished`` of ``total`` episodes done, its
+        incomplete table written to ``table_path`` (None: nothing written)."""
+        where = (f"the table (marked incomplete, naming the {len(missing)} missing) is in "
+                 f"{table_path}" if table_path is not None else "nothing written")
+        return cls(f"interrupted: {finished} of {total} episode(s) finished; {where}",
+                   written, missing)
 
 
 #: The files ``reproduce`` and ``evaluate`` write under ``--out`` (one consistent set).
@@ -223,21 +234,13 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
                                                           r.metrics.items()}} for r in res],
             } for spec, res in results.items()},
     }
-    files: list[Path] = []
-    if out is not None:
-        outputs = OutputSet(out, STUDY_FILES)
-        files = write_outputs(table, {names[s]: r[0].trace for s, r in results.items()
-                                      if r and r[0].seed == seeds[0]}, Path(out), outputs)
-        if written is not None:
-            written.extend(files)
-        if notes is not None and outputs.summary():
-            notes.append(outputs.summary())
+    first = {names[s]: r[0].trace for s, r in results.items() if r and r[0].seed == seeds[0]}
+    files = write_output_set(out, STUDY_FILES,
+                             lambda outputs: write_outputs(table, first, Path(out), outputs),
+                             written, notes)
     if missing:
-        raise StudyInterrupted(
-            f"interrupted: {len(outcomes)} of {len(jobs)} episode(s) finished; "
-            + (f"the table (marked incomplete, naming the {len(missing)} missing) is in "
-               f"{Path(out) / 'table1.json'}" if out is not None else "nothing written"),
-            files, missing)
+        raise StudyInterrupted.after(len(outcomes), len(jobs), missing, files,
+                                     Path(out) / "table1.json" if out is not None else None)
     return table
 
 
