@@ -83,6 +83,12 @@ class RowTracker:
         reacquire_after: consecutive rejected measurements after which the filter
             restarts from the latest one.
         max_coast_m: travel without an accepted measurement after which the track is lost.
+        weave_tau: time constant (s) of the running RMS yaw rate of the odometry, the
+            robot's weave level rho (rad/s).
+        weave_lo, weave_hi: rho (rad/s) from which the filter starts handing over to the
+            measurement, and at which it takes the measurement as it is (gain 1): the
+            prior covariance is inflated by 1 / (1 - w)^2, w = (rho - weave_lo) /
+            (weave_hi - weave_lo) clipped to [0, 0.99] (module docstring).
     """
 
     detector: RowDetector = field(default_factory=RowDetector)
@@ -96,10 +102,13 @@ class RowTracker:
     reacquire_after: int = 5
     max_coast_m: float = 1.0
     min_extent_m: float = 0.5
+    weave_tau: float = 1.0
+    weave_lo: float = 0.1
+    weave_hi: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("sigma_offset", "sigma_heading", "gate_chi2", "max_coast_m",
-                     "min_extent_m"):
+                     "min_extent_m", "weave_tau", "weave_hi"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"RowTracker.{name} must be finite and > 0, got {v!r}")
@@ -107,6 +116,9 @@ class RowTracker:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"RowTracker.{name} must be finite and >= 0, got {v!r}")
+        if not (math.isfinite(self.weave_lo) and 0.0 <= self.weave_lo < self.weave_hi):
+            raise ValueError(f"RowTracker.weave_lo must be finite, >= 0 and < weave_hi "
+                             f"({self.weave_hi!r}), got {self.weave_lo!r}")
         if self.reacquire_after < 1:
             raise ValueError(f"RowTracker.reacquire_after must be >= 1, "
                              f"got {self.reacquire_after!r}")
@@ -119,6 +131,7 @@ class RowTracker:
         self.x: NDArray[np.float64] | None = None  # (d, phi)
         self.P = np.zeros((2, 2))
         self._odo = [0.0, 0.0, 0.0]  # (t_x, t_y, dtheta) since the last frame
+        self._weave2 = 0.0  # running mean square of the odometry's yaw rate (rad^2/s^2)
         self._coast = 0.0
         self._rejected = 0
         self.accepted = False  # whether the last frame's measurement updated the filter
@@ -141,6 +154,19 @@ class RowTracker:
         o[0] += v * dt * math.cos(a)
         o[1] += v * dt * math.sin(a)
         o[2] += omega * dt
+        self._weave2 += (1.0 - math.exp(-dt / self.weave_tau)) * (omega * omega - self._weave2)
+
+    @property
+    def weave(self) -> float:
+        """The robot's weave level rho (rad/s): the running RMS of the odometry's yaw rate
+        over about ``weave_tau`` s."""
+        return math.sqrt(self._weave2)
+
+    def handover(self) -> float:
+        """w in [0, 1]: how far the filter hands over to the measurement at this weave
+        level (0: the filter as designed, 1: the measurement as it is)."""
+        w = (self.weave - self.weave_lo) / (self.weave_hi - self.weave_lo)
+        return min(max(w, 0.0), 1.0)
 
     # ------------------------------------------------------------------ geometry
     def _homographies(self, W: int, H: int) -> tuple[NDArray, NDArray]:
@@ -213,6 +239,9 @@ class RowTracker:
         Q = np.diag([self.q_offset * dist + (self.q_motion * dd) ** 2,
                      self.q_heading * dist + (self.q_turn * dth) ** 2])
         self.P = F @ self.P @ F.T + Q
+        w = min(self.handover(), 0.99)  # 0.99: P x 1e4, a gain within 0.2% of 1
+        if w > 0.0:  # weaving: the motion model's error grows, trust the measurement
+            self.P = self.P / (1.0 - w) ** 2
 
     def _update(self, z: NDArray[np.float64], R: NDArray[np.float64]) -> bool:
         """Gated Kalman update with measurement z = (d, phi) of covariance R; whether
