@@ -15,19 +15,23 @@ Runs ``CropRow-v0`` as ``crowrow reproduce`` does (``paper``, PyBullet, 640x480 
   frames, and the true line mapped into the nominal camera's ground frame (the true image
   line through the nominal homography, the state the filter should hold).
 
-Prints the episode's second-half MAD of omega (``steady_mad_omega``, the Table I figure)
-and a table per ``--window`` s: MAD of omega, median error of P along its border (x_v on
-the bottom row, y_v on a side column) of the tracker and of the per-frame fit, the share of
-gated frames, mean NIS, the Kalman gains K[0,0] and K[1,1], the odometry's yaw against the
-true yaw change (the slope of a fit through the origin), the filter's delay behind the
-measurements (the lag, in frames, that best aligns the filter's x_v with the per-frame
-fit's), and the re-acquisitions and losses. ``--npz`` saves every record.
+Prints the episode's second-half MAD of omega (``steady_mad_omega``, the Table I figure),
+the false-valid frames (the row out of the true image, reported valid) and their longest
+run, and a table per ``--window`` s: MAD of omega, median error of P along its border
+(x_v on the bottom row, y_v on a side column) of the tracker and of the per-frame fit, the
+share of gated frames, mean NIS, the Kalman gains K[1,1] and K[0,0], the odometry's yaw
+against the true yaw change (the slope of a fit through the origin), the filter's delay
+behind the measurements (the lag, in frames, that best aligns the filter's x_v with the
+per-frame fit's), the re-acquisitions and losses, and the mean weave level rho (rad/s)
+and hand-over w (:meth:`~crowrow_env.vision.tracking.RowTracker.handover`). ``--npz``
+saves every record.
 
 ``--kwargs`` sets :class:`~crowrow_env.vision.tracking.RowTracker` parameters (JSON);
 ``--odometry true`` feeds the tracker the robot's true motion between frames instead of
 the wheel odometry (an experiment: it removes wheel slip); ``--true-camera`` lets the
 detector and the tracker believe the true camera (an experiment, the controller still
-believes the miscalibrated one).
+believes the miscalibrated one); ``--omega`` replaces the policy by a constant yaw rate
+(rad/s) that turns the robot away from the row, so the row truly leaves the image.
 
     python benchmarks/tracker_closed_loop.py --seed 1000003 --duration 60
     python benchmarks/tracker_closed_loop.py --seed 1000003 --duration 60 --odometry true
@@ -64,7 +68,7 @@ FIELDS = ("t", "x", "y", "yaw", "true_valid", "true_x_v", "true_y_v", "true_thet
           "odo_tx", "odo_ty", "odo_dth", "true_tx", "true_ty", "true_dth",
           "prior_d", "prior_phi", "post_d", "post_phi", "z_d", "z_phi",
           "truth_d", "truth_phi", "nis", "K_dd", "K_pp", "R_dd", "R_pp", "P_dd", "P_pp",
-          "measured", "accepted", "reacquired", "lost", "coast", "omega")
+          "measured", "accepted", "reacquired", "lost", "coast", "weave", "handover")
 
 
 def _wrap(a: float) -> float:
@@ -186,7 +190,8 @@ def instrument(env: gym.Env, source: str, kwargs: dict, odometry: str,
             if "nis" in rec:
                 row.update(nis=rec["nis"], K_dd=rec["K"][0, 0], K_pp=rec["K"][1, 1],
                            reacquired=rec["reacquired"])
-            row.update(lost=rec.get("lost", False), coast=trk._coast)
+            row.update(lost=rec.get("lost", False), coast=trk._coast, weave=trk.weave,
+                       handover=trk.handover())
             scaled = LineFeatures(tr.x_v / sc, tr.y_v / sc, tr.theta_v, tr.border, tr.valid)
             row["truth_d"], row["truth_phi"] = _ground_line(trk, scaled, W, H)
         log.append(row)
@@ -249,7 +254,7 @@ def summarise(rows: dict[str, np.ndarray], omega_t: np.ndarray, omega: np.ndarra
     e_det = np.where(dsame, np.abs(along("det")), np.nan)
     print(f"{'window s':>10} {'MAD om':>7} {'|eP| trk':>8} {'|eP| det':>8} {'gated':>6} "
           f"{'NIS':>6} {'K_pp':>5} {'K_dd':>5} {'odo/true yaw':>12} {'lag fr':>6} "
-          f"{'reacq':>5} {'lost':>4}")
+          f"{'reacq':>5} {'lost':>4} {'rho':>5} {'w':>5}")
     edges = np.arange(0.0, duration + 1e-9, window)
     for a, b in zip(edges[:-1], edges[1:]):
         m = (t > a) & (t <= b)
@@ -268,7 +273,8 @@ def summarise(rows: dict[str, np.ndarray], omega_t: np.ndarray, omega: np.ndarra
               f"{np.nanmedian(e_det[m]):8.2f} {gated:6.1%} {np.nanmean(rows['nis'][m]):6.2f} "
               f"{np.nanmean(rows['K_pp'][m]):5.2f} {np.nanmean(rows['K_dd'][m]):5.2f} "
               f"{ratio:12.3f} {lag:6d} {int(np.nansum(rows['reacquired'][m])):5d} "
-              f"{int(np.nansum(rows['lost'][m])):4d}")
+              f"{int(np.nansum(rows['lost'][m])):4d} {np.nanmean(rows['weave'][m]):5.3f} "
+              f"{np.nanmean(rows['handover'][m]):5.2f}")
 
 
 def main() -> None:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.camera import CameraModel, LineFeatures
 from crowrow_env.vision.perception import RowDetector
 from crowrow_env.vision.tracking import RowTracker
 from tests.synthetic import FieldSpec, render_synthetic
@@ -150,9 +150,61 @@ def test_a_miscalibrated_camera_does_not_make_the_filter_lag(t_z: float, psi: fl
     assert max(errors) < 2.0, errors
 
 
+def _per_frame(trk: RowTracker) -> LineFeatures:
+    """The features of the per-frame fit the tracker was given in its last frame."""
+    from crowrow_env.vision.perception import features_from_image_line
+
+    p, u = trk.debug.line
+    return features_from_image_line(p, u, W, H)
+
+
+def test_weaving_hands_over_to_the_measurement() -> None:
+    """The robot weaves (omega = 0.6 cos(2 pi 0.6 t) rad/s, about the limit cycle of rIBVS
+    on Table I's seed 1,000,003: 0.57 Hz) through a camera the tracker believes 20% off in height
+    and 15% in tilt. The odometry's prediction of the line is then wrong by a fraction
+    of a large motion, and a filter that smooths it lags the row: in closed loop that lag
+    sustained the weave. Once the weave level (running RMS yaw rate) passes weave_hi the
+    tracker must report the per-frame fit itself (the old filter stayed 1-4 px off it);
+    once the weave has died out (3 s of straight driving) it smooths again."""
+    import dataclasses
+
+    rng = np.random.default_rng(7)
+    true = CameraModel().with_resolution(W, H)
+    believed = dataclasses.replace(true, t_z=true.t_z * 1.2, psi=true.psi * 0.85)
+    trk = RowTracker(detector=RowDetector(camera=believed, plant_height=SYN_H))
+    spec = FieldSpec(weeds_per_m2=0.0, lateral_jitter=0.03, neighbour_rows=())
+    pose = (0.0, 0.05, 0.0)
+    trk.seed_track(render_synthetic(true, pose, rng, spec)[1])
+    gaps = []
+    for k in range(100):  # two periods of the weave (3.3 s)
+        img, truth = render_synthetic(true, pose, rng, spec)
+        f = trk.track(img)
+        assert f.valid and truth.valid
+        if k >= 45:
+            assert trk.handover() == 1.0
+            m = _per_frame(trk)
+            gaps.append(max(abs(f.x_v - m.x_v), 100.0 * abs(f.theta_v - m.theta_v)))
+        t = k / 30.0
+        pose = _drive(trk, pose, 1.5, 0.6 * math.cos(2.0 * math.pi * 0.6 * t))
+    assert max(gaps) < 0.3, max(gaps)
+    e_trk, e_det = [], []
+    for k in range(150):  # 5 s straight: the weave level decays below weave_lo
+        img, truth = render_synthetic(true, pose, rng, spec)
+        f = trk.track(img)
+        assert f.valid and truth.valid
+        if k >= 105:
+            assert trk.handover() == 0.0
+            e_trk.append(abs(f.x_v - truth.x_v))
+            e_det.append(abs(_per_frame(trk).x_v - truth.x_v))
+        pose = _drive(trk, pose, 1.5, 0.0)
+    assert np.median(e_trk) < np.median(e_det)
+
+
 @pytest.mark.parametrize("bad", [{"sigma_offset": 0.0}, {"q_offset": -1.0},
                                  {"q_motion": -0.5},
-                                 {"gate_chi2": math.nan}, {"reacquire_after": 0}])
+                                 {"gate_chi2": math.nan}, {"reacquire_after": 0},
+                                 {"weave_tau": 0.0}, {"weave_lo": -0.1},
+                                 {"weave_lo": 0.5, "weave_hi": 0.3}])
 def test_bad_parameters_raise(bad: dict) -> None:
     with pytest.raises(ValueError, match=next(iter(bad))):
         RowTracker(**bad)

@@ -31,6 +31,18 @@ Mahalanobis distance exceeds ``gate_chi2`` (chi-square, 2 dof) is rejected as an
 (a weed clump, a neighbour row, a miscalibrated frame); after ``reacquire_after``
 consecutive rejections the filter restarts from the measurement.
 
+Weaving. While the robot weaves (swings its yaw rate back and forth, as a row loop near
+its stability limit does after reaching the row), the odometry predicts a large motion of
+the line, and that prediction is off by a fraction of the motion (the miscalibrated
+nominal camera, wheel slip). A filter that smooths it then lags the row, and in closed
+loop that lag can sustain the weave (rIBVS on Table I's seed 1,000,003,
+``docs/perception_tracking.md``). The tracker therefore watches the robot's weave level
+rho, the running RMS of the odometry's yaw rate over about ``weave_tau`` s, and hands over
+to the measurement as rho rises from ``weave_lo`` to ``weave_hi``: the prior covariance is
+inflated by 1 / (1 - w)^2, w = (rho - weave_lo) / (weave_hi - weave_lo) in [0, 0.99], so
+above ``weave_hi`` the gain is within 0.2% of 1 and the tracker reports the per-frame fit.
+While the robot follows the row (rho a few hundredths of a rad/s) w = 0.
+
 Misses and loss. Without an accepted measurement the filter predicts (coasts) through
 missed frames and gaps for at most ``max_coast_m`` metres of travel, and its line is
 reported while it stays in the image; a longer coast, or a predicted line out of the
