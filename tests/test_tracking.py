@@ -159,13 +159,15 @@ def _per_frame(trk: RowTracker) -> LineFeatures:
 
 
 def test_weaving_hands_over_to_the_measurement() -> None:
-    """The robot weaves (omega = 0.6 cos(2 pi 0.6 t) rad/s, about the limit cycle of rIBVS
-    on Table I's seed 1,000,003: 0.57 Hz) through a camera the tracker believes 20% off in height
-    and 15% in tilt. The odometry's prediction of the line is then wrong by a fraction
-    of a large motion, and a filter that smooths it lags the row: in closed loop that lag
-    sustained the weave. Once the weave level (running RMS yaw rate) passes weave_hi the
-    tracker must report the per-frame fit itself (the old filter stayed 1-4 px off it);
-    once the weave has died out (3 s of straight driving) it smooths again."""
+    """The robot weaves (omega = 0.9 cos(2 pi 0.6 t) rad/s; rIBVS weaved at 0.53 Hz and
+    +-0.94 rad/s on Table I's seed 1,000,003, benchmarks/tracker_closed_loop.py) through
+    a camera the tracker believes 20% off in height and 15% in tilt. The odometry's
+    prediction of the line is then wrong by a fraction of a large motion, and a filter
+    that smooths it lags the row: in closed loop that lag sustained the weave. Once the
+    weave level (running RMS yaw rate) passes weave_hi the tracker must report the
+    per-frame fit itself (a filter without the hand-over stayed up to 5.5 px off it);
+    once the weave has died out it smooths again: its frame-to-frame jitter is below
+    half the per-frame fit's."""
     import dataclasses
 
     rng = np.random.default_rng(7)
@@ -185,19 +187,22 @@ def test_weaving_hands_over_to_the_measurement() -> None:
             m = _per_frame(trk)
             gaps.append(max(abs(f.x_v - m.x_v), 100.0 * abs(f.theta_v - m.theta_v)))
         t = k / 30.0
-        pose = _drive(trk, pose, 1.5, 0.6 * math.cos(2.0 * math.pi * 0.6 * t))
+        pose = _drive(trk, pose, 1.5, 0.9 * math.cos(2.0 * math.pi * 0.6 * t))
     assert max(gaps) < 0.3, max(gaps)
-    e_trk, e_det = [], []
+    out, fit, err = [], [], []
     for k in range(150):  # 5 s straight: the weave level decays below weave_lo
         img, truth = render_synthetic(true, pose, rng, spec)
         f = trk.track(img)
         assert f.valid and truth.valid
         if k >= 105:
             assert trk.handover() == 0.0
-            e_trk.append(abs(f.x_v - truth.x_v))
-            e_det.append(abs(_per_frame(trk).x_v - truth.x_v))
+            out.append(f.x_v)
+            fit.append(_per_frame(trk).x_v)
+            err.append(abs(f.x_v - truth.x_v))
         pose = _drive(trk, pose, 1.5, 0.0)
-    assert np.median(e_trk) < np.median(e_det)
+    jitter = [float(np.std(np.diff(x))) for x in (out, fit)]  # px per frame
+    assert jitter[0] < 0.5 * jitter[1], jitter  # smoothing again
+    assert max(err) < 3.0, max(err)
 
 
 @pytest.mark.parametrize("bad", [{"sigma_offset": 0.0}, {"q_offset": -1.0},
@@ -227,3 +232,21 @@ def test_env_tracked_source() -> None:
     ft, fm = info["features_true"], info["features_measured"]
     assert abs(ft[0] - fm[0]) < 15.0 and abs(ft[2] - fm[2]) < 0.05
     env.close()
+
+
+@pytest.mark.slow
+def test_tracked_ribvs_settles_on_the_weaving_seed() -> None:
+    """rIBVS with tracked perception on Table I's seed 1,000,003 (lambda = 0.24 s, the
+    nominal camera's focal length 19% short), PyBullet, here at 160x120 and 40 s for
+    speed: the loop weaves for 15-20 s after reaching the row, as with noisy geometry
+    features, then follows it. Without the hand-over the filter kept it weaving
+    (second-half MAD of omega 0.62 rad/s, benchmarks/tracker_closed_loop.py; 0.61 at 640x480
+    over 60 s)."""
+    from crowrow_env.study.evaluation import evaluate
+
+    (res,) = evaluate("baselines:RIBVS", seeds=[1_000_003], env_kwargs={
+        "scenario": "paper", "feature_source": "tracked", "dynamics": "pybullet",
+        "image_size": (160, 120),
+        "scenario_overrides": {"miscalibrate": "belief", "duration": 40.0}})
+    assert not res.terminated
+    assert res.metrics["steady_mad_omega"] < 0.05, res.metrics["steady_mad_omega"]

@@ -115,8 +115,8 @@ class RowTracker:
     max_coast_m: float = 1.0
     min_extent_m: float = 0.5
     weave_tau: float = 1.0
-    weave_lo: float = 0.1
-    weave_hi: float = 0.3
+    weave_lo: float = 0.3
+    weave_hi: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("sigma_offset", "sigma_heading", "gate_chi2", "max_coast_m",
