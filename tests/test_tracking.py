@@ -205,6 +205,32 @@ def test_weaving_hands_over_to_the_measurement() -> None:
     assert max(err) < 3.0, max(err)
 
 
+@pytest.mark.parametrize("omega", [0.25, -0.8])
+def test_a_true_loss_gives_no_false_valid_frames(omega: float) -> None:
+    """The robot turns away from the row at a constant yaw rate (0.25 rad/s: below
+    weave_lo, the filter coasts; 0.8 rad/s: the hand-over is complete) until the row
+    truly leaves the image, with no other row in view: from that frame on the tracker
+    reports no row (no false-valid streak), and its track is dropped."""
+    rng = np.random.default_rng(11)
+    trk = _tracker()
+    spec = FieldSpec(weeds_per_m2=0.0, neighbour_rows=())
+    pose = (0.0, 0.0, 0.0)
+    cam = trk.detector.camera
+    trk.seed_track(render_synthetic(cam, pose, rng, spec)[1])
+    seen = []
+    for _ in range(90 if abs(omega) > 0.5 else 120):
+        img, truth = render_synthetic(cam, pose, rng, spec)
+        f = trk.track(img)
+        seen.append((truth.valid, f.valid))
+        pose = _drive(trk, pose, 1.5, omega)
+    first = next(k for k, (t, _) in enumerate(seen) if not t)
+    assert first > 10 and all(t for t, _ in seen[:first])  # in view, then out for good
+    assert all(not t for t, _ in seen[first:])
+    assert not any(v for _, v in seen[first:]), [v for _, v in seen[first:]]
+    assert trk.x is None
+    assert (trk.handover() == 1.0) == (abs(omega) > 0.5)
+
+
 @pytest.mark.parametrize("bad", [{"sigma_offset": 0.0}, {"q_offset": -1.0},
                                  {"q_motion": -0.5},
                                  {"gate_chi2": math.nan}, {"reacquire_after": 0},
