@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.camera import CameraModel, LineFeatures
 from crowrow_env.vision.perception import RowDetector
 from crowrow_env.vision.tracking import RowTracker
 from tests.synthetic import FieldSpec, render_synthetic
@@ -150,9 +150,92 @@ def test_a_miscalibrated_camera_does_not_make_the_filter_lag(t_z: float, psi: fl
     assert max(errors) < 2.0, errors
 
 
+def _per_frame(trk: RowTracker) -> LineFeatures:
+    """The features of the per-frame fit the tracker was given in its last frame."""
+    from crowrow_env.vision.perception import features_from_image_line
+
+    p, u = trk.debug.line
+    return features_from_image_line(p, u, W, H)
+
+
+def test_weaving_hands_over_to_the_measurement() -> None:
+    """The robot weaves (omega = 0.9 cos(2 pi 0.6 t) rad/s; rIBVS weaved at 0.53 Hz and
+    +-0.94 rad/s on Table I's seed 1,000,003, benchmarks/tracker_closed_loop.py) through
+    a camera the tracker believes 20% off in height and 15% in tilt. The odometry's
+    prediction of the line is then wrong by a fraction of a large motion, and a filter
+    that smooths it lags the row: in closed loop that lag sustained the weave. Once the
+    weave level (running RMS yaw rate) passes weave_hi the tracker must report the
+    per-frame fit itself (a filter without the hand-over stayed up to 5.5 px off it);
+    once the weave has died out it smooths again: its frame-to-frame jitter is below
+    half the per-frame fit's."""
+    import dataclasses
+
+    rng = np.random.default_rng(7)
+    true = CameraModel().with_resolution(W, H)
+    believed = dataclasses.replace(true, t_z=true.t_z * 1.2, psi=true.psi * 0.85)
+    trk = RowTracker(detector=RowDetector(camera=believed, plant_height=SYN_H))
+    spec = FieldSpec(weeds_per_m2=0.0, lateral_jitter=0.03, neighbour_rows=())
+    pose = (0.0, 0.05, 0.0)
+    trk.seed_track(render_synthetic(true, pose, rng, spec)[1])
+    gaps = []
+    for k in range(100):  # two periods of the weave (3.3 s)
+        img, truth = render_synthetic(true, pose, rng, spec)
+        f = trk.track(img)
+        assert f.valid and truth.valid
+        if k >= 45:
+            assert trk.handover() == 1.0
+            m = _per_frame(trk)
+            gaps.append(max(abs(f.x_v - m.x_v), 100.0 * abs(f.theta_v - m.theta_v)))
+        t = k / 30.0
+        pose = _drive(trk, pose, 1.5, 0.9 * math.cos(2.0 * math.pi * 0.6 * t))
+    assert max(gaps) < 0.3, max(gaps)
+    out, fit, err = [], [], []
+    for k in range(150):  # 5 s straight: the weave level decays below weave_lo
+        img, truth = render_synthetic(true, pose, rng, spec)
+        f = trk.track(img)
+        assert f.valid and truth.valid
+        if k >= 105:
+            assert trk.handover() == 0.0
+            out.append(f.x_v)
+            fit.append(_per_frame(trk).x_v)
+            err.append(abs(f.x_v - truth.x_v))
+        pose = _drive(trk, pose, 1.5, 0.0)
+    jitter = [float(np.std(np.diff(x))) for x in (out, fit)]  # px per frame
+    assert jitter[0] < 0.5 * jitter[1], jitter  # smoothing again
+    assert max(err) < 3.0, max(err)
+
+
+@pytest.mark.parametrize("omega", [0.25, -0.8])
+def test_a_true_loss_gives_no_false_valid_frames(omega: float) -> None:
+    """The robot turns away from the row at a constant yaw rate (0.25 rad/s: below
+    weave_lo, the filter coasts; 0.8 rad/s: the hand-over is complete) until the row
+    truly leaves the image, with no other row in view: from that frame on the tracker
+    reports no row (no false-valid streak), and its track is dropped."""
+    rng = np.random.default_rng(11)
+    trk = _tracker()
+    spec = FieldSpec(weeds_per_m2=0.0, neighbour_rows=())
+    pose = (0.0, 0.0, 0.0)
+    cam = trk.detector.camera
+    trk.seed_track(render_synthetic(cam, pose, rng, spec)[1])
+    seen = []
+    for _ in range(90 if abs(omega) > 0.5 else 120):
+        img, truth = render_synthetic(cam, pose, rng, spec)
+        f = trk.track(img)
+        seen.append((truth.valid, f.valid))
+        pose = _drive(trk, pose, 1.5, omega)
+    first = next(k for k, (t, _) in enumerate(seen) if not t)
+    assert first > 10 and all(t for t, _ in seen[:first])  # in view, then out for good
+    assert all(not t for t, _ in seen[first:])
+    assert not any(v for _, v in seen[first:]), [v for _, v in seen[first:]]
+    assert trk.x is None
+    assert (trk.handover() == 1.0) == (abs(omega) > 0.5)
+
+
 @pytest.mark.parametrize("bad", [{"sigma_offset": 0.0}, {"q_offset": -1.0},
                                  {"q_motion": -0.5},
-                                 {"gate_chi2": math.nan}, {"reacquire_after": 0}])
+                                 {"gate_chi2": math.nan}, {"reacquire_after": 0},
+                                 {"weave_tau": 0.0}, {"weave_lo": -0.1},
+                                 {"weave_lo": 0.5, "weave_hi": 0.3}])
 def test_bad_parameters_raise(bad: dict) -> None:
     with pytest.raises(ValueError, match=next(iter(bad))):
         RowTracker(**bad)
@@ -175,3 +258,21 @@ def test_env_tracked_source() -> None:
     ft, fm = info["features_true"], info["features_measured"]
     assert abs(ft[0] - fm[0]) < 15.0 and abs(ft[2] - fm[2]) < 0.05
     env.close()
+
+
+@pytest.mark.slow
+def test_tracked_ribvs_settles_on_the_weaving_seed() -> None:
+    """rIBVS with tracked perception on Table I's seed 1,000,003 (lambda = 0.24 s, the
+    nominal camera's focal length 19% short), PyBullet, here at 160x120 and 40 s for
+    speed: the loop weaves for 15-20 s after reaching the row, as with noisy geometry
+    features, then follows it. Without the hand-over the filter kept it weaving
+    (second-half MAD of omega 0.62 rad/s, benchmarks/tracker_closed_loop.py; 0.61 at 640x480
+    over 60 s)."""
+    from crowrow_env.study.evaluation import evaluate
+
+    (res,) = evaluate("baselines:RIBVS", seeds=[1_000_003], env_kwargs={
+        "scenario": "paper", "feature_source": "tracked", "dynamics": "pybullet",
+        "image_size": (160, 120),
+        "scenario_overrides": {"miscalibrate": "belief", "duration": 40.0}})
+    assert not res.terminated
+    assert res.metrics["steady_mad_omega"] < 0.05, res.metrics["steady_mad_omega"]
