@@ -231,6 +231,35 @@ def test_a_true_loss_gives_no_false_valid_frames(omega: float) -> None:
     assert (trk.handover() == 1.0) == (abs(omega) > 0.5)
 
 
+@pytest.mark.parametrize("omega, rows", [(0.8, (1,)), (-0.8, (-1,)), (0.25, (1, 2))])
+def test_a_neighbour_row_coming_into_view_is_not_the_followed_row(omega: float,
+                                                                   rows: tuple) -> None:
+    """The robot turns off the followed row toward a neighbour row (0.75 m away): once
+    the followed row has left the image, the neighbour row that comes into view is not
+    reported as the row while the track coasts (max_coast_m of travel); only after the
+    track is lost does a detection start a new track. (Without the out-of-view gate the
+    neighbour row was reported on the next 14 to 26 frames.)"""
+    rng = np.random.default_rng(11)
+    trk = _tracker()
+    spec = FieldSpec(weeds_per_m2=0.0, neighbour_rows=rows)
+    pose = (0.0, 0.0, 0.0)
+    cam = trk.detector.camera
+    trk.seed_track(render_synthetic(cam, pose, rng, spec)[1])
+    seen, states = [], []
+    for _ in range(90 if abs(omega) > 0.5 else 120):
+        img, truth = render_synthetic(cam, pose, rng, spec)
+        f = trk.track(img)
+        seen.append((truth.valid, f.valid))
+        states.append(trk.x is not None)
+        pose = _drive(trk, pose, 1.5, omega)
+    first = next(k for k, (t, _) in enumerate(seen) if not t)
+    assert first > 10 and all(t for t, _ in seen[:first])
+    lost = next(k for k in range(first, len(seen)) if not states[k])  # the track dropped
+    coasting = range(first, lost)  # the followed row's track coasting out of view
+    assert len(coasting) >= 15  # 1 m at 1.5 m/s is 20 frames
+    assert not any(seen[k][1] for k in coasting), [seen[k][1] for k in coasting]
+
+
 @pytest.mark.parametrize("bad", [{"sigma_offset": 0.0}, {"q_offset": -1.0},
                                  {"q_motion": -0.5},
                                  {"gate_chi2": math.nan}, {"reacquire_after": 0},

@@ -45,8 +45,13 @@ While the robot follows the row (rho a few hundredths of a rad/s) w = 0.
 
 Misses and loss. Without an accepted measurement the filter predicts (coasts) through
 missed frames and gaps for at most ``max_coast_m`` metres of travel, and its line is
-reported while it stays in the image; a longer coast, or a predicted line out of the
-image, is a true loss: the filter resets and the detector searches again (Hough seed).
+reported while it stays in the image. When the predicted line leaves the image the row is
+out of view: the tracker reports no row, the detector searches the whole image, and only
+a detection that passes the gate against the coasted line (with the motion model's own
+covariance, without the weaving hand-over) brings the track back; a neighbour row that
+comes into view is rejected, however often it is seen. After ``max_coast_m`` of travel
+without an accepted measurement the track is lost: the filter resets and the next
+detection, of whichever row, starts a new track.
 
 Output: the same :class:`~crowrow_env.vision.camera.LineFeatures` as the detector, the
 filtered ground line imaged by the nominal camera, with the same border logic.
@@ -142,6 +147,8 @@ class RowTracker:
         self.detector.reset()
         self.x: NDArray[np.float64] | None = None  # (d, phi)
         self.P = np.zeros((2, 2))
+        self._Pm = np.zeros((2, 2))  # P of the motion model alone (no weaving hand-over)
+        self.out_of_view = False  # the predicted line has left the image (no row reported)
         self._odo = [0.0, 0.0, 0.0]  # (t_x, t_y, dtheta) since the last frame
         self._weave2 = 0.0  # running mean square of the odometry's yaw rate (rad^2/s^2)
         self._coast = 0.0
@@ -250,6 +257,10 @@ class RowTracker:
         F = np.array([[1.0, c * tx + s * ty], [0.0, 1.0]])
         Q = np.diag([self.q_offset * dist + (self.q_motion * dd) ** 2,
                      self.q_heading * dist + (self.q_turn * dth) ** 2])
+        self._Pm = F @ self._Pm @ F.T + Q
+        if self.out_of_view:  # gate re-acquisitions against the motion model alone
+            self.P = self._Pm.copy()
+            return
         self.P = F @ self.P @ F.T + Q
         w = min(self.handover(), 0.99)  # 0.99: P x 1e4, a gain within 0.2% of 1
         if w > 0.0:  # weaving: the motion model's error grows, trust the measurement
@@ -259,15 +270,17 @@ class RowTracker:
         """Gated Kalman update with measurement z = (d, phi) of covariance R; whether
         it was accepted."""
         if self.x is None:
-            self.x, self.P = z.copy(), R.copy()
+            self.x, self.P, self._Pm = z.copy(), R.copy(), R.copy()
             return True
         r = np.array([z[0] - self.x[0], _wrap_half(z[1] - self.x[1])])
         S = self.P + R
         Sinv = np.linalg.inv(S)
         if float(r @ Sinv @ r) > self.gate_chi2:
+            if self.out_of_view:  # another row, not the followed one coming back
+                return False
             self._rejected += 1
             if self._rejected >= self.reacquire_after:  # the filter, not the row, is off
-                self.x, self.P = z.copy(), R.copy()
+                self.x, self.P, self._Pm = z.copy(), R.copy(), R.copy()
                 self._rejected = 0
                 return True
             return False
@@ -276,6 +289,7 @@ class RowTracker:
         self.x = np.array([x[0], _wrap_half(x[1])])
         IK = np.eye(2) - K
         self.P = IK @ self.P @ IK.T + K @ R @ K.T  # Joseph form
+        self._Pm = self.P.copy()
         self._rejected = 0
         return True
 
@@ -298,19 +312,24 @@ class RowTracker:
             if zr is not None and self._update(*zr):
                 self.accepted = True
                 self._coast = 0.0
+                self.out_of_view = False
         if self.x is None:
             return INVALID
         if self._coast > self.max_coast_m:
             self._lose()
             return INVALID
         out = self.features(W, H)
-        if not out.valid:  # the row has left the image
-            self._lose()
-        return out
+        if not out.valid and not self.out_of_view:  # the row has left the image
+            self.out_of_view = True
+            self.P = self._Pm.copy()
+            self.detector.reset()  # search the whole image for the row coming back
+        return INVALID if self.out_of_view else out
 
     def _lose(self) -> None:
         """A true loss: forget the filter and let the detector search."""
         self.x = None
         self.P = np.zeros((2, 2))
+        self._Pm = np.zeros((2, 2))
+        self.out_of_view = False
         self._rejected = 0
         self.detector.reset()
