@@ -13,6 +13,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -127,6 +128,27 @@ def test_run_jobs_interrupted_keeps_the_finished_outcomes() -> None:
         runner.run_jobs(jobs, backend=Stops(), progress=False)
     assert [o.job.seed for o in exc.value.outcomes] == [2]
     assert [j.seed for j in exc.value.missing] == [0, 1, 3]
+
+
+@pytest.mark.skipif(threading.current_thread() is not threading.main_thread(),
+                    reason="signal handlers are set in the main thread only")
+def test_ctrl_c_while_the_consumer_works_is_raised_by_the_pool_loop() -> None:
+    """A SIGINT that arrives while the consumer handles an outcome (the pool's generator
+    suspended) does not raise wherever the main thread is: it is kept, and the pool's
+    loop raises KeyboardInterrupt when it is next asked for an outcome, stopping the
+    workers; the previous SIGINT handler is back afterwards."""
+    kw = {"scenario": "nominal", "scenario_overrides": {"duration": 0.5},
+          "dynamics": "kinematic"}
+    jobs = [runner.EpisodeJob("baselines:UVC", kw, 1_000_000 + k) for k in range(6)]
+    before = signal.getsignal(signal.SIGINT)
+    stream = runner.LocalBackend(2).imap_unordered(runner.run_job, jobs)
+    i, outcome = next(stream)
+    assert outcome.ok
+    os.kill(os.getpid(), signal.SIGINT)  # the consumer's turn: only recorded
+    time.sleep(0.05)
+    with pytest.raises(KeyboardInterrupt):
+        next(stream)
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def _spawned_workers(pid: int) -> list[int]:

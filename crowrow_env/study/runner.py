@@ -22,10 +22,12 @@ import multiprocessing as mp
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -149,6 +151,29 @@ def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextmanager
+def _sigint_as_flag() -> Iterator[threading.Event]:
+    """Inside: SIGINT (Ctrl-C) sets the event yielded instead of raising
+    KeyboardInterrupt wherever the main thread happens to be. The pool's loop checks it
+    at least every :data:`POLL_S` and raises there, so a Ctrl-C is never lost inside
+    the executor's own bookkeeping nor left waiting for the next episode to end.
+    Outside the main thread (where no signal handler can be set) the event is never
+    set and Ctrl-C behaves as usual."""
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+#: How often (s) the pool's loop looks for a Ctrl-C while it waits for episodes.
+POLL_S = 0.2
+
+
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Drop the episodes that have not started and terminate the running workers now (a
     pool's own shutdown would wait for their episodes to end). The pool cancels its
@@ -193,10 +218,15 @@ class LocalBackend:
                                    initializer=_init_worker)
         pending = {pool.submit(fn, item): i for i, item in enumerate(items)}
         try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield pending.pop(fut), fut.result()
+            with _sigint_as_flag() as ctrl_c:
+                while pending:
+                    done, _ = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        if ctrl_c.is_set():
+                            break
+                        yield pending.pop(fut), fut.result()
+                    if ctrl_c.is_set():
+                        raise KeyboardInterrupt
         except BaseException:  # Ctrl-C, or a consumer that stops early (GeneratorExit)
             _stop_pool(pool)
             raise
