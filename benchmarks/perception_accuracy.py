@@ -1,8 +1,9 @@
 """Accuracy of the camera perception in closed loop, against the true row's geometry.
 
-Runs ``CropRowEnv(feature_source=..., image_size=(640, 480), split="test")`` for each
-feature source in ``--sources`` (``perception``: the per-frame detector, ``tracked``:
-the detector inside the Kalman-filter tracker), driven by a baseline controller (UVC by
+Runs ``CropRowEnv(feature_source=..., image_size=(640, 480), split="test")``
+(``--split train`` for tuning) for each feature source in ``--sources``
+(``perception``: the per-frame detector, ``tracked``: the detector inside the
+Kalman-filter tracker), driven by a baseline controller (UVC by
 default) on each scenario's test fields, and at every NEW camera frame compares the
 measured features with the true ones (both in the true camera's 640x480 pixels; the
 detector itself only knows the scenario's nominal, possibly miscalibrated, camera):
@@ -145,7 +146,9 @@ def summarise(log: list[tuple[LineFeatures, LineFeatures, LineFeatures]]) -> dic
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", nargs="+", default=["nominal", "paper"])
-    ap.add_argument("--seeds", type=int, default=3, help="first N test seeds")
+    ap.add_argument("--seeds", type=int, default=3, help="first N seeds of --split")
+    ap.add_argument("--split", default="test", choices=["test", "train"],
+                    help="the seed range: test (the default) or train (for tuning)")
     ap.add_argument("--duration", type=float, default=20.0, help="s per episode")
     ap.add_argument("--policy", default="baselines.uvc:UVC")
     ap.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"])
@@ -162,7 +165,7 @@ def main() -> None:
     for name in args.scenarios:
         for source in args.sources:
             env = gym.make("crowrow_env:CropRow-v0", scenario=name, feature_source=source,
-                           image_size=tuple(args.size), split="test", dynamics=args.dynamics)
+                           image_size=tuple(args.size), split=args.split, dynamics=args.dynamics)
             t0 = time.perf_counter()
             log: list[tuple[LineFeatures, LineFeatures, LineFeatures]] = []
             for seed in range(args.seeds):
@@ -176,7 +179,7 @@ def main() -> None:
     who = "the TRUE camera" if args.true_camera else "the nominal camera"
     print(f"Perception accuracy at {W}x{H} (detector believes {who}), {args.policy}, "
           f"{args.dynamics}, first "
-          f"{args.seeds} test seeds x {args.duration:g} s; errors in the true camera's "
+          f"{args.seeds} {args.split} seeds x {args.duration:g} s; errors in the true camera's "
           "640x480 px (P on the same border)\n")
     print("| scenario | source | frames | detection (true valid) | false det. (longest run) "
           "| border disagree "
