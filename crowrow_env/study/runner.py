@@ -134,8 +134,9 @@ THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 def one_thread_per_worker() -> None:
     """Run this worker's numeric libraries on one thread: the episodes are the
     parallelism. Without it each worker's torch (a learned policy's network) starts one
-    intra-op thread per core, and on 2 cores with 2 workers a CNN episode cost twice its
-    CPU time (docs/performance.md)."""
+    intra-op thread per core, which wait for the cores the other workers hold: a CNN
+    episode cost up to 13 times its one-thread CPU time (docs/leaderboard.md,
+    "Measured time")."""
     for var in THREAD_VARS:
         os.environ[var] = "1"
     torch = sys.modules.get("torch")  # already imported: set it; else the variables do

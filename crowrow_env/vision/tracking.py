@@ -144,15 +144,10 @@ class RowTracker:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget the track and the odometry (new episode)."""
-        self.detector.reset()
-        self.x: NDArray[np.float64] | None = None  # (d, phi)
-        self.P = np.zeros((2, 2))
-        self._Pm = np.zeros((2, 2))  # P of the motion model alone (no weaving hand-over)
-        self.out_of_view = False  # the predicted line has left the image (no row reported)
+        self._lose()
         self._odo = [0.0, 0.0, 0.0]  # (t_x, t_y, dtheta) since the last frame
         self._weave2 = 0.0  # running mean square of the odometry's yaw rate (rad^2/s^2)
         self._coast = 0.0
-        self._rejected = 0
         self.accepted = False  # whether the last frame's measurement updated the filter
 
     @property
@@ -327,9 +322,9 @@ class RowTracker:
 
     def _lose(self) -> None:
         """A true loss: forget the filter and let the detector search."""
-        self.x = None
+        self.x: NDArray[np.float64] | None = None  # (d, phi)
         self.P = np.zeros((2, 2))
-        self._Pm = np.zeros((2, 2))
-        self.out_of_view = False
+        self._Pm = np.zeros((2, 2))  # P of the motion model alone (no weaving hand-over)
+        self.out_of_view = False  # the predicted line has left the image (no row reported)
         self._rejected = 0
         self.detector.reset()
