@@ -30,6 +30,12 @@ A config is a mapping with these keys (``*`` required)::
                                 # variant (its own env_variants, else the training ones)
                                 # on the validation seeds; env_kwargs merged over
     checkpoint: {freq: 50000}   # CheckpointCallback every ``freq`` total steps
+    trained_on: [paper, fast]   # optional: the training envs' scenario names, checked
+                                # against env_kwargs/env_variants; written into every
+                                # checkpoint's metadata (the others are held out)
+
+``env_kwargs.reward_weights`` may be a mapping of
+:class:`~crowrow_env.rewards.RewardWeights` fields (the env's reward, reweighted).
 
 Every value is a plain YAML value: nothing is evaluated as Python. A wrong key, type or
 value raises :class:`AgentConfigError` naming the key.
@@ -54,7 +60,7 @@ VEC_ENVS = ("dummy", "subproc")
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 KEYS = ("name", "algo", "policy", "n_timesteps", "n_envs", "vec_env", "env_id", "env_kwargs",
         "env_variants", "train_wrappers", "wrappers", "normalize", "hyperparams",
-        "policy_kwargs", "seeds", "eval", "checkpoint")
+        "policy_kwargs", "seeds", "eval", "checkpoint", "trained_on")
 REQUIRED = ("algo", "policy", "n_timesteps")
 EVAL_KEYS = ("freq", "n_episodes", "deterministic", "env_kwargs", "env_variants")
 #: Where the shipped agents' configs live (``configs/agents``, packaged with the scenarios).
@@ -236,6 +242,21 @@ def parse_config(raw: Mapping[str, Any], name: str = "agent") -> AgentConfig:
     if bad:
         raise AgentConfigError(f"checkpoint: unknown key(s) {bad}; allowed: ['freq']")
     ck_freq = _int({"freq": 50_000, **ck}, "freq", 1, "checkpoint.")
+    rw = env_kwargs.get("reward_weights")
+    if rw is not None:
+        from crowrow_env.rewards import RewardWeights
+
+        try:
+            RewardWeights(**rw)
+        except (TypeError, ValueError) as exc:
+            raise AgentConfigError(f"env_kwargs.reward_weights: {exc}") from exc
+    if "trained_on" in cfg:
+        names = [str(deep_merge(env_kwargs, variants[r % len(variants)] if variants else {})
+                     .get("scenario", "nominal")) for r in range(n_envs)]
+        if (not isinstance(cfg["trained_on"], list)
+                or sorted(set(map(str, cfg["trained_on"]))) != sorted(set(names))):
+            raise AgentConfigError(f"trained_on: {cfg['trained_on']!r} is not the training "
+                                   f"envs' scenarios {sorted(set(names))}")
     run_name = cfg.get("name", name)
     if not isinstance(run_name, str) or not run_name.replace("_", "").replace("-", "").isalnum():
         raise AgentConfigError(f"name: must be letters, digits, '_' or '-', got {run_name!r}")

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import subprocess
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,9 +62,15 @@ def make_env(cfg: AgentConfig, rank: int, seeds: range, order: str, rng_seed: in
     from stable_baselines3.common.monitor import Monitor
 
     import crowrow_env  # noqa: F401  (registers the ids)
+    from crowrow_env.env import SPLITS
+    from crowrow_env.rewards import RewardWeights
     from crowrow_env.wrappers import ResetSeeds, apply_wrappers
 
     kw = cfg.env_kwargs_for(rank, validation)
+    if validation and "validation" in SPLITS:
+        kw["split"] = "validation"  # the scenario's validation block
+    if isinstance(kw.get("reward_weights"), dict):
+        kw["reward_weights"] = RewardWeights(**kw["reward_weights"])
     env = gym.make(f"crowrow_env:{cfg.env_id}", **kw)
     if not validation:
         env = apply_wrappers(env, cfg.train_wrappers)
@@ -115,31 +120,79 @@ def _vec(cfg: AgentConfig, fns: list[Any]) -> Any:
 
 @dataclass
 class TrainResult:
-    """Where a run wrote its models, and how long it took (s, wall clock)."""
+    """Where a run wrote its models, what it cost (s: wall clock, CPU of this process)
+    and its validations (``validation``: the last one; ``selected``: the one of
+    ``best/best_model.zip``, by :data:`~agents.callbacks.SELECTION_RULE`)."""
 
     out: Path
     final: Path
     best: Path | None
     wall_s: float
     timesteps: int
+    cpu_s: float = 0.0
+    validation: dict[str, Any] | None = None
+    selected: dict[str, Any] | None = None
+
+
+def scaled_freq(freq: int, steps: int, config_steps: int, n_envs: int) -> int:
+    """An eval or checkpoint frequency (total steps) of a config of ``config_steps``,
+    scaled to a run of ``steps``: the same share of the run, at least one VecEnv step."""
+    if steps == config_steps:
+        return max(n_envs, int(freq))
+    return max(n_envs, int(round(freq * steps / config_steps)))
+
+
+def trained_on(cfg: AgentConfig) -> list[str]:
+    """The scenario names of the training envs (the variants', else ``env_kwargs``'),
+    in the order of the VecEnv's envs, each once."""
+    names = [str(cfg.env_kwargs_for(r).get("scenario", "nominal")) for r in range(cfg.n_envs)]
+    return list(dict.fromkeys(names))
+
+
+def selection_seeds(cfg: AgentConfig) -> list[int]:
+    """The validation reset seeds every validation runs (the first ``n_episodes`` of
+    ``seeds.validation``, on each validation variant)."""
+    lo, hi = cfg.validation_seeds
+    return list(range(lo, min(hi, lo + int(cfg.eval["n_episodes"]))))
+
+
+def last_checkpoint(out: Path) -> tuple[Path, int] | None:
+    """The run's latest ``checkpoints/<name>_<steps>_steps.zip`` and its steps."""
+    found = []
+    for p in (out / "checkpoints").glob("*_steps.zip"):
+        try:
+            found.append((int(p.stem.rsplit("_", 2)[-2]), p))
+        except ValueError:
+            continue
+    if not found:
+        return None
+    steps, path = max(found)
+    return path, steps
 
 
 def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None = None,
           out: str | Path | None = None, progress_bar: bool = True,
-          verbose: int = 0) -> TrainResult:
-    """Train ``cfg`` (a config or its path) with ``seed``; see the module docstring."""
+          verbose: int = 0, resume: bool = False, label: str = "",
+          tty: bool | None = None) -> TrainResult:
+    """Train ``cfg`` (a config or its path) with ``seed``; see the module docstring.
+    ``resume``: continue from the run's last checkpoint (if any) up to the steps asked.
+    Progress (``progress_bar``): a tqdm bar on a terminal, else a line per 5% of the
+    run (``label`` before it)."""
     import torch
-    from stable_baselines3.common.callbacks import (
-        BaseCallback,
-        CallbackList,
-        CheckpointCallback,
-        EvalCallback,
-    )
+    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.preprocessing import (
         is_image_space,
         is_image_space_channels_first,
     )
     from stable_baselines3.common.vec_env import VecNormalize, VecTransposeImage
+
+    from agents.callbacks import (
+        MetadataCheckpoint,
+        MetaWriter,
+        Progress,
+        Selection,
+        ValidationCallback,
+    )
 
     if not isinstance(cfg, AgentConfig):
         cfg = load_config(cfg)
@@ -151,11 +204,18 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
     steps = cfg.n_timesteps if n_timesteps is None else int(n_timesteps)
     if steps < 1:
         raise ValueError(f"n_timesteps must be >= 1, got {n_timesteps!r}")
-    out = Path(out) if out is not None else Path("results/agents") / cfg.name / f"seed{seed}"
+    out = Path(out) if out is not None else run_dir(cfg.name, seed)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.yaml").write_text(yaml.safe_dump(cfg.raw, sort_keys=False), encoding="utf-8")
+    raw = {**cfg.raw, "n_timesteps": steps}
+    (out / "config.yaml").write_text(yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
     commit = git_commit()
-    t0 = time.perf_counter()
+    previous = last_checkpoint(out) if resume else None
+    wall0 = cpu0 = 0.0
+    if previous is not None:
+        old = json.loads(previous[0].with_suffix(".json").read_text(encoding="utf-8"))
+        wall0, cpu0 = float(old.get("wall_s", 0.0)), float(old.get("cpu_s", 0.0))
+    writer = MetaWriter(cfg, raw, seed, commit, selection_seeds(cfg), trained_on(cfg),
+                        wall0, cpu0)
 
     tr = range(*cfg.train_seeds)
     va = range(*cfg.validation_seeds)
@@ -167,7 +227,10 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
                            for r in range(n_variants)])
     if cfg.normalize is not None:
         gamma = cfg.hyperparams.get("gamma", 0.99)
-        venv = VecNormalize(venv, gamma=gamma, **cfg.normalize)
+        if previous is not None:
+            venv = VecNormalize.load(str(previous[0].with_suffix(".vecnormalize.pkl")), venv)
+        else:
+            venv = VecNormalize(venv, gamma=gamma, **cfg.normalize)
         eval_venv = VecNormalize(eval_venv, training=False, norm_reward=False,
                                  **{k: v for k, v in cfg.normalize.items()
                                     if k in ("norm_obs", "clip_obs", "epsilon")})
@@ -177,89 +240,107 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         # the EvalCallback's VecNormalize sync walks the same wrapper stacks
         venv, eval_venv = VecTransposeImage(venv), VecTransposeImage(eval_venv)
 
-    def write_meta(zip_path: Path, model: Any) -> None:
-        meta = {"name": cfg.name, "algo": cfg.algo, "config": cfg.raw, "seed": seed,
-                "commit": commit, "timesteps": int(model.num_timesteps),
-                "wall_s": round(time.perf_counter() - t0, 1),
-                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        if cfg.normalize is not None:
-            vn = zip_path.with_suffix(".vecnormalize.pkl")
-            model.get_vec_normalize_env().save(str(vn))
-            meta["vecnormalize"] = vn.name
-        zip_path.with_suffix(".json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
-
-    class MetadataCheckpoint(CheckpointCallback):
-        """SB3's ``CheckpointCallback`` that also writes the metadata JSON beside each."""
-
-        def _on_step(self) -> bool:
-            due = self.n_calls % self.save_freq == 0
-            ok = super()._on_step()
-            if due:
-                write_meta(Path(self._checkpoint_path(extension="zip")), self.model)
-            return ok
-
-    class BestMetadata(BaseCallback):
-        """Called by ``EvalCallback`` on a new best: the metadata beside best_model.zip."""
-
-        def _on_step(self) -> bool:
-            write_meta(out / "best" / "best_model.zip", self.model)
-            return True
-
-    class ValidationCallback(EvalCallback):
-        """``EvalCallback`` that restarts the validation seed cycle before each
-        evaluation, so every evaluation runs the same validation fields."""
-
-        def _on_step(self) -> bool:
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-                self.eval_env.env_method("restart")
-            return super()._on_step()
-
     per_call = max(1, cfg.n_envs)
+    eval_freq = scaled_freq(ev["freq"], steps, cfg.n_timesteps, per_call)
+    ckpt_freq = scaled_freq(cfg.checkpoint_freq, steps, cfg.n_timesteps, per_call)
+    best_path = out / "best" / "best_model.zip"
+    best_score = None
+    if previous is not None and best_path.with_suffix(".json").is_file():
+        v = json.loads(best_path.with_suffix(".json").read_text(encoding="utf-8"))
+        v = v.get("validation") or {}
+        if "success" in v and "return" in v:
+            best_score = (float(v["success"]), float(v["return"]))
     eval_cb = ValidationCallback(
-        eval_venv, callback_on_new_best=BestMetadata(),
+        eval_venv, callback_after_eval=Selection(writer, best_path, best_score),
         n_eval_episodes=ev["n_episodes"] * n_variants,
-        eval_freq=max(1, ev["freq"] // per_call), log_path=str(out / "best"),
-        best_model_save_path=str(out / "best"), deterministic=bool(ev["deterministic"]),
-        verbose=verbose)
-    ckpt_cb = MetadataCheckpoint(save_freq=max(1, cfg.checkpoint_freq // per_call),
+        eval_freq=max(1, eval_freq // per_call), log_path=str(out),
+        deterministic=bool(ev["deterministic"]), verbose=verbose, final_step=steps)
+    ckpt_cb = MetadataCheckpoint(writer, save_freq=max(1, ckpt_freq // per_call),
                                  save_path=str(out / "checkpoints"), name_prefix=cfg.name)
+    callbacks = [ckpt_cb, eval_cb]
+    if progress_bar:
+        callbacks.append(Progress(steps, max(per_call, steps // 20), label, tty=tty))
     algo = algo_class(cfg.algo)
-    model = algo(cfg.policy, venv, policy_kwargs=policy_kwargs(cfg) or None, seed=seed,
-                 tensorboard_log=str(out / "tb"), verbose=verbose, device="cpu",
-                 **_hyperparams(cfg))
+    if previous is not None:
+        model = algo.load(str(previous[0]), env=venv, device="cpu",
+                          tensorboard_log=str(out / "tb"), verbose=verbose)
+        eval_cb.preload(out / "evaluations.npz", previous[1])
+    else:
+        model = algo(cfg.policy, venv, policy_kwargs=policy_kwargs(cfg) or None, seed=seed,
+                     tensorboard_log=str(out / "tb"), verbose=verbose, device="cpu",
+                     **_hyperparams(cfg))
     try:
-        model.learn(total_timesteps=steps, callback=CallbackList([ckpt_cb, eval_cb]),
-                    progress_bar=progress_bar, tb_log_name=cfg.name)
+        model.learn(total_timesteps=max(0, steps - int(model.num_timesteps)),
+                    callback=CallbackList(callbacks), tb_log_name=cfg.name,
+                    reset_num_timesteps=previous is None)
         final = out / "final.zip"
         model.save(str(final))
-        write_meta(final, model)
+        writer.write(final, model, validation=eval_cb.last())
     finally:
         venv.close()
         eval_venv.close()
-    best = out / "best" / "best_model.zip"
-    return TrainResult(out, final, best if best.exists() else None,
-                       time.perf_counter() - t0, int(model.num_timesteps))
+    wall, cpu = writer.elapsed()
+    selected = None
+    if best_path.with_suffix(".json").is_file():
+        selected = json.loads(best_path.with_suffix(".json").read_text(
+            encoding="utf-8")).get("validation")
+    return TrainResult(out, final, best_path if best_path.exists() else None, wall,
+                       int(model.num_timesteps), cpu, eval_cb.last(), selected)
+
+
+def run_dir(name: str, seed: int, root: str | Path = "runs") -> Path:
+    """A run's folder: ``runs/<config name>/<seed>/`` (relative to the current folder)."""
+    return Path(root) / name / str(int(seed))
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``crowrow train`` arguments."""
     p.add_argument("config", help="a YAML config (configs/agents/<name>.yaml) or its name")
-    p.add_argument("--seed", type=int, default=0, help="the training seed (default 0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="the training seed; with --runs N, the first of S..S+N-1 (default 0)")
+    p.add_argument("--runs", type=int, default=None,
+                   help="train N independent runs (seeds S..S+N-1) and plot them")
+    p.add_argument("--workers", type=int, default=None,
+                   help="runs at a time on this machine (default min(N, cores, 2))")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: a process pool; ray: one Ray task per run")
+    p.add_argument("--address", default=None,
+                   help="with --backend ray: a running cluster to join (default: start "
+                        "a local Ray)")
     p.add_argument("--n-timesteps", type=int, default=None,
-                   help="override the config's n_timesteps")
+                   help="override the config's n_timesteps (eval and checkpoint "
+                        "frequencies scale with it)")
     p.add_argument("--out", type=Path, default=None,
-                   help="the run folder (default results/agents/<name>/seed<S>)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+                   help="the run folder (default runs/<name>/<seed>/); with --runs, the "
+                        "folder of the runs (default runs/<name>/)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue each run from its last checkpoint; skip finished runs")
+    p.add_argument("--no-progress", action="store_true", help="no progress output")
     p.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (0, 1, 2)")
 
 
 def main(args: argparse.Namespace) -> int:
-    """Run ``crowrow train`` for parsed ``args``; prints where the models are."""
-    res = train(args.config, seed=args.seed, n_timesteps=args.n_timesteps, out=args.out,
-                progress_bar=not args.no_progress, verbose=args.verbose)
-    print(f"trained {res.timesteps} steps in {res.wall_s:.0f} s; final model {res.final}"
-          + (f", best on validation {res.best}" if res.best else ""))
+    """Run ``crowrow train`` for parsed ``args``: check every input (one line and exit
+    2 before any env is built), then one run or, with ``--runs``, a run set
+    (:mod:`agents.runs`)."""
+    from agents import runs
+
+    cfg = runs.check_args(args)
+    if args.runs is not None:
+        return runs.main(cfg, args)
+    if args.resume and (_out(cfg, args) / "final.zip").is_file():
+        print(f"run {_out(cfg, args)} is finished (final.zip); nothing to resume")
+        return 0
+    res = train(cfg, seed=args.seed, n_timesteps=args.n_timesteps, out=_out(cfg, args),
+                progress_bar=not args.no_progress, verbose=args.verbose, resume=args.resume)
+    print(f"trained {res.timesteps} steps in {res.wall_s:.0f} s ({res.cpu_s:.0f} CPU-s); "
+          f"final model {res.final}" + (f", selected on validation {res.best}"
+                                         if res.best else ""))
     return 0
+
+
+def _out(cfg: AgentConfig, args: argparse.Namespace) -> Path:
+    return args.out if args.out is not None else run_dir(cfg.name, args.seed)
 
 
 def ship(src: str | Path, name: str, dest: str | Path | None = None) -> Path:
