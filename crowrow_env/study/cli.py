@@ -161,9 +161,16 @@ def _backend(args: argparse.Namespace) -> Iterator[Any]:
 
 
 def _specs(args: argparse.Namespace) -> tuple[str, ...]:
+    from crowrow_env.study.evaluation import CKPT_PREFIX, expand_runs
     from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
     specs = [*args.specs, *(args.policies or [])]
+    # a checkpoint's path is a ckpt: spec; a run set is every one of its runs
+    specs = [CKPT_PREFIX + s if s.endswith(".zip") and ":" not in s else s for s in specs]
+    try:
+        specs = [r for s in specs for r in expand_runs(s)]
+    except ValueError:
+        pass  # reported, with the spec, by the study's own check before any episode
     return tuple(specs) if specs else DEFAULT_POLICIES
 
 

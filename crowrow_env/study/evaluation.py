@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -34,8 +35,65 @@ _T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2
         2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
 
 
+#: ``Name[k]``: run k of a run set.
+_RUN_SUFFIX = re.compile(r"^(?P<base>.+)\[(?P<k>[^\[\]]*)\]$")
+#: The prefix of a checkpoint path spec, ``ckpt:PATH/TO/final.zip``.
+CKPT_PREFIX = "ckpt:"
+
+
+def resolve_run_spec(spec: str) -> tuple[str, Any] | None:
+    """Learned-policy specs: ``ckpt:PATH`` (a ``crowrow train`` checkpoint, through
+    ``agents.run_set:checkpoint_policy``) and ``package.module:Name[k]`` (run ``k`` of
+    the run set ``Name``, through its ``run(k)``), as ``(spec, policy)``; None for any
+    other spec. ValueError naming the spec for a bad path or run index. ``agents`` is
+    imported here by name, at run time (the study never imports it statically)."""
+    if spec.startswith(CKPT_PREFIX):
+        path = spec[len(CKPT_PREFIX):].strip()
+        if not path:
+            raise ValueError(f"policy spec {spec!r}: ckpt: needs a path, e.g. "
+                             f"ckpt:runs/ppo_features/0/final.zip")
+        return spec, resolve("agents.run_set:checkpoint_policy")(path)
+    m = _RUN_SUFFIX.match(spec)
+    if m is None:
+        return None
+    base, k = m.group("base"), m.group("k")
+    if not k.isdigit():
+        raise ValueError(f"policy spec {spec!r}: a run index is an integer >= 0, got {k!r}")
+    obj = resolve(base)
+    if not hasattr(obj, "run"):
+        raise ValueError(f"policy spec {spec!r}: {base!r} is not a run set (no run(k))")
+    return spec, obj.run(int(k))
+
+
+def expand_runs(spec: str) -> list[str]:
+    """The specs of every run of ``spec``: a run set's ``run_specs()``; the spec itself
+    for anything else (one run)."""
+    if spec.startswith(CKPT_PREFIX) or _RUN_SUFFIX.match(spec):
+        return [spec]
+    obj = resolve(spec)
+    specs = getattr(obj, "run_specs", None)
+    return list(specs()) if callable(specs) else [spec]
+
+
+def check_fits(spec: str, env_kwargs: dict[str, Any]) -> None:
+    """ValueError if the policy of ``spec`` says it cannot run on ``CropRow-v0``
+    with ``env_kwargs`` (its ``check_fits(env_kwargs)``, e.g. a checkpoint trained on
+    another observation type); nothing for a policy without that check. No env is
+    built."""
+    obj = resolve(spec)
+    check = getattr(obj, "check_fits", None)
+    if callable(check):
+        check(env_kwargs)
+
+
 def resolve(spec: str) -> Any:
-    """The object named by ``"package.module:Name"`` (``Name`` may be dotted)."""
+    """The object named by ``"package.module:Name"`` (``Name`` may be dotted), by
+    ``"package.module:Name[k]"`` (run k of a run set) or by ``"ckpt:PATH"`` (a
+    checkpoint; :func:`resolve_run_spec`)."""
+    if isinstance(spec, str):
+        learned = resolve_run_spec(spec)
+        if learned is not None:
+            return learned[1]
     if not isinstance(spec, str) or ":" not in spec:
         raise ValueError(f"policy spec must look like 'package.module:Name', got {spec!r}")
     module_name, _, attr = spec.partition(":")

@@ -23,7 +23,13 @@ from tqdm import tqdm
 
 from crowrow_env.env import FEATURE_SOURCES
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve_policy, test_seeds
+from crowrow_env.study.evaluation import (
+    EpisodeResult,
+    aggregate,
+    check_fits,
+    resolve_policy,
+    test_seeds,
+)
 from crowrow_env.study.outputs import (
     OutputDirError,
     OutputSet,
@@ -195,6 +201,11 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     env_kwargs = {"scenario": scenario, "scenario_overrides": overrides or None,
                   "feature_source": feature_source, "dynamics": dynamics,
                   "image_size": image_size}
+    try:  # a checkpoint trained on another observation or action type: before any env
+        for spec in policies:
+            check_fits(spec, env_kwargs)
+    except ValueError as exc:
+        raise StudySetupError(str(exc)) from exc
     jobs = [EpisodeJob(spec, env_kwargs, s, keep_trace=s == seeds[0])
             for spec in policies for s in seeds]
     t0 = time.perf_counter()
