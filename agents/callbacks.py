@@ -203,12 +203,18 @@ class Progress(BaseCallback):
             self.bar.update(n - self.bar.n)
         elif n >= self._next:
             self._next = (n // self.every + 1) * self.every
-            dt = time.perf_counter() - self.t0
-            rate = (n - self.start) / dt if dt > 0 else float("nan")
-            print(f"{self.label}{n}/{self.total} steps, {rate:.0f} decisions/s, "
-                  f"{dt:.0f} s", flush=True)
+            self._line(n)
         return True
+
+    def _line(self, n: int) -> None:
+        self.printed = n
+        dt = time.perf_counter() - self.t0
+        rate = (n - self.start) / dt if dt > 0 else float("nan")
+        print(f"{self.label}{n}/{self.total} steps, {rate:.0f} decisions/s, {dt:.0f} s",
+              flush=True)
 
     def _on_training_end(self) -> None:
         if self.bar is not None:
             self.bar.close()
+        elif getattr(self, "printed", None) != int(self.model.num_timesteps):
+            self._line(int(self.model.num_timesteps))  # the last step, always

@@ -119,7 +119,7 @@ def check_fits(path: str | Path, env_kwargs: dict[str, Any]) -> None:
     _, meta, _ = load_checkpoint(path)
     trained = _space_kwargs(dict(meta.get("config", {}).get("env_kwargs") or {}))
     wanted = _space_kwargs(dict(env_kwargs or {}))
-    for k in trained.keys() | wanted.keys():
+    for k in SPACE_KEYS:  # obs_type first: it decides the rest
         if trained.get(k) != wanted.get(k):
             raise ValueError(f"checkpoint {path}: trained with {k}={trained.get(k)!r}, "
                              f"this env has {k}={wanted.get(k)!r}: its observation or "

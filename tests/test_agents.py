@@ -76,7 +76,7 @@ def test_train_smoke_writes_models_logs_and_metadata(tiny_runs, algo):
     assert ckpts and all(c.with_suffix(".json").is_file() for c in ckpts)
     assert (run / "best" / "best_model.zip").is_file()
     assert (run / "best" / "best_model.json").is_file()
-    assert (run / "best" / "evaluations.npz").is_file()  # the EvalCallback's log
+    assert (run / "evaluations.npz").is_file()  # the EvalCallback's log
     assert any((run / "tb").rglob("events.out.tfevents.*"))
     if algo.startswith("ppo"):  # normalises rewards: the statistics travel with each one
         assert (run / meta["vecnormalize"]).is_file()

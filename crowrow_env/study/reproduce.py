@@ -144,9 +144,11 @@ STUDY_FILES = ("table1.md", "table1.json", "fig6.png", "fig7.png", "fig8.png")
 
 
 def _names(specs: tuple[str, ...]) -> dict[str, str]:
-    """Column name per spec: its last name (``baselines:RIBVS`` -> ``RIBVS``), or the
+    """Column name per spec: its last name (``baselines:RIBVS`` -> ``RIBVS``; a
+    checkpoint's path for ``ckpt:PATH``), or the
     whole spec where two specs share a last name, so that no column overwrites another."""
-    short = {spec: spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1] for spec in specs}
+    short = {spec: spec.removeprefix("ckpt:") if spec.startswith("ckpt:")  # the path
+             else spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1] for spec in specs}
     counts = Counter(short.values())
     return {spec: (name if counts[name] == 1 else spec) for spec, name in short.items()}
 
