@@ -235,3 +235,28 @@ def test_evaluate_runs_a_trained_checkpoint_by_its_path(run_set, tmp_path, capsy
     assert rc == 0
     table = json.loads((tmp_path / "ev" / "table1.json").read_text())
     assert str(root / "5" / "final.zip") in table["controllers"]
+
+
+def _shipped_metas():
+    from agents import CHECKPOINT_DIR
+
+    return sorted(CHECKPOINT_DIR.rglob("*.json"))
+
+
+@pytest.mark.parametrize("path", _shipped_metas(), ids=lambda p: p.stem)
+def test_shipped_metadata_says_how_it_was_selected_and_from_what(path):
+    """Every shipped checkpoint names its selection rule and seeds (never a test
+    seed), its config's hash, its commit, what it trained on, and steps that agree."""
+    from agents.callbacks import config_hash
+
+    meta = json.loads(path.read_text())
+    for key in ("selection_rule", "selection_seeds", "config_hash", "commit", "trained_on",
+                "timesteps", "n_timesteps"):
+        assert key in meta, key
+    assert meta["config_hash"] == config_hash(meta["config"])
+    assert meta["timesteps"] <= meta["n_timesteps"]
+    assert len(meta["commit"].removesuffix("+dirty")) == 40
+    if meta["commit"].endswith("+dirty"):
+        assert meta.get("commit_note")  # says what was uncommitted
+    for s in meta["selection_seeds"] or []:
+        assert 99_000 <= s <= 99_999  # validation seeds only
