@@ -260,3 +260,32 @@ def test_shipped_metadata_says_how_it_was_selected_and_from_what(path):
         assert meta.get("commit_note")  # says what was uncommitted
     for s in meta["selection_seeds"] or []:
         assert 99_000 <= s <= 99_999  # validation seeds only
+
+
+def test_rl_zoo3_config_is_ppo_features_problem():
+    """configs/agents/rl_zoo3.yml has ppo_features.yaml's wrappers (its training faults
+    innermost), hyperparameters, normalisation, policy and steps."""
+    import ast
+
+    zoo = yaml.safe_load((CONFIG_DIR / "rl_zoo3.yml").read_text())["CropRow-v0"]
+    ours = load_config("ppo_features")
+
+    def names(specs):
+        return [next(iter(s)) if isinstance(s, dict) else s for s in specs]
+
+    assert [n.rsplit(".", 1)[-1] for n in names(zoo["env_wrapper"])] == \
+        names(ours.train_wrappers) + names(ours.wrappers)
+    for spec in zoo["env_wrapper"]:
+        if isinstance(spec, dict):
+            (name, kw), = spec.items()
+            mine = [s for s in ours.train_wrappers + ours.wrappers
+                    if isinstance(s, dict) and name.endswith("." + next(iter(s)))]
+            assert mine and next(iter(mine[0].values())) == kw, name
+    for k, v in ours.hyperparams.items():
+        assert zoo[k] == v, k
+    assert zoo["n_timesteps"] == ours.n_timesteps and zoo["n_envs"] == ours.n_envs
+    assert ast.literal_eval(zoo["normalize"]) == ours.normalize
+    assert zoo["policy"] == ours.policy
+    pk = zoo["policy_kwargs"]
+    assert "net_arch=dict(pi=[64, 64], vf=[64, 64])" in pk and "log_std_init=-1.0" in pk
+    assert "nn.Tanh" in pk and ours.policy_kwargs["activation_fn"] == "tanh"
