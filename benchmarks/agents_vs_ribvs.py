@@ -1,14 +1,16 @@
 """Learned agents against rIBVS on the same seeds, fields, cameras and lags.
 
     PYTHONPATH=$PWD python benchmarks/agents_vs_ribvs.py --scenario paper \
-        --feature-source perception --seeds test:5 --out results/agents/paper_test.json
+        --feature-source perception --seeds dev:5 --out results/agents/paper_dev.json
 
-``--seeds test:N`` takes the scenario's first N test seeds (the harness's
-``test_seeds``); ``--seeds validation:N`` the first N validation fields of the agent configs
-(train range reset seeds 99,000 and up, under ``split="train"``): tune on those, never on
-test seeds. The true camera is miscalibrated (``miscalibrate: camera``) unless
-``--miscalibrate belief``. Prints a markdown table: per policy the mean and 95% CI of the
-RMSE of e_x (px), the MAD of omega (rad/s), plants damaged, and the success count.
+``--seeds dev:N`` takes the scenario's first N dev seeds (1,000,000 onward, the harness's
+``block_seeds``); ``--seeds validation:N`` the first N validation fields (99,000 onward,
+under ``split="validation"``): tune on those, never on the leaderboard's test block.
+``--seeds test:N`` is read as ``dev:N`` (the same seeds, which the scenarios' dev block
+holds), so that earlier commands give the same fields. The true camera is
+miscalibrated (``miscalibrate: camera``) unless ``--miscalibrate belief``. Prints a
+markdown table: per policy the mean and 95% CI of the RMSE of e_x (px), the MAD of
+omega (rad/s), plants damaged, and the success count.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import evaluate, mean_ci95, test_seeds
+from crowrow_env.study.evaluation import block_seeds, evaluate, mean_ci95
 
 KEYS = ("rmse_x_v", "mad_omega", "plants_damaged", "is_success")
 
@@ -41,21 +43,20 @@ def main() -> None:
     p.add_argument("--scenario", default="paper")
     p.add_argument("--feature-source", default="geometry", choices=["geometry", "perception"])
     p.add_argument("--miscalibrate", default="camera", choices=["belief", "camera"])
-    p.add_argument("--seeds", default="test:5", help="test:N or validation:N")
+    p.add_argument("--seeds", default="dev:5", help="dev:N or validation:N")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, default=None)
     a = p.parse_args()
     which, _, n = a.seeds.partition(":")
+    which = "dev" if which == "test" else which
     sc = load_scenario(a.scenario)
     kw: dict = {"scenario": a.scenario, "feature_source": a.feature_source,
                 "dynamics": "pybullet", "scenario_overrides": {"miscalibrate": a.miscalibrate}}
-    if which == "test":
-        seeds = test_seeds(sc, int(n))
-    elif which == "validation":
-        seeds = list(range(99_000, 99_000 + int(n)))
-        kw["split"] = "train"
-    else:
-        raise SystemExit(f"--seeds must be test:N or validation:N, got {a.seeds!r}")
+    if which not in ("dev", "validation"):
+        raise SystemExit(f"--seeds must be dev:N or validation:N, got {a.seeds!r}")
+    seeds = block_seeds(sc, int(n), which)
+    if which == "validation":
+        kw["split"] = "validation"
     jobs = [(spec, s, kw) for spec in a.policies for s in seeds]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as pool:

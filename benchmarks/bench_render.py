@@ -205,7 +205,7 @@ def main() -> None:
     args = ap.parse_args()
     cv2.setNumThreads(1)
     sc = load_scenario("nominal")
-    field = generate_field(sc.field, np.random.default_rng(sc.seeds.test[0]))
+    field = generate_field(sc.field, np.random.default_rng(sc.seeds.dev[0]))
     qs = poses(field, args.frames)
     variants = {"new": (new_render, new_perception)}
     if args.baseline:

@@ -49,7 +49,7 @@ def main() -> None:
     ap.add_argument("--dynamics", default="pybullet", choices=("pybullet", "kinematic"))
     args = ap.parse_args()
     sc = load_scenario(args.scenario)
-    first = sc.seeds.test[0] if args.first is None else args.first
+    first = sc.seeds.dev[0] if args.first is None else args.first
     seeds = list(range(first, first + args.seeds))
     print("| law | mode | seed | success | rms_only | RMS ct (m) | MAD omega (rad/s) "
           "| dmg/100 m | term |")

@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401  (registers the ids)
 from baselines import IBVS  # noqa: E402
 from baselines.controller import Memory  # noqa: E402
-from crowrow_env.study.evaluation import resolve, run_episode, test_seeds  # noqa: E402
+from crowrow_env.study.evaluation import block_seeds, resolve, run_episode  # noqa: E402
 
 NAMES = ("f", "alpha_x", "alpha_y", "t_x", "t_z", "psi")
 
@@ -98,7 +98,7 @@ def main() -> None:
               f"{m['steady_rmse_x_v']:.1f} | {m['plants_damaged']:.0f} | "
               f"{'yes' if m['is_success'] else 'no'} |")
     lag = float(env.unwrapped.lag)
-    seeds = test_seeds(env.unwrapped.scenario, args.other_seeds) if args.other_seeds else []
+    seeds = block_seeds(env.unwrapped.scenario, args.other_seeds, "dev") if args.other_seeds else []
     env.close()
     if seeds:
         kwargs = {**env_kwargs, "scenario_overrides": {"lag": [lag, lag]}}

@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from crowrow_env.scenario import load_scenario  # noqa: E402
-from crowrow_env.study.evaluation import aggregate, evaluate, test_seeds  # noqa: E402
+from crowrow_env.study.evaluation import aggregate, block_seeds, evaluate  # noqa: E402
 
 CONTROLLERS = ("baselines:IBVS", "baselines:RIBVS", "baselines:UVC")
 METRICS = (("rmse_x_v", "RMSE x_v (px)"), ("rmse_theta_v", "RMSE θ_v (rad)"),
@@ -70,7 +70,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("results/ordering"))
     args = ap.parse_args()
-    seeds = test_seeds(load_scenario("paper"), args.seeds)
+    seeds = block_seeds(load_scenario("paper"), args.seeds, "dev")
     jobs = []
     for exp in args.experiments:
         for variant, (over, pk, *extra) in EXPERIMENTS[exp].items():

@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401  (registers the ids)
 from crowrow_env.scenario import load_scenario  # noqa: E402
-from crowrow_env.study.evaluation import run_episode, test_seeds  # noqa: E402
+from crowrow_env.study.evaluation import block_seeds, run_episode  # noqa: E402
 
 
 def main() -> None:
@@ -49,7 +49,7 @@ def main() -> None:
     args = ap.parse_args()
     overrides = json.loads(args.overrides) if args.overrides else None
     sc = load_scenario(args.scenario, overrides)
-    seeds = test_seeds(sc, args.seeds)
+    seeds = block_seeds(sc, args.seeds, "dev")
     if args.only:
         missing = sorted(set(args.only) - set(seeds))
         if missing:

@@ -25,9 +25,9 @@ Arguments (all keyword; ``scenario`` fills the rest):
 * ``dynamics``: ``"pybullet"`` (default) or ``"kinematic"``.
 * ``image_size``: (W, H) of the rgb observation and of the perception input
   (default (160, 120) for ``obs_type`` rgb/dict, (640, 480) for perception only).
-* ``split``: None (the reset seed is the episode seed), ``"train"`` or ``"test"`` (every
-  episode seed lies in the scenario's disjoint ``seeds.train`` / ``seeds.test`` range;
-  see *Seeds* below).
+* ``split``: None (the reset seed is the episode seed), ``"train"``, ``"validation"``,
+  ``"dev"`` or ``"test"`` (every episode seed lies in that one of the scenario's four
+  disjoint seed blocks, ``seeds.train`` ... ``seeds.test``; see *Seeds* below).
 * ``omega_max`` (1.5 rad/s), ``v_max`` (3.0 m/s): action bounds.
 * ``reward_weights``: a :class:`~crowrow_env.rewards.RewardWeights`.
 * ``render_mode``: ``"rgb_array"`` or None.
@@ -120,7 +120,7 @@ OBS_TYPES = ("features", "rgb", "dict")
 FEATURE_SOURCES = ("geometry", "perception", "tracked")
 ACTION_TYPES = ("omega", "unicycle", "wheels")
 DYNAMICS = ("pybullet", "kinematic")
-SPLITS = (None, "train", "test")
+SPLITS = (None, "train", "validation", "dev", "test")
 #: The random parts of an episode, each drawn from its own stream (see ``reset``).
 RANDOM_PARTS = ("field", "lag", "camera", "start", "noise", "appearance")
 #: The largest image side (pixels) of ``image_size``: a 4096 x 4096 RGB frame is 48 MiB.

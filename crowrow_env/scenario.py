@@ -16,9 +16,11 @@ drawn per episode in [1 - p, 1 + p] (the paper's 20%: p = 0.2; the principal poi
   the controllers believe the nominal ``CameraModel()``; so a learned agent, which uses
   no camera model, meets the same uncertainty as the analytic laws.
 
-Seeds. Training and test fields come from disjoint seed ranges (``seeds.train`` and
-``seeds.test``); the env's ``split`` argument maps any reset seed into one of them, and
-the evaluation harness draws its seeds from ``seeds.test`` only.
+Seeds. Every scenario has four disjoint seed blocks (:class:`Seeds`): ``seeds.train``
+(training fields), ``seeds.validation`` (checkpoint selection, early stopping and every
+look during development), ``seeds.dev`` (docs, tests and ``crowrow reproduce``'s
+Table I) and ``seeds.test`` (the leaderboard's published results; nothing else reads
+it). The env's ``split`` argument maps any reset seed into one of them.
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "appearance.plant": (0.0, 1.0, "fraction"),
     "appearance.brightness": (0.0, 1.0, "fraction"),
     "seeds.train": (0, 2**31 - 1, "seed"),
+    "seeds.validation": (0, 2**31 - 1, "seed"),
+    "seeds.dev": (0, 2**31 - 1, "seed"),
     "seeds.test": (0, 2**31 - 1, "seed"),
     "success.window": (0.01, 3600.0, "s"),
     "success.rms_cross_track": (1e-6, 10.0, "m"),
@@ -202,12 +206,23 @@ class Success:
     damage_per_100m: float | None = 20.0
 
 
+#: The names of a scenario's seed blocks (:class:`Seeds`), in the order of their ranges.
+SEED_BLOCKS = ("train", "validation", "dev", "test")
+
+
 @dataclass(frozen=True)
 class Seeds:
-    """Disjoint inclusive seed ranges [lo, hi] for training and test fields."""
+    """Four disjoint inclusive seed blocks [lo, hi] of a scenario's fields.
 
-    train: tuple[int, int] = (0, 99_999)
-    test: tuple[int, int] = (1_000_000, 1_000_999)
+    ``train``: training; ``validation``: checkpoint selection, early stopping and
+    development looks; ``dev``: docs, tests and ``crowrow reproduce``; ``test``: the
+    leaderboard's published results only.
+    """
+
+    train: tuple[int, int] = (0, 98_999)
+    validation: tuple[int, int] = (99_000, 99_999)
+    dev: tuple[int, int] = (1_000_000, 1_000_499)
+    test: tuple[int, int] = (1_000_500, 1_000_999)
 
 
 @dataclass(frozen=True)
@@ -247,10 +262,15 @@ class Scenario:
         _check(self.start.jitter_y >= 0, "start.jitter_y", self.start.jitter_y, ">= 0 (m)")
         _check(self.start.jitter_theta >= 0, "start.jitter_theta", self.start.jitter_theta,
                ">= 0 (rad)")
-        tr, te = self.seeds.train, self.seeds.test
-        _check(tr[0] <= tr[1] and te[0] <= te[1], "seeds", self.seeds, "ranges lo <= hi")
-        _check(tr[1] < te[0] or te[1] < tr[0], "seeds", self.seeds,
-               "disjoint train and test ranges")
+        blocks = {b: getattr(self.seeds, b) for b in SEED_BLOCKS}
+        for b, (lo, hi) in blocks.items():
+            _check(lo <= hi, f"seeds.{b}", [lo, hi], "a range [lo, hi] with lo <= hi")
+        names = list(blocks)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                (alo, ahi), (blo, bhi) = blocks[a], blocks[b]
+                _check(ahi < blo or bhi < alo, f"seeds.{b}", [blo, bhi],
+                       f"disjoint from seeds.{a} {[alo, ahi]}")
         _check(self.end_margin >= 0, "end_margin", self.end_margin, ">= 0")
         ok = self.success
         _check(ok.window > 0, "success.window", ok.window, "> 0 (s)")

@@ -81,7 +81,7 @@ def test_bound_controller_rereads_the_camera_on_episode_start() -> None:
 
 @pytest.mark.parametrize("spec,cls", [("baselines:RIBVS", RIBVS), ("baselines:IBVS", IBVS)])
 def test_evaluate_policy_matches_the_harness(spec: str, cls) -> None:  # noqa: ANN001
-    seeds = evaluation.test_seeds(load_scenario("paper"), 3)
+    seeds = evaluation.block_seeds(load_scenario("paper"), 3, "dev")
     harness = evaluation.evaluate(spec, seeds=seeds, env_kwargs=FAST)
     env = SeedList(Monitor(gym.make("crowrow_env:CropRow-v0", **FAST)), seeds)
     venv = DummyVecEnv([lambda: env])

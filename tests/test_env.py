@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -100,12 +101,32 @@ def test_every_shipped_scenario_loads() -> None:
     assert load_scenario("fast").v_d == 2.5
 
 
-def test_train_and_test_fields_come_from_disjoint_seeds() -> None:
-    tr = gym.make("crowrow_env:CropRow-v0", split="train", dynamics="kinematic").unwrapped
-    te = gym.make("crowrow_env:CropRow-v0", split="test", dynamics="kinematic").unwrapped
-    train = {tr.field_seed(s) for s in range(0, 10**6, 997)}
-    test = {te.field_seed(s) for s in range(0, 10**6, 997)}
-    assert not train & test
+def test_the_four_seed_blocks_give_disjoint_fields() -> None:
+    blocks = ("train", "validation", "dev", "test")
+    fields = {}
+    for b in blocks:
+        env = gym.make("crowrow_env:CropRow-v0", split=b, dynamics="kinematic").unwrapped
+        lo, hi = env.seed_range()
+        fields[b] = {env.field_seed(s) for s in range(0, 10**6, 997)}
+        assert all(lo <= f <= hi for f in fields[b])
+        assert env.field_seed(lo) == lo and env.field_seed(hi) == hi  # own seeds: identity
+        env.close()
+    for i, a in enumerate(blocks):
+        for b in blocks[i + 1:]:
+            assert not fields[a] & fields[b], (a, b)
+    sc = load_scenario("paper").seeds
+    assert (sc.train, sc.validation, sc.dev, sc.test) == (
+        (0, 98_999), (99_000, 99_999), (1_000_000, 1_000_499), (1_000_500, 1_000_999))
+
+
+@pytest.mark.parametrize("seeds, key", [
+    ({"validation": [98_000, 99_500]}, "seeds.validation"),  # overlaps train
+    ({"test": [1_000_400, 1_000_999]}, "seeds.test"),  # overlaps dev
+    ({"dev": [5, 4]}, "seeds.dev"),
+])
+def test_overlapping_or_reversed_seed_blocks_are_refused(seeds: dict, key: str) -> None:
+    with pytest.raises(ScenarioError, match=re.escape(key)):
+        load_scenario("paper", {"seeds": seeds})
 
 
 def _rollout(dynamics: str, n: int = 500) -> list:

@@ -71,7 +71,7 @@ def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> No
         assert list(track["scenarios"]) == list(cfg.quick_scenarios[tname])
         for cell in track["scenarios"].values():
             assert cell["duration"] == cfg.quick_duration
-            assert cell["seeds"] == [1_000_000, 1_000_001]  # the test range
+            assert cell["seeds"] == [1_000_500, 1_000_501]  # the test block
             for name, p in cell["policies"].items():
                 n_eps += p["n_episodes"]
                 assert p["n_episodes"] == 2 and p["metrics"]["rmse_x_v"]["n"] == 2

@@ -29,7 +29,7 @@ POLICIES = {"UVC": "baselines.uvc:UVC", "RIBVS": "baselines.ribvs:RIBVS",
 def _run(name: str, seed: int = 0) -> dict[str, np.ndarray | bool]:
     cv2.setNumThreads(1)
     env = gym.make("crowrow_env:CropRow-v0", scenario="nominal", feature_source="perception",
-                   image_size=(640, 480), dynamics="kinematic", split="test",
+                   image_size=(640, 480), dynamics="kinematic", split="dev",
                    scenario_overrides={"duration": DURATION})
     try:
         obs, info = env.reset(seed=seed)

@@ -105,7 +105,7 @@ def test_column_names_never_collide() -> None:
     (["--scenario", "nope"], "unknown scenario 'nope'"),
     (["--policies", "nope"], "policy spec must look like"),
     (["--policies", "baselines:Nope"], "'baselines' has no 'Nope'"),
-    (["--seeds", "100000000"], "only 1000 test seeds"),
+    (["--seeds", "100000000"], "only 500 dev seeds"),
 ])
 def test_bad_arguments_fail_before_any_episode(args: list[str], message: str, tmp_path: Path,
                                                capsys: pytest.CaptureFixture[str]) -> None:

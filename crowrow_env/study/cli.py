@@ -2,7 +2,7 @@
 
 * ``crowrow reproduce [SPEC ...]``: the paper's study (Table I, Figs. 6-8); writes
   table1.md, table1.json, fig6.png, fig7.png, fig8.png under ``results/paper/``.
-* ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's test seeds;
+* ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's dev seeds;
   prints the table and writes the same files under ``results/evaluate/``.
 * ``crowrow sweep``: RMSE of e_x against v_d for each controller; writes sweep.png and
   sweep.json under ``results/paper/`` (geometry features and 3 seeds by default).
@@ -96,7 +96,7 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                    help="a named scenario (" + ", ".join(available_scenarios())
                         + ") or the path of a scenario .yaml file")
     p.add_argument("--seeds", type=_at_least(1), default=5,
-                   help="number of test seeds (the first of the scenario's test range)")
+                   help="number of seeds (the first of the scenario's dev block, 1,000,000 on)")
     p.add_argument("--duration", type=_positive_float, default=None,
                    help="simulated seconds per episode (default: the scenario's, "
                         "60 s for paper)")
@@ -341,7 +341,7 @@ SUBCOMMANDS: list[Subcommand] = [
                "(default results/paper/).",
                _study_parser("results/paper"), _run_study),
     Subcommand("evaluate", "evaluate policy specs; prints the table, writes results/evaluate/",
-               "Evaluate policy specs on the scenario's test seeds, e.g.\n"
+               "Evaluate policy specs on the scenario's dev seeds, e.g.\n"
                "  crowrow evaluate baselines:RIBVS mypkg.agent:make --seeds 3\n"
                "Prints the table and writes table1.md, table1.json, fig6.png, fig7.png and "
                "fig8.png\nunder --out (default results/evaluate/ in the current folder).",

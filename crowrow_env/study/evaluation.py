@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from crowrow_env.scenario import SEED_BLOCKS
 from crowrow_env.study.metrics import episode_metrics
 from crowrow_env.study.trace import TraceRecorder
 
@@ -139,11 +140,16 @@ def evaluate(policy: str | Any, env_id: str = "crowrow_env:CropRow-v0",
         env.close()
 
 
-def test_seeds(scenario: Any, n: int) -> list[int]:
-    """The first ``n`` seeds of the scenario's test range (never used in training)."""
-    lo, hi = scenario.seeds.test
+def block_seeds(scenario: Any, n: int, block: str) -> list[int]:
+    """The first ``n`` seeds of one of the scenario's seed blocks (``"train"``,
+    ``"validation"``, ``"dev"`` or ``"test"``, see
+    :class:`~crowrow_env.scenario.Seeds`): ``crowrow reproduce``, the docs and the tests
+    use ``dev``; the leaderboard's published results use ``test``."""
+    if block not in SEED_BLOCKS:
+        raise ValueError(f"seed block must be one of {list(SEED_BLOCKS)}, got {block!r}")
+    lo, hi = getattr(scenario.seeds, block)
     if n > hi - lo + 1:
-        raise ValueError(f"only {hi - lo + 1} test seeds in {scenario.name!r}, asked {n}")
+        raise ValueError(f"only {hi - lo + 1} {block} seeds in {scenario.name!r}, asked {n}")
     return list(range(lo, lo + n))
 
 

@@ -42,7 +42,7 @@ from typing import Any
 import yaml
 
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import resolve, test_seeds
+from crowrow_env.study.evaluation import block_seeds, resolve
 from crowrow_env.study.outputs import (
     OutputDirError,
     OutputSet,
@@ -303,7 +303,7 @@ def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | Non
         for sc_name in scenarios:
             try:
                 sc = load_scenario(sc_name, dict(base) or None)
-                seeds = test_seeds(sc, n)
+                seeds = block_seeds(sc, n, "test")
             except ValueError as exc:
                 raise StudySetupError(f"track {track.name!r}, scenario {sc_name!r}: {exc}") \
                     from exc

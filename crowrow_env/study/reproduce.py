@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from crowrow_env.env import FEATURE_SOURCES
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve_policy, test_seeds
+from crowrow_env.study.evaluation import EpisodeResult, aggregate, block_seeds, resolve_policy
 from crowrow_env.study.outputs import (
     OutputDirError,
     OutputSet,
@@ -187,7 +187,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         for spec in policies:
             resolve_policy(spec)
         sc = load_scenario(scenario, overrides or None)
-        seeds = test_seeds(sc, n_seeds)
+        seeds = block_seeds(sc, n_seeds, "dev")
         if out is not None:
             check_out_dir(out)
     except (ValueError, OutputDirError) as exc:
