@@ -1,4 +1,5 @@
-"""The env's two plants behind one interface: PyBullet physics, or the kinematic model.
+"""The env's plants behind one interface (:class:`Dynamics`): PyBullet physics, or the
+kinematic model, chosen by the env's ``dynamics`` keyword from :data:`DYNAMICS`.
 
 Both take wheel-speed commands once per control step, pass them through the
 unmodeled actuator dynamics D(s) = 1/(lambda s + 1) (discretised exactly at the
@@ -6,18 +7,22 @@ control rate) and the wheel-speed limit, and advance one control step.
 
 * ``"pybullet"``: the lagged commands drive the wheel motors (velocity control with a
   torque limit) for ``physics_hz / control_hz`` physics steps on the terrain. One world
-  serves every episode of an env (:meth:`PyBulletDynamics.new_field`), and its ground
-  is a :data:`TERRAIN_WINDOW` window that follows the robot
-  (:class:`~crowrow_env.sim.world.World`): a reset builds a few thousand heightfield
-  cells, not the whole row's.
+  serves every episode of an env (:meth:`PyBulletDynamics.new_episode` builds it on the
+  first and reuses it after), and its ground is a :data:`TERRAIN_WINDOW` window that
+  follows the robot (:class:`~crowrow_env.sim.world.World`): a reset builds a few
+  thousand heightfield cells, not the whole row's.
 * ``"kinematic"``: the unicycle of Eq. (1), integrated exactly, on flat ground; crop
   damage is counted geometrically by the same rule (wheel contact vs plant radius).
+
+A plant is built once per env as ``Class(spec, physics_hz, control_hz)`` and told of
+each episode by :meth:`Dynamics.new_episode`; a new plant is one class and one entry of
+:data:`DYNAMICS`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +38,45 @@ from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 #: is rebuilt about every 2.2 s (``benchmarks/bench_reset.py`` times one).
 TERRAIN_WINDOW = 3.0
 
+#: (pose (x, y, theta), wheel speeds (omega_L, omega_R) rad/s, tipped over)
+State = tuple[tuple[float, float, float], tuple[float, float], bool]
+
+
+@runtime_checkable
+class Dynamics(Protocol):
+    """What the env asks of a plant (module docstring)."""
+
+    def new_episode(self, field: Field, lag: float, pose: tuple[float, float, float],
+                    wheel_speeds: tuple[float, float],
+                    terrain_corridor: float | None = None) -> None:
+        """Start an episode on ``field`` with actuator lag ``lag`` (s), the robot at
+        ``pose`` with its wheels at ``wheel_speeds`` (rad/s). ``terrain_corridor``: the
+        metres beside the followed row that the ground must cover (a physics world's
+        terrain; None: the whole field)."""
+        ...
+
+    def step(self, omega_L: float, omega_R: float) -> State:
+        """One control step of wheel-speed commands (rad/s); :meth:`state` after it."""
+        ...
+
+    def pose(self) -> tuple[float, float, float]: ...
+
+    def state(self) -> State: ...
+
+    def camera_pose(self, camera: CameraModel, as_arrays: bool = True) -> tuple[Any, Any]:
+        """(centre (3,), R_cw (3, 3)) of ``camera`` on the robot as it is now."""
+        ...
+
+    @property
+    def plants_damaged(self) -> int: ...
+
+    @property
+    def damaged(self) -> NDArray[np.bool_]: ...
+
+    def close(self) -> None:
+        """Release what the plant holds (a physics world); it may not be used after."""
+        ...
+
 
 class PyBulletDynamics:
     """The PyBullet world (terrain, robot, wheel motors) stepped at the control rate.
@@ -42,31 +86,36 @@ class PyBulletDynamics:
     :meth:`camera_pose` and the crop-damage sweep (every 20 ms, on the pose just read):
     the PyBullet queries an env step needs, and no more."""
 
-    def __init__(self, field: Field, spec: RobotSpec, physics_hz: int, control_hz: int,
-                 lag: float, tilt_limit: float = math.radians(45),
-                 terrain_corridor: float | None = None,
+    def __init__(self, spec: RobotSpec, physics_hz: int, control_hz: int,
+                 tilt_limit: float = math.radians(45),
                  terrain_window: float | None = TERRAIN_WINDOW) -> None:
-        # PyBullet is loaded only when used
-        from crowrow_env.sim.world import World
-
         self._camera_pose_from_base = camera_pose_from_base
-        self.world = World(field, spec, physics_hz=physics_hz,
-                           terrain_corridor=terrain_corridor, terrain_window=terrain_window)
+        self.world: Any = None  # built by the first new_episode
+        self.physics_hz = physics_hz
         self.substeps = physics_hz // control_hz
         self._control_dt = 1.0 / control_hz
-        self.lag = FirstOrderLag(lag, self._control_dt)
         self.spec = spec
         self.tilt_limit = tilt_limit
-        #: control steps between damage sweeps: the world's 20 ms at the control rate
-        self.damage_every = max(1, round(self.world.damage_every / self.substeps))
+        self.terrain_window = terrain_window
 
-    def new_field(self, field: Field, lag: float,
-                  terrain_corridor: float | None = None) -> None:
-        """Reuse this world for a new episode's ``field`` and actuator lag ``lag`` (s);
-        :meth:`reset` follows. The episode is the one a new :class:`PyBulletDynamics`
-        with these arguments gives, bit for bit (``tests/test_reset_reuse.py``)."""
-        self.world.set_field(field, terrain_corridor)
+    def new_episode(self, field: Field, lag: float, pose: tuple[float, float, float],
+                    wheel_speeds: tuple[float, float],
+                    terrain_corridor: float | None = None) -> None:
+        """Build the world on the first episode and reuse it after (``World.set_field``):
+        the episode is the one a new world gives, bit for bit
+        (``tests/test_reset_reuse.py``)."""
+        if self.world is None:
+            from crowrow_env.sim.world import World  # PyBullet is loaded only when used
+
+            self.world = World(field, self.spec, physics_hz=self.physics_hz,
+                               terrain_corridor=terrain_corridor,
+                               terrain_window=self.terrain_window)
+            #: control steps between damage sweeps: the world's 20 ms at the control rate
+            self.damage_every = max(1, round(self.world.damage_every / self.substeps))
+        else:
+            self.world.set_field(field, terrain_corridor)
         self.lag = FirstOrderLag(lag, self._control_dt)
+        self.reset(pose, wheel_speeds)
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         self.world.reset(pose)
@@ -127,19 +176,28 @@ class PyBulletDynamics:
         return self.world.damaged
 
     def close(self) -> None:
-        self.world.close()
+        if self.world is not None:
+            self.world.close()
+            self.world = None
 
 
 class KinematicDynamics:
     """The core harness's plant: exact unicycle, lagged and saturated wheel speeds."""
 
-    def __init__(self, field: Field, spec: RobotSpec, control_hz: int, lag: float) -> None:
-        self.field = field
+    def __init__(self, spec: RobotSpec, physics_hz: int, control_hz: int) -> None:
         self.spec = spec
+        self.control_hz = control_hz  # physics_hz: unused, the model is exact per step
+
+    def new_episode(self, field: Field, lag: float, pose: tuple[float, float, float],
+                    wheel_speeds: tuple[float, float],
+                    terrain_corridor: float | None = None) -> None:
+        """A fresh robot and damage count on ``field`` (flat: ``terrain_corridor`` unused)."""
+        spec = self.spec
+        self.field = field
         self.robot = KinematicRobot(spec.wheel_radius, spec.track, spec.wheel_speed_limit,
-                                    lag, 1.0 / control_hz)
+                                    lag, 1.0 / self.control_hz)
         self._damage = DamageCounter(field, spec.track, spec.castor_x, spec.wheel_width)
-        self._steps = 0
+        self.reset(pose, wheel_speeds)
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         self.robot.reset(pose, wheel_speeds)
@@ -177,3 +235,8 @@ class KinematicDynamics:
 
     def close(self) -> None:
         pass
+
+
+#: The plants by the env's ``dynamics`` keyword.
+DYNAMICS: dict[str, type[Dynamics]] = {"pybullet": PyBulletDynamics,
+                                       "kinematic": KinematicDynamics}

@@ -1,118 +1,107 @@
-"""The task's episode rules: corridor termination, truncation and success.
+"""The task interface: what an episode asks of the robot, apart from the world it runs in.
 
-One :class:`RowTask` per env, reset at every episode and updated at every control step
-with the step's cross-track error, arc length, applied omega, plant damage and distance.
+:class:`~crowrow_env.env.CropRowEnv` is the junction of a world (the field, drawn per
+episode), a plant (:mod:`crowrow_env.dynamics`), sensing (a feature source and the
+camera clock, :mod:`crowrow_env.vision.sensing`), the axes of its spaces
+(:mod:`crowrow_env.observations`, :mod:`crowrow_env.actions`) and a **task**, in the
+manner of panda-gym's ``RobotTaskEnv``. The task owns everything that depends on what
+the robot is asked to do: the reference it is judged against (the row line to follow and
+the errors to it), the reward terms of each step (built with
+:func:`crowrow_env.rewards.reward_terms`), termination, truncation, success and its
+metrics, and the ``info`` keys it adds. The env owns the rest: the robot's state, the
+sensors, the spaces, the seeds.
 
-* **Termination** (the robot failed): it left the row corridor, i.e. |cross-track| >
-  c0 = row_spacing / 2 after having been inside it (|cross-track| <= c0 once: "reached"),
-  or, while still reaching it, |cross-track| > |cross-track at the start| + c0; or it
-  tipped over.
-* **Truncation** (time is up): not terminated, and t >= the scenario's ``duration`` or the
-  arc length s >= row_length - ``end_margin``.
-* **Success**, judged at the end of the episode over its last ``success.window`` seconds
-  (default 10 s), needs all of:
+A task is any class with the methods of :class:`Task` below (a ``typing.Protocol``: no
+base class to inherit), built as ``TaskClass(scenario, dt, weights, omega_max)``, and
+registered by name in :data:`TASKS`; the env's ``task`` keyword picks it (default
+``"row"``, :class:`~crowrow_env.row_task.RowTask`). A new task is one class and one
+entry here: a whole-field task, for example, keeps its phase (``in_row``, ``headland``,
+``entering``), the current row and the rows completed in its own state, returns them from
+:meth:`Task.reset` and :meth:`Task.step` as extra ``info`` keys, follows whichever row
+is current through :meth:`Task.row_line` (None in the headland: no row in view), and
+ends the episode by its own rules. The field it runs on is the scenario's
+(``scenario.field``), drawn by :func:`crowrow_env.episode.draw_episode`; observations
+that need more than the features and the image (wheel odometry over the last decision,
+say) are an observation type, which reads the env.
 
-  - the episode was not terminated and the row was reached;
-  - RMS cross-track error < ``success.rms_cross_track`` (default 0.1 m);
-  - MAD about the mean of the applied omega < ``success.mad_omega`` (default 0.2 rad/s):
-    rIBVS and UVC following the row, noise and perception included, measure 0.010-0.032
-    rad/s, while the seed-1,000,005 limit cycle on ``paper`` runs at 0.52-0.57 rad/s,
-    though centred well enough for the RMS bound;
-  - plants damaged per 100 m driven < ``success.damage_per_100m`` (default 20): steady
-    following damages none, the limit cycle 214-294, its wheels weaving over the row.
-
-  A bound set to ``null`` in the scenario is not checked. :meth:`RowTask.success_metrics`
-  gives the three measured values (``info["success_metrics"]`` at the end).
+The per-step calls are on the env's hot path (about 10k steps/s): plain floats in and
+out, one dict of ``info`` keys per step.
 """
 
 from __future__ import annotations
 
-import math
+from typing import Any, Protocol, runtime_checkable
 
+from crowrow_env.rewards import RewardWeights
+from crowrow_env.row_task import RowTask
 from crowrow_env.scenario import Scenario
+from crowrow_env.sim.field import Field
+
+#: A planar pose (x, y, theta): metres and radians, in the world frame.
+Pose = tuple[float, float, float]
+#: A 3-D line: (a point on it, its direction), each (x, y, z) in metres, world frame.
+Line = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
-def _mad(values: list[float]) -> float:
-    """Mean absolute deviation about the mean."""
-    if not values:
-        return float("nan")
-    m = sum(values) / len(values)
-    return sum(abs(v - m) for v in values) / len(values)
+@runtime_checkable
+class Task(Protocol):
+    """What the env asks of a task (module docstring). Built as
+    ``TaskClass(scenario, dt, weights, omega_max)``: the validated scenario, the control
+    period h (s), the :class:`~crowrow_env.rewards.RewardWeights` and the yaw-rate action
+    bound (rad/s) that normalises the reward's effort and smoothness terms.
 
-
-class RowTask:
-    """Termination, truncation and success of one row-following episode (module doc).
-
-    Args:
-        scenario: the validated scenario (duration, end_margin, row spacing, success).
-        dt: the control period h (s).
+    Attributes:
+        terminated, truncated: the episode's state after the last :meth:`step`.
     """
 
-    def __init__(self, scenario: Scenario, dt: float) -> None:
-        self.scenario = scenario
-        self.dt = float(dt)
-        self.half_spacing = 0.5 * scenario.field.row_spacing
-        self.rule = scenario.success
-        self._n_window = max(1, int(round(self.rule.window / self.dt)))
-        self._t_end = scenario.duration - 1e-9
-        self.reset(0.0, math.inf)
+    terminated: bool
+    truncated: bool
 
-    def reset(self, ct0: float, row_length: float, damaged: int = 0) -> None:
-        """Start an episode at cross-track error ``ct0`` (m) on a row ``row_length`` long,
-        with ``damaged`` plants already damaged."""
-        self.reached = False  # set by the first step inside the corridor
-        self.ct_start = abs(ct0)
-        self._s_end = row_length - self.scenario.end_margin
-        self.terminated = self.truncated = False
-        self.ct: list[float] = []  # per step
-        self.omega: list[float] = []
-        self.damage: list[int] = [int(damaged)]  # at reset, then per step
-        self.distance: list[float] = [0.0]
+    def __init__(self, scenario: Scenario, dt: float, weights: RewardWeights | None = None,
+                 omega_max: float = 1.5) -> None: ...
 
-    def step(self, t: float, ct: float, s: float, omega: float, damaged: int,
-             distance: float, tipped: bool) -> tuple[bool, bool]:
-        """Record one control step; (terminated, truncated) after it.
+    def reset(self, field: Field, pose: Pose, damaged: int) -> dict[str, Any]:
+        """Start an episode on ``field`` at ``pose`` with ``damaged`` plants already
+        damaged. Returns the task's ``info`` keys for the start state, the same keys
+        :meth:`step` returns, with every reward term 0.0."""
+        ...
 
-        ``t`` (s), ``ct`` cross-track error (m), ``s`` arc length (m), ``omega`` the
-        applied yaw rate (rad/s), ``damaged`` plants damaged so far, ``distance`` driven so
-        far (m), ``tipped`` whether the robot tipped over."""
-        half = self.half_spacing
-        a = ct if ct >= 0.0 else -ct
-        if a <= half:
-            self.reached = True
-        terminated = a > (half if self.reached else self.ct_start + half) or tipped
-        truncated = not terminated and (t >= self._t_end or s >= self._s_end)
-        self.ct.append(ct)
-        self.omega.append(omega)
-        self.damage.append(damaged)
-        self.distance.append(distance)
-        self.terminated, self.truncated = terminated, truncated
-        return terminated, truncated
+    def step(self, t: float, pose: Pose, v: float, omega: float, omega_cmd: float,
+             damaged: int, distance: float, tipped: bool
+             ) -> tuple[dict[str, Any], float, bool, bool]:
+        """Record one control step: time ``t`` (s) after it, the ``pose``, the applied
+        ``v`` (m/s) and ``omega`` (rad/s), the commanded ``omega_cmd`` (rad/s), the plants
+        ``damaged`` so far, the ``distance`` driven so far (m), whether the robot
+        ``tipped`` over. Returns (the task's ``info`` keys, among them
+        ``reward_terms``; the reward, the sum of those terms; terminated; truncated)."""
+        ...
 
-    def success_metrics(self) -> dict[str, float]:
-        """Over the last ``window`` s: RMS cross-track error (m), MAD of the applied
-        omega (rad/s) and plants damaged per 100 m driven (NaN before any step)."""
-        n = self._n_window
-        ct, om = self.ct[-n:], self.omega[-n:]
-        if not ct:
-            nan = float("nan")
-            return {"rms_cross_track": nan, "mad_omega": nan, "damage_per_100m": nan}
-        k = max(0, len(self.damage) - 1 - n)  # the state just before the window
-        dmg = self.damage[-1] - self.damage[k]
-        dist = self.distance[-1] - self.distance[k]
-        return {
-            "rms_cross_track": math.sqrt(sum(c * c for c in ct) / len(ct)),
-            "mad_omega": _mad(om),
-            "damage_per_100m": 100.0 * dmg / dist if dist > 0 else (0.0 if dmg == 0 else
-                                                                    math.inf),
-        }
+    def row_line(self, pose: Pose, t_x: float) -> Line | None:
+        """The row line the camera should see from ``pose`` (the reference of the true
+        features and of the geometry feature source), for a camera ``t_x`` metres ahead
+        of the base; None when there is no row to follow (the features are invalid)."""
+        ...
 
     def is_success(self) -> bool:
-        """The success rule (module doc), for the episode so far."""
-        if self.terminated or not self.reached or not self.ct:
-            return False
-        m = self.success_metrics()
-        return all(bound is None or m[key] < bound for key, bound in (
-            ("rms_cross_track", self.rule.rms_cross_track),
-            ("mad_omega", self.rule.mad_omega),
-            ("damage_per_100m", self.rule.damage_per_100m)))
+        """Whether the episode so far succeeded (read at its end: ``info["is_success"]``)."""
+        ...
+
+    def success_metrics(self) -> dict[str, float]:
+        """The measured values behind :meth:`is_success` (``info["success_metrics"]``)."""
+        ...
+
+
+#: The tasks by the env's ``task`` keyword.
+TASKS: dict[str, type[Task]] = {"row": RowTask}
+
+
+def make_task(name: str, scenario: Scenario, dt: float, weights: RewardWeights,
+              omega_max: float) -> Task:
+    """The task registered as ``name`` in :data:`TASKS`; an unknown name raises
+    ValueError naming the allowed ones."""
+    if name not in TASKS:
+        raise ValueError(f"task={name!r} is not one of {list(TASKS)}")
+    return TASKS[name](scenario, dt, weights, omega_max)
+
+
+__all__ = ["Line", "Pose", "RowTask", "TASKS", "Task", "make_task"]

@@ -1,5 +1,24 @@
-"""The geometric feature sensor: true features of the row line, sampled at the camera
-rate, held between frames (sample-and-hold) and corrupted by measurement noise.
+"""Sensing: the feature sources (the env's ``feature_source`` axis, one class each, in
+:data:`FEATURE_SOURCES`), the camera clock (sample-and-hold) and the feature noise.
+
+A feature source turns a camera frame into the measured line features, in the pixels of
+the 640x480 feature frame, once per frame:
+
+* ``geometry`` (:class:`GeometryFeatures`): the true features (the exact projection of
+  the row line by the true camera at its actual 3-D pose) plus the scenario's noise
+  (:func:`noisy_features`); needs no image.
+* ``perception`` (:class:`PerceptionFeatures`):
+  :class:`~crowrow_env.vision.perception.RowDetector` on the rendered image, frame by
+  frame, with the believed camera for its ground fit.
+* ``tracked`` (:class:`TrackedFeatures`): that detector inside
+  :class:`~crowrow_env.vision.tracking.RowTracker`, a Kalman filter on the row's ground
+  line predicted from the wheel odometry (v, omega) between frames.
+
+Each knows whether it needs an image (``needs_image``) and whether it reads the wheel
+odometry (``uses_odometry``). A new source is one subclass of :class:`FeatureSource` and
+one entry of :data:`FEATURE_SOURCES`; it reads what it needs from the scenario record it
+is given (``scenario.noise``, ``scenario.field``), so a new scenario parameter reaches it
+without the env passing it on.
 
 Noise models (``mode``), both turning theta_v by N(0, sigma_rad):
 
@@ -15,8 +34,10 @@ Noise models (``mode``), both turning theta_v by N(0, sigma_rad):
 from __future__ import annotations
 
 import math
+from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
 
@@ -75,3 +96,123 @@ class SampleAndHold:
                 self._next_t += self.period
             return True
         return False
+
+
+def rescale_features(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
+    """``f`` in an image scaled by (sx, sy): P scales, theta_v follows the pixel aspect."""
+    if not f.valid:
+        return f
+    th = math.atan2(math.sin(f.theta_v) * sx, math.cos(f.theta_v) * sy)
+    return LineFeatures(f.x_v * sx, f.y_v * sy, th, f.border, True)
+
+
+class FeatureSource:
+    """The base of the feature sources (module docstring).
+
+    Args:
+        scenario: the scenario record (a :class:`~crowrow_env.scenario.Scenario`); a
+            source reads its ``noise`` and ``field`` records.
+        image_size: (W, H) of the rendered image the source is given (pixels).
+
+    Attributes:
+        detector: the image detector (None for ``geometry``); ``debug.roi`` where it has
+            one is drawn by the env's ``render``.
+    """
+
+    name: ClassVar[str]
+    needs_image: ClassVar[bool] = False
+    uses_odometry: ClassVar[bool] = False
+
+    def __init__(self, scenario: Any, image_size: tuple[int, int]) -> None:
+        self.scenario = scenario
+        self.image_size = image_size
+        self.detector: Any = None
+        self.camera = self.nominal_camera = CameraModel()
+
+    def new_episode(self, camera: CameraModel, nominal_camera: CameraModel,
+                    noise: np.random.Generator) -> None:
+        """Start an episode: the true ``camera`` (its 640x480 pixels are the feature
+        frame), the believed ``nominal_camera`` and the feature-noise stream."""
+        self.camera, self.nominal_camera, self.noise = camera, nominal_camera, noise
+
+    def measure(self, true: LineFeatures, image: NDArray[np.uint8] | None,
+                first: bool) -> LineFeatures:
+        """The measured features of a frame whose true features are ``true`` and image
+        ``image`` (None where the source needs none); ``first``: the episode's first."""
+        raise NotImplementedError
+
+    def odometry(self, v: float, omega: float, dt: float) -> None:
+        """The applied (v m/s, omega rad/s) over the last control step of ``dt`` s."""
+
+    def to_image(self, f: LineFeatures) -> LineFeatures:
+        """Features in the 640x480 feature frame, converted to image pixels."""
+        W, H = self.image_size
+        return rescale_features(f, W / self.camera.W, H / self.camera.H)
+
+
+class GeometryFeatures(FeatureSource):
+    """The true features plus the scenario's noise (``scenario.noise``)."""
+
+    name = "geometry"
+
+    def measure(self, true: LineFeatures, image: NDArray[np.uint8] | None,
+                first: bool) -> LineFeatures:
+        n = self.scenario.noise
+        return noisy_features(true, self.camera, n.px, n.rad, self.noise, n.mode)
+
+
+class PerceptionFeatures(FeatureSource):
+    """:class:`~crowrow_env.vision.perception.RowDetector` on each frame's image; its RoI
+    starts on the row to be followed (assumption A2: seeded with the first frame's true
+    features)."""
+
+    name = "perception"
+    needs_image = True
+
+    def new_episode(self, camera: CameraModel, nominal_camera: CameraModel,
+                    noise: np.random.Generator) -> None:
+        from crowrow_env.vision.perception import RowDetector  # OpenCV only when used
+
+        super().new_episode(camera, nominal_camera, noise)
+        W, H = self.image_size
+        self.detector = RowDetector(camera=nominal_camera.with_resolution(W, H),
+                                    plant_height=0.5 * self.scenario.field.plant_height)
+
+    def _detect(self, image: NDArray[np.uint8]) -> LineFeatures:
+        f: LineFeatures = self.detector.detect(image)
+        return f
+
+    def measure(self, true: LineFeatures, image: NDArray[np.uint8] | None,
+                first: bool) -> LineFeatures:
+        assert image is not None
+        if first:
+            self.detector.seed_track(self.to_image(true))
+        W, H = self.image_size
+        return rescale_features(self._detect(image), self.camera.W / W, self.camera.H / H)
+
+
+class TrackedFeatures(PerceptionFeatures):
+    """The detector inside :class:`~crowrow_env.vision.tracking.RowTracker`, predicted by
+    the wheel odometry between frames."""
+
+    name = "tracked"
+    uses_odometry = True
+
+    def new_episode(self, camera: CameraModel, nominal_camera: CameraModel,
+                    noise: np.random.Generator) -> None:
+        from crowrow_env.vision.tracking import RowTracker
+
+        super().new_episode(camera, nominal_camera, noise)
+        self.detector = RowTracker(detector=self.detector)
+
+    def _detect(self, image: NDArray[np.uint8]) -> LineFeatures:
+        f: LineFeatures = self.detector.track(image)
+        return f
+
+    def odometry(self, v: float, omega: float, dt: float) -> None:
+        self.detector.odometry(v, omega, dt)
+
+
+#: The feature sources by the env's ``feature_source`` keyword.
+FEATURE_SOURCES: dict[str, type[FeatureSource]] = {
+    c.name: c for c in (GeometryFeatures, PerceptionFeatures, TrackedFeatures)}
