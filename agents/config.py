@@ -3,7 +3,7 @@
 A config is a mapping with these keys (``*`` required)::
 
     name: ppo_features          # the run's name (default: the file's stem)
-    algo*: ppo                  # ppo | a2c | sac | td3 (Stable-Baselines3)
+    algo*: ppo                  # ppo | a2c | sac | td3 (Stable-Baselines3) | tqc (sb3-contrib)
     policy*: MlpPolicy          # MlpPolicy | CnnPolicy | MultiInputPolicy
     n_timesteps*: 400000        # env steps of the WRAPPED env (decisions)
     n_envs: 1                   # parallel envs of the VecEnv
@@ -54,7 +54,7 @@ import yaml
 
 from crowrow_env.scenario import CONFIG_DIR as _SHIPPED
 
-ALGOS = ("ppo", "a2c", "sac", "td3")
+ALGOS = ("ppo", "a2c", "sac", "td3", "tqc")
 POLICIES = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
 VEC_ENVS = ("dummy", "subproc")
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
@@ -77,6 +77,10 @@ def algo_class(algo: str) -> type:
 
     if algo not in ALGOS:
         raise AgentConfigError(f"algo: {algo!r} is not one of {list(ALGOS)}")
+    if algo == "tqc":
+        from sb3_contrib import TQC
+
+        return TQC
     return {"ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 

@@ -52,7 +52,7 @@ def tiny_runs(tmp_path_factory):
     """``crowrow train`` smoke runs of 128 steps, one per algorithm (the CLI entry point)."""
     tmp = tmp_path_factory.mktemp("train")
     out = {}
-    for algo in ("ppo", "sac", "ppo_pixels"):
+    for algo in ("ppo", "sac", "tqc", "ppo_pixels"):
         cfg = _tiny_config(algo, tmp)
         run = tmp / f"run_{algo}"
         rc = cli_main(["train", str(cfg), "--seed", "3", "--n-timesteps", "128",
@@ -62,7 +62,7 @@ def tiny_runs(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "ppo_pixels"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "tqc", "ppo_pixels"])
 def test_train_smoke_writes_models_logs_and_metadata(tiny_runs, algo):
     run = tiny_runs[algo]
     assert (run / "final.zip").is_file()
@@ -136,7 +136,7 @@ def test_config_validation_names_the_key(tmp_path):
 
 
 def test_shipped_configs_load():
-    for name in ("ppo_features", "sac_features"):
+    for name in ("ppo_features", "sac_features", "tqc_features", "ppo_generalist"):
         cfg = load_config(name)
         assert cfg.env_kwargs_for(0)["split"] == "train"
         assert cfg.env_kwargs_for(0)["scenario_overrides"]["miscalibrate"] == "camera"

@@ -1,22 +1,30 @@
-# SAC on line features (geometry features + the scenario's noise), one decision (and one
-# gradient step per VecEnv step) per camera frame, trained on `paper` and `fast` at once,
-# on PyBullet.
+# SAC on line features (geometry features + the scenario's noise) at the camera rate,
+# trained on `paper` and `fast` (one env each) on PyBullet, with the true camera drawn
+# within +-20% and brief detector faults: ppo_features.yaml's problem.
+# Hyperparameters from rl-zoo's SAC settings for the PyBullet tasks: gSDE with
+# log_std_init -3, 8 gradient steps every 8 VecEnv steps, tau 0.02, lr 7.3e-4, the
+# entropy coefficient learned (ent_coef auto), 2,000 steps before learning, 2 envs;
+# gamma stays 0.99 per decision (the reward's scale is built for it, rewards.py).
+# (The shipped sac_features.zip was trained with an earlier config, in its .json.)
 name: sac_features
 algo: sac
 policy: MlpPolicy
-n_timesteps: 200000
-n_envs: 4
+n_timesteps: 100000
+n_envs: 2
 vec_env: dummy
 env_id: CropRow-v0
+trained_on: [paper, fast]
 env_kwargs:
   feature_source: geometry
   dynamics: pybullet
   obs_type: features
   action_type: omega
   scenario_overrides: {miscalibrate: camera}  # the true camera off by up to 20%
-env_variants:  # cycled over the n_envs
+env_variants:  # one per env
   - {scenario: paper}
   - {scenario: fast}
+train_wrappers:  # training envs only: brief detector faults (wrong line, lost row)
+  - FeatureGlitches: {p_start: 0.003, mean_steps: 15, px: 250.0, rad: 0.4, p_invalid: 0.3}
 wrappers:
   - ActionRepeat: {repeat: 3}
   - UnitAction: {low: -1.0, high: 1.0}
@@ -26,19 +34,21 @@ wrappers:
   - FrameStackObservation: {stack_size: 3}
   - FlattenObservation
 hyperparams:
-  learning_rate: 0.0003
-  buffer_size: 200000
-  learning_starts: 5000
+  learning_rate: 0.00073
+  buffer_size: 300000
+  learning_starts: 2000
   batch_size: 256
-  tau: 0.005
+  tau: 0.02
   gamma: 0.99
-  train_freq: 1
-  gradient_steps: 1
+  train_freq: 8
+  gradient_steps: 8
   ent_coef: auto
+  use_sde: true
 policy_kwargs:
-  net_arch: [64, 64]
+  net_arch: [256, 256]
+  log_std_init: -3.0
 seeds: {train: [0, 99000], validation: [99000, 99010]}
 eval:
   freq: 20000
   n_episodes: 3
-checkpoint: {freq: 50000}
+checkpoint: {freq: 25000}

@@ -1,0 +1,57 @@
+# TQC (sb3-contrib: SAC with truncated quantile critics) on line features (geometry
+# features + the scenario's noise) at the camera rate,
+# trained on `paper` and `fast` (one env each) on PyBullet, with the true camera drawn
+# within +-20% and brief detector faults: ppo_features.yaml's problem.
+# Hyperparameters from rl-zoo's TQC (as its SAC) settings for the PyBullet tasks: gSDE with
+# log_std_init -3, 8 gradient steps every 8 VecEnv steps, tau 0.02, lr 7.3e-4, the
+# entropy coefficient learned (ent_coef auto), 2,000 steps before learning, 2 envs;
+# gamma stays 0.99 per decision (the reward's scale is built for it, rewards.py).
+name: tqc_features
+algo: tqc
+policy: MlpPolicy
+n_timesteps: 100000
+n_envs: 2
+vec_env: dummy
+env_id: CropRow-v0
+trained_on: [paper, fast]
+env_kwargs:
+  feature_source: geometry
+  dynamics: pybullet
+  obs_type: features
+  action_type: omega
+  scenario_overrides: {miscalibrate: camera}  # the true camera off by up to 20%
+env_variants:  # one per env
+  - {scenario: paper}
+  - {scenario: fast}
+train_wrappers:  # training envs only: brief detector faults (wrong line, lost row)
+  - FeatureGlitches: {p_start: 0.003, mean_steps: 15, px: 250.0, rad: 0.4, p_invalid: 0.3}
+wrappers:
+  - ActionRepeat: {repeat: 3}
+  - UnitAction: {low: -1.0, high: 1.0}
+  - ScaledFeatures: {width: 640, height: 480}
+  - TargetSpeed: {scale: 3.0}
+  - PreviousAction
+  - FrameStackObservation: {stack_size: 3}
+  - FlattenObservation
+hyperparams:
+  learning_rate: 0.00073
+  buffer_size: 300000
+  learning_starts: 2000
+  batch_size: 256
+  tau: 0.02
+  gamma: 0.99
+  train_freq: 8
+  gradient_steps: 8
+  ent_coef: auto
+  use_sde: true
+  top_quantiles_to_drop_per_net: 2
+policy_kwargs:
+  net_arch: [256, 256]
+  log_std_init: -3.0
+  n_critics: 2
+  n_quantiles: 25
+seeds: {train: [0, 99000], validation: [99000, 99010]}
+eval:
+  freq: 20000
+  n_episodes: 3
+checkpoint: {freq: 25000}
