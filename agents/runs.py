@@ -157,7 +157,8 @@ def main(cfg: AgentConfig, args: argparse.Namespace) -> int:
     jobs = [RunJob(str(args.config), s, str(root / str(s)), args.n_timesteps, args.resume,
                    not args.no_progress) for s in seeds]
     backend = _backend(args, len(jobs))
-    where = f"{backend.workers} at a time" if hasattr(backend, "workers") else args.backend
+    where = ("one Ray task each" if args.backend == "ray"
+             else f"{min(backend.workers, len(jobs))} at a time")
     print(f"training {len(jobs)} run(s) of {cfg.name} (seeds {seeds.start}.."
           f"{seeds.stop - 1}), {where}, under {root}/", flush=True)
     outcomes: list[RunOutcome] = []
