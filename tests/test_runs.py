@@ -289,3 +289,39 @@ def test_rl_zoo3_config_is_ppo_features_problem():
     pk = zoo["policy_kwargs"]
     assert "net_arch=dict(pi=[64, 64], vf=[64, 64])" in pk and "log_std_init=-1.0" in pk
     assert "nn.Tanh" in pk and ours.policy_kwargs["activation_fn"] == "tanh"
+
+
+def test_ctrl_c_keeps_the_finished_runs(tmp_path):
+    """Ctrl-C during the second of two runs: exit 130, the first run and the summary
+    of the finished runs kept, the second left without final.zip (for --resume)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cfg = _tiny(tmp_path, "tiny_int")
+    root = tmp_path / "set"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "crowrow_env", "train", str(cfg), "--runs", "2", "--workers",
+         "1", "--n-timesteps", "2000", "--out", str(root)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 600
+        for line in proc.stdout:  # type: ignore[union-attr]
+            if line.startswith("run seed 0 finished"):
+                break
+            assert time.monotonic() < deadline
+        while not list((root / "1").glob("checkpoints/*.zip")):
+            time.sleep(0.2)  # the second run is training
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "1 finished run(s) kept" in err
+    assert (root / "0" / "final.zip").is_file() and not (root / "1" / "final.zip").exists()
+    summary = json.loads((root / "summary.json").read_text())
+    assert [r["seed"] for r in summary["runs"]] == [0]
