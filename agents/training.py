@@ -1,22 +1,28 @@
 """``crowrow train CONFIG``: train a Stable-Baselines3 agent from a YAML config.
 
-The run (``out``, by default ``results/agents/<name>/seed<S>``) holds:
+The run (``out``, by default ``runs/<name>/<seed>``) holds:
 
 * ``tb/``: TensorBoard logs (``tensorboard --logdir OUT/tb``): SB3's rollout and train
-  scalars, and ``eval/mean_reward``, ``eval/success_rate`` from the validation runs;
+  scalars, and ``eval/mean_reward``, ``eval/success_rate`` from the validations;
+* ``evaluations.npz``: every validation (SB3's ``EvalCallback`` log), the last one of
+  the final model;
 * ``checkpoints/<name>_<steps>_steps.zip``: SB3 checkpoints (``CheckpointCallback``);
-* ``best/best_model.zip``: the best checkpoint on the validation seeds (``EvalCallback``),
-  and ``evaluations.npz`` there, its log;
+* ``best/best_model.zip``: the checkpoint selected on the validation seeds by
+  :data:`~agents.callbacks.SELECTION_RULE`;
 * ``final.zip``: the model at the end of training;
-* beside every ``.zip`` a ``.json`` with the config, the seed, the git commit (with
-  ``+dirty`` if tracked files were modified, "unknown" outside git), the timesteps and
-  the wall time so far, and beside it the ``VecNormalize`` statistics
-  (``.vecnormalize.pkl``) when the config normalises.
+* beside every ``.zip`` a ``.json`` (:class:`~agents.callbacks.MetaWriter`: the config
+  as run and its hash, the seed, the git commit, what it trained on, how it was
+  selected, its validation, steps, wall and CPU seconds), and the ``VecNormalize``
+  statistics (``.vecnormalize.pkl``) when the config normalises.
+
+The validation and checkpoint frequencies scale with ``n_timesteps`` (the same shares
+of the run); a final validation of the final model closes every run.
 
 Seeds: every training env resets only on reset seeds drawn from the config's
 ``seeds.train`` range, and the validation env cycles through ``seeds.validation``;
-both are disjoint, and ``split="train"`` maps them into the scenario's train range, so
-training never sees a test field. A ``.zip`` is a pickle: load only your own or trusted
+both are disjoint; ``split="train"`` maps the first into the scenario's train block and
+the validation env runs on its validation block (``split="validation"``), so training
+never sees a dev or test field. A ``.zip`` is a pickle: load only your own or trusted
 checkpoints.
 """
 

@@ -9,9 +9,10 @@
 * ``crowrow leaderboard``: every policy on every track and scenario of
   ``configs/leaderboard.yaml``, ranked; writes leaderboard.md, leaderboard.json and
   leaderboard.png under ``results/leaderboard/``.
-* ``crowrow train CONFIG``: train an SB3 agent from ``configs/agents/<name>.yaml``; writes
-  TensorBoard logs, checkpoints and their metadata under ``results/agents/<name>/seed<S>/``
-  (``agents.training``, imported at run time: the env package never imports agents).
+* ``crowrow train CONFIG [--runs N]``: train an SB3 agent (N independent runs) from
+  ``configs/agents/<name>.yaml``; writes TensorBoard logs, checkpoints and their metadata
+  under ``runs/<name>/<seed>/`` (``agents.training``, imported at run time: the env
+  package never imports agents).
 
 ``reproduce``, ``evaluate``, ``sweep`` and ``leaderboard`` run their episodes on
 ``--backend local`` (``--workers`` processes, the default) or ``--backend ray`` (one Ray
@@ -362,12 +363,13 @@ SUBCOMMANDS: list[Subcommand] = [
                "over its test\nseeds, rank them, and write leaderboard.md, leaderboard.json "
                "and leaderboard.png\nunder --out (default results/leaderboard/).",
                _leaderboard_parser, _run_leaderboard),
-    Subcommand("train", "train an SB3 agent from a YAML config; writes results/agents/",
+    Subcommand("train", "train an SB3 agent (or N runs) from a YAML config; writes runs/",
                "Train a Stable-Baselines3 agent from configs/agents/<name>.yaml (or a path), "
-               "e.g.\n  crowrow train configs/agents/ppo_features.yaml --seed 0\nWrites "
-               "TensorBoard logs, checkpoints with their metadata, the best model on the\n"
-               "validation seeds and final.zip under --out (default "
-               "results/agents/<name>/seed<S>/).",
+               "e.g.\n  crowrow train configs/agents/ppo_features.yaml --seed 0\n"
+               "  crowrow train ppo_generalist --runs 5 --seed 0\nWrites TensorBoard logs, "
+               "checkpoints with their metadata, evaluations.npz, the model\nselected on "
+               "the validation seeds and final.zip under runs/<name>/<seed>/; with\n"
+               "--runs, runs/<name>/summary.png and summary.json.",
                lambda p: _training().add_arguments(p), lambda a: _training().main(a)),
 ]
 
