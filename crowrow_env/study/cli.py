@@ -9,10 +9,9 @@
 * ``crowrow leaderboard``: every policy on every track and scenario of
   ``configs/leaderboard.yaml``, ranked; writes leaderboard.md, leaderboard.json and
   leaderboard.png under ``results/leaderboard/``.
-* ``crowrow train CONFIG [--runs N]``: train an SB3 agent (N independent runs) from
-  ``configs/agents/<name>.yaml``; writes TensorBoard logs, checkpoints and their metadata
-  under ``runs/<name>/<seed>/`` (``agents.training``, imported at run time: the env
-  package never imports agents).
+* ``crowrow train CONFIG [--runs N]``: train an SB3 agent (N runs) from a config; writes
+  logs, checkpoints and their metadata under ``runs/<name>/<seed>/`` (``agents.training``,
+  imported at run time: the env package never imports agents).
 
 ``reproduce``, ``evaluate``, ``sweep`` and ``leaderboard`` run their episodes on
 ``--backend local`` (``--workers`` processes, the default) or ``--backend ray`` (one Ray
@@ -162,16 +161,10 @@ def _backend(args: argparse.Namespace) -> Iterator[Any]:
 
 
 def _specs(args: argparse.Namespace) -> tuple[str, ...]:
-    from crowrow_env.study.evaluation import CKPT_PREFIX, expand_runs
+    from crowrow_env.study.evaluation import expand_specs
     from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
-    specs = [*args.specs, *(args.policies or [])]
-    # a checkpoint's path is a ckpt: spec; a run set is every one of its runs
-    specs = [CKPT_PREFIX + s if s.endswith(".zip") and ":" not in s else s for s in specs]
-    try:
-        specs = [r for s in specs for r in expand_runs(s)]
-    except ValueError:
-        pass  # reported, with the spec, by the study's own check before any episode
+    specs = expand_specs([*args.specs, *(args.policies or [])])
     return tuple(specs) if specs else DEFAULT_POLICIES
 
 
@@ -365,8 +358,7 @@ SUBCOMMANDS: list[Subcommand] = [
                _leaderboard_parser, _run_leaderboard),
     Subcommand("train", "train an SB3 agent (or N runs) from a YAML config; writes runs/",
                "Train a Stable-Baselines3 agent from configs/agents/<name>.yaml (or a path), "
-               "e.g.\n  crowrow train configs/agents/ppo_features.yaml --seed 0\n"
-               "  crowrow train ppo_generalist --runs 5 --seed 0\nWrites TensorBoard logs, "
+               "e.g.\n  crowrow train ppo_generalist --runs 5 --seed 0\nWrites TensorBoard logs, "
                "checkpoints with their metadata, evaluations.npz, the model\nselected on "
                "the validation seeds and final.zip under runs/<name>/<seed>/; with\n"
                "--runs, runs/<name>/summary.png and summary.json.",

@@ -76,6 +76,20 @@ def expand_runs(spec: str) -> list[str]:
     return list(specs()) if callable(specs) else [spec]
 
 
+def expand_specs(specs: Sequence[str]) -> list[str]:
+    """The command line's specs as run: a path ending in ``.zip`` is ``ckpt:PATH``, a
+    run set is every one of its runs (:func:`expand_runs`). A spec that does not resolve
+    is kept as given, for the study's own check to report before any episode."""
+    out = []
+    for s in specs:
+        s = CKPT_PREFIX + s if s.endswith(".zip") and ":" not in s else s
+        try:
+            out.extend(expand_runs(s))
+        except ValueError:
+            out.append(s)
+    return out
+
+
 def check_fits(spec: str, env_kwargs: dict[str, Any]) -> None:
     """ValueError if the policy of ``spec`` says it cannot run on ``CropRow-v0``
     with ``env_kwargs`` (its ``check_fits(env_kwargs)``, e.g. a checkpoint trained on
