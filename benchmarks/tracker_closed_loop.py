@@ -59,6 +59,7 @@ from crowrow_env.study.evaluation import make_policy  # noqa: E402
 from crowrow_env.study.metrics import episode_metrics  # noqa: E402
 from crowrow_env.study.trace import TraceRecorder  # noqa: E402
 from crowrow_env.vision.camera import LineFeatures  # noqa: E402
+from crowrow_env.vision.ground import apply_homography  # noqa: E402
 from crowrow_env.vision.perception import RowDetector  # noqa: E402
 from crowrow_env.vision.tracking import RowTracker  # noqa: E402
 
@@ -83,7 +84,7 @@ def _ground_line(trk: RowTracker, f: LineFeatures, W: int, H: int) -> tuple[floa
     p = np.array([f.x_v, f.y_v])
     u = np.array([math.sin(f.theta_v), -math.cos(f.theta_v)])
     G, _ = trk._homographies(W, H)
-    g = RowDetector._apply(G, np.vstack([p, p + 20.0 * u]))
+    g = apply_homography(G, np.vstack([p, p + 20.0 * u]))
     if not np.all(np.isfinite(g)):
         return math.nan, math.nan
     e = g[1] - g[0]

@@ -37,52 +37,27 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.vision.camera import (
-    INVALID,
-    CameraModel,
-    LineFeatures,
-    border_crossings,
-    features_from_crossings,
+from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.vision.ground import (
+    apply_homography,
+    ground_homographies,
+    ground_offsets,
+    principal_line,
+    px_per_m,
 )
+from crowrow_env.vision.image_line import (
+    Line,
+    features_from_image_line,
+    line_crossings,
+    segments_to_line,
+)
+from crowrow_env.vision.overlay import draw_overlay
+from crowrow_env.vision.scanlines import plant_runs
 from crowrow_env.vision.segmentation import Segmenter
+from crowrow_env.vision.significance import log_nfa
 
-Line = tuple[NDArray[np.float64], NDArray[np.float64]]  # (point, unit direction), F_v px
-
-
-def _crossings(p: NDArray, d: NDArray, hw: float, hh: float) -> list[tuple[str, float, float]]:
-    """Crossings of the image line p + t d with the borders of [-hw, hw] x [-hh, hh]."""
-    a, b = -d[1], d[0]
-    return border_crossings(a, b, -(a * p[0] + b * p[1]), hw, hh)
-
-
-def features_from_image_line(
-    point: NDArray[np.float64], direction: NDArray[np.float64], W: int, H: int
-) -> LineFeatures:
-    """Features (x_v, y_v, theta_v) of an image line (F_v px), with CameraModel's border
-    logic (:func:`crowrow_env.vision.camera.features_from_crossings`)."""
-    p, d = np.asarray(point, float), np.asarray(direction, float)
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(d))) or np.hypot(*d) < 1e-12:
-        return INVALID
-    f = features_from_crossings(_crossings(p, d / np.hypot(*d), W / 2.0, H / 2.0))
-    return LineFeatures(float(f.x_v), float(f.y_v), float(f.theta_v), f.border, f.valid)
-
-
-def log_nfa(n: int, k: int, p: float, n_tests: int) -> float:
-    """ln of the number of false alarms of a line with ``k`` inliers among ``n`` points
-    when each point is an inlier by chance with probability ``p``, over ``n_tests``
-    hypotheses: ln n_tests + ln P(Binomial(n, p) >= k), the tail bounded by Chernoff's
-    exp(-n KL(k/n || p)) (an upper bound, so the gate errs towards rejecting). 0 < p < 1
-    is clipped to [1e-6, 1 - 1e-6]; ``k <= n p`` gives ln n_tests (no evidence)."""
-    if n <= 0 or k <= 0:
-        return math.log(max(n_tests, 1))
-    p = min(max(p, 1e-6), 1.0 - 1e-6)
-    q = min(k / n, 1.0)
-    if q <= p:
-        return math.log(max(n_tests, 1))
-    kl = q * math.log(q / p)
-    if q < 1.0:
-        kl += (1.0 - q) * math.log((1.0 - q) / (1.0 - p))
-    return math.log(max(n_tests, 1)) - n * kl
+__all__ = ["DetectionDebug", "Line", "RowDetector", "draw_overlay",
+           "features_from_image_line", "log_nfa"]
 
 
 _NO_POINTS = np.zeros((0, 2))
@@ -209,83 +184,30 @@ class RowDetector:
         return cam
 
     def _homographies(self, cam: CameraModel) -> tuple[NDArray, NDArray, NDArray]:
-        """(image -> ground z=0, ground z=0 -> image, image at ``plant_height`` -> image
-        of the ground base): 3x3 maps of F_v pixels and robot-frame ground (x, y), from
-        Eq. (3) with the plane z = const; cached per camera."""
+        """:func:`~crowrow_env.vision.ground.ground_homographies` of ``cam`` at
+        ``plant_height``, cached per camera."""
         key = (id(cam), self.plant_height)
         hs = self._hs.get(key)
         if hs is None:
-            Kinv = np.linalg.inv(np.array([[cam.fx, 0.0, cam.x_v0], [0.0, cam.fy, cam.y_v0],
-                                           [0.0, 0.0, 1.0]]))
-            M = cam.R_cr.T @ Kinv  # F_v pixel -> robot-frame ray
-            t = cam.t_cr
-
-            def to_plane(z: float) -> NDArray:  # r_z (p_xy, 1) = r_z t_xy + (z - t_z) r_xy
-                # scaled by sign(z - t_z), so that points in front (lambda > 0) get a
-                # positive homogeneous scale
-                return np.sign(z - t[2]) * np.stack([t[0] * M[2] + (z - t[2]) * M[0],
-                                                     t[1] * M[2] + (z - t[2]) * M[1], M[2]])
-
-            K = np.linalg.inv(Kinv)
-            proj = K @ np.stack([cam.R_cr[:, 0], cam.R_cr[:, 1], -cam.R_cr @ t], axis=1)
-            hs = (to_plane(0.0), proj, proj @ to_plane(self.plant_height))
-            self._hs[key] = hs
+            hs = self._hs[key] = ground_homographies(cam, self.plant_height)
         return hs
-
-    @staticmethod
-    def _apply(Hm: NDArray, uv: NDArray) -> NDArray:
-        """Apply a 3x3 homography to (N, 2) points; NaN where the scale is not > 0
-        (behind the camera / above the horizon for image -> plane maps)."""
-        q = uv @ Hm[:, :2].T + Hm[:, 2]
-        s = q[:, 2:]
-        ok = s > 1e-12
-        if ok.all():  # the usual case: no masking (and no error-state switching) needed
-            return q[:, :2] / s
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(ok, q[:, :2] / s, np.nan)
-
-    @staticmethod
-    def _px_per_m(cam: CameraModel, v: NDArray) -> NDArray:
-        """Pixels per metre of lateral ground width at image ordinate v (F_v px)."""
-        inv_z = (np.sin(cam.psi) + (v - cam.y_v0) / cam.fy * np.cos(cam.psi)) / cam.t_z
-        return cam.fx * np.maximum(inv_z, 1e-3)
-
-    @staticmethod
-    def _to_plane(cam: CameraModel, uv: NDArray, z: float) -> NDArray:
-        """Robot-frame points at height z seen at pixels uv (N, 2); NaN above horizon."""
-        rays = np.stack(
-            [(uv[:, 0] - cam.x_v0) / cam.fx, (uv[:, 1] - cam.y_v0) / cam.fy,
-             np.ones(len(uv))], axis=1) @ cam.R_cr  # camera ray -> robot frame (R^T r)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lam = (z - cam.t_z) / rays[:, 2]
-        lam = np.where(lam > 0, lam, np.nan)
-        return cam.t_cr[None] + lam[:, None] * rays
 
     def _height_correct(self, cam: CameraModel, uv: NDArray) -> NDArray:
         """Map pixels of points at ``plant_height`` to the pixels of their ground base
         (a homology: image -> plane z = h -> straight down -> image)."""
         if self.plant_height <= 0 or len(uv) == 0:
             return uv
-        out = self._apply(self._homographies(cam)[2], uv)
+        out = apply_homography(self._homographies(cam)[2], uv)
         return np.where(np.isfinite(out), out, uv)
-
-    def _cross_track(self, cam: CameraModel, p: NDArray, d: NDArray) -> NDArray:
-        """Distances (m) from the robot origin to the ground lines imaged as p + t d (K)."""
-        g = self._to_plane(cam, np.vstack([p, p + 50.0 * d]), 0.0)[:, :2]
-        g0, e = g[: len(p)], g[len(p):] - g[: len(p)]
-        n = np.hypot(e[:, 0], e[:, 1])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            off = np.abs(e[:, 0] * g0[:, 1] - e[:, 1] * g0[:, 0]) / n
-        return np.where(np.isfinite(off) & (n > 1e-9), off, np.inf)
 
     def _roi_polygon(self, cam: CameraModel, line: Line, half_m: float) -> NDArray:
         p, d = line
-        cr = _crossings(p, d, cam.W / 2 + 1, cam.H / 2 + 1)
+        cr = line_crossings(p, d, cam.W / 2 + 1, cam.H / 2 + 1)
         if len(cr) < 2:
             return np.zeros((0, 2))
         a, b = np.array(cr[0][1:]), np.array(cr[-1][1:])
         n = np.array([-d[1], d[0]])
-        wa, wb = (self._px_per_m(cam, np.array([a[1], b[1]])) * half_m)
+        wa, wb = (px_per_m(cam, np.array([a[1], b[1]])) * half_m)
         return np.array([a + wa * n, b + wb * n, b - wb * n, a - wa * n])
 
     # ------------------------------------------------------------------ stages
@@ -301,58 +223,10 @@ class RowDetector:
             rgb, (max(1, W // f), max(1, H // f)), interpolation=cv2.INTER_AREA)
         mask = self.segmenter.segment(work)
         self.debug.mask = mask
-        Hw, Ww = mask.shape
-        sx, sy = W / Ww, H / Hw
-        step = max(1, Hw // self.scan_rows)
-        self._scale, self._row_pitch = sx, step * sy
-        rows = np.arange(step // 2, Hw, step)
-        # runs of plant pixels: the scanlines, zero-padded at both ends, laid end to end;
-        # value changes alternate run start, run end (never across two scanlines)
-        m = np.zeros((len(rows), Ww + 2), np.uint8)
-        m[:, 1:-1] = mask[rows]
-        flat = m.reshape(-1)
-        rs, col = np.divmod(np.flatnonzero(flat[1:] != flat[:-1]), Ww + 2)
-        rs, cs, ce = rs[0::2], col[0::2], col[1::2]
-        u = (cs + ce) * 0.5 * sx - W / 2.0
-        v = (rows[rs] + 0.5) * sy - H / 2.0
-        width = (ce - cs) * sx
-        ppm = self._px_per_m(cam, v)
-        # runs cut by the left/right border: the plant's centre is estimated at the inner
-        # edge + cut_centre_m (at least the visible midpoint) and may lie up to the inner
-        # edge + plant_radius (the far end of its interval)
-        cut_r, cut_l = (ce >= Ww) & (cs > 0), (cs <= 0) & (ce < Ww)
-        inner_r, inner_l = cs * sx - W / 2.0, ce * sx - W / 2.0
-        u = np.where(cut_r, np.maximum(u, inner_r + self.cut_centre_m * ppm), u)
-        u = np.where(cut_l, np.minimum(u, inner_l - self.cut_centre_m * ppm), u)
-        far = np.where(cut_r, np.maximum(u, inner_r + self.plant_radius * ppm), u)
-        far = np.where(cut_l, np.minimum(u, inner_l - self.plant_radius * ppm), far)
-        keep = width <= 0.6 * ppm + 2 * sx  # wider runs are merged clutter, not one row
-        uv = np.stack([u, v], axis=1)[keep]
-        uv_far = np.stack([far, v], axis=1)[keep]
-        w = np.minimum(width[keep] / (0.1 * ppm[keep]), 1.0)
-        # a cut run weighs as a whole plant's run would (its visible width understates it)
-        cut = (cut_r | cut_l)[keep]
-        w[cut] = 1.0
+        uv, w, uv_far, self._scale, self._row_pitch = plant_runs(
+            mask, W, H, cam, self.scan_rows, self.cut_centre_m, self.plant_radius)
         both = self._height_correct(cam, np.concatenate([uv, uv_far]))
         return both[: len(uv)], w, both[len(uv):]
-
-    @staticmethod
-    def _seg_project(a: NDArray, b: NDArray, line: Line) -> tuple[NDArray, NDArray]:
-        """Points of the segments a-b (N x 2) nearest the line, and their distances."""
-        p, d = line
-        n0, n1 = -float(d[1]), float(d[0])
-        c = float(p[0]) * n0 + float(p[1]) * n1
-        sa = a[:, 0] * n0 + a[:, 1] * n1 - c
-        sb = b[:, 0] * n0 + b[:, 1] * n1 - c
-        cross = sa * sb <= 0
-        aa, ab = np.abs(sa), np.abs(sb)
-        diff = sa - sb
-        diff[diff == 0] = 1.0
-        # crossing: sa / (sa - sb), in [0, 1] as sa, sb have opposite signs; else the
-        # nearer end (finite inputs: uv are finite, lines are checked finite)
-        t = np.where(cross, sa / diff, aa > ab)
-        q = a + t[:, None] * (b - a)
-        return q, np.where(cross, 0.0, np.minimum(aa, ab))
 
     def _hough_seed(self, cam: CameraModel, uv: NDArray, scale: float) -> Line | None:
         """The Hough line (over all points) whose ground line passes nearest the robot."""
@@ -370,7 +244,7 @@ class RowDetector:
         lines = lines[lines[:, 0] >= 0.4 * lines[0, 0]]
         n = np.stack([np.cos(lines[:, 2]), np.sin(lines[:, 2])], axis=1)
         p, d = lines[:, 1:2] * n * scale, np.stack([-n[:, 1], n[:, 0]], axis=1)
-        off = self._cross_track(cam, p, d)
+        off = ground_offsets(cam, p, d)
         k = int(np.argmin(off))
         return (p[k], d[k]) if off[k] < self.max_search_offset_m else None
 
@@ -385,7 +259,7 @@ class RowDetector:
         both[:n] = uv
         both[n:, 0] = uv[:, 0]
         both[n:, 1] = uv[:, 1] + self._row_pitch
-        g = self._apply(G, both)
+        g = apply_homography(G, both)
         g0, g1 = g[:n], g[n:]
         dx = np.hypot(g1[:, 0] - g0[:, 0], g1[:, 1] - g0[:, 1])
         ok = np.isfinite(dx)
@@ -395,28 +269,12 @@ class RowDetector:
         """Weighted total-least-squares line of ground points ``g`` (the plants' bases
         in the nominal camera's plane z = 0, Eq. (3) inverted), imaged back: an image
         line, as the ground-to-image map is a homography. None if degenerate."""
-        sw = float(w.sum())
-        if np.count_nonzero(w) < 2 or sw <= 0:
+        fit = principal_line(g, w)
+        if fit is None:
             return None
-        w = w / sw
-        m = w @ g
-        q = g - m
-        qx, qy = q[:, 0], q[:, 1]
-        wx, wy = w * qx, w * qy
-        cxx, cxy, cyy = float(wx @ qx), float(wx @ qy), float(wy @ qy)
-        # principal eigenvector of the 2x2 covariance, closed form (the line's direction;
-        # its sign is irrelevant)
-        half = 0.5 * (cxx - cyy)
-        lam = 0.5 * (cxx + cyy) + math.hypot(half, cxy)
-        if abs(cxy) > 1e-300 or cxx != cyy:
-            ex, ey = (lam - cyy, cxy) if cxx >= cyy else (cxy, lam - cxx)
-        else:
-            ex, ey = 1.0, 0.0
-        en = math.hypot(ex, ey)
-        if not en > 0:
-            return None
-        im = self._apply(self._homographies(cam)[1],
-                         np.array([[m[0], m[1]], [m[0] + ex / en, m[1] + ey / en]]))
+        m, ex, ey = fit
+        im = apply_homography(self._homographies(cam)[1],
+                         np.array([[m[0], m[1]], [m[0] + ex, m[1] + ey]]))
         d = im[1] - im[0]
         n = float(np.hypot(*d))
         return (im[0], d / n) if n > 1e-9 and np.all(np.isfinite(im)) else None
@@ -474,8 +332,8 @@ class RowDetector:
         if prior is None:
             return self._miss()
         self.debug.roi_of = lambda: self._roi_polygon(cam, prior, self.track_halfwidth_m)
-        ppm = self._px_per_m(cam, uv[:, 1])
-        _, d_prior = self._seg_project(uv, uv_far, prior)
+        ppm = px_per_m(cam, uv[:, 1])
+        _, d_prior = segments_to_line(uv, uv_far, prior)
         in_roi = d_prior <= self.track_halfwidth_m * ppm
         uv_r, w_r, far_r = uv[in_roi], w[in_roi], uv_far[in_roi]
         if len(uv_r) < self.min_inliers:
@@ -483,7 +341,7 @@ class RowDetector:
         tol = np.maximum(self.inlier_tol_m * ppm[in_roi], self.min_tol_px * W / 320.0)
         inl = self._ransac(uv_r, far_r, w_r, tol, prior)
         # censored points start at their interval's point nearest the prior (continuity)
-        q_r, _ = self._seg_project(uv_r, far_r, prior)
+        q_r, _ = segments_to_line(uv_r, far_r, prior)
         line: Line | None = None
         for _ in range(max(1, self.refine_iters)):  # refine, re-project, re-select
             if np.count_nonzero(inl) < self.min_inliers:
@@ -492,7 +350,7 @@ class RowDetector:
             line = self._ground_fit(cam, g_r, gw)
             if line is None:
                 return self._miss()
-            q_new, dist = self._seg_project(uv_r, far_r, line)
+            q_new, dist = segments_to_line(uv_r, far_r, line)
             inl_new = dist <= tol
             # converged: the next fit would see the very same points (an exact shortcut)
             same = np.array_equal(inl_new, inl) and np.array_equal(q_new[inl], q_r[inl])
@@ -508,7 +366,7 @@ class RowDetector:
         # confidence: scanline coverage of the visible segment x inlier fraction
         t = (uv_r[inl] - line[0]) @ line[1]
         extent = float(t.max() - t.min())
-        seg = _crossings(line[0], line[1], W / 2.0, H / 2.0)
+        seg = line_crossings(line[0], line[1], W / 2.0, H / 2.0)
         span_v = abs(seg[0][2] - seg[-1][2]) if len(seg) >= 2 else 0.0
         n_rows = len(set(np.round(uv_r[inl, 1], 3).tolist()))
         coverage = min(1.0, n_rows / max(1.0, span_v / self._row_pitch))
@@ -535,48 +393,3 @@ class RowDetector:
         if self._lost > self.max_lost:
             self._line = None
         return INVALID
-
-
-def _to_cv(pts: NDArray, W: int, H: int) -> NDArray[np.int32]:
-    """F_v px -> cv2 drawing coordinates (4 fractional bits)."""
-    q = np.asarray(pts, float).reshape(-1, 2) + np.array([W / 2 - 0.5, H / 2 - 0.5])
-    return np.round(q * 16).astype(np.int32)
-
-
-def _draw_features(img: NDArray, f: LineFeatures, colour: tuple, th: int) -> None:
-    H, W = img.shape[:2]
-    if not f.valid:
-        return
-    p = np.array([f.x_v, f.y_v])
-    d = np.array([np.sin(f.theta_v), -np.cos(f.theta_v)])
-    a, b = _to_cv(np.stack([p, p + 2 * (W + H) * d]), W, H)
-    cv2.line(img, tuple(int(c) for c in a), tuple(int(c) for c in b), colour, th,
-             cv2.LINE_AA, shift=4)
-    cv2.circle(img, tuple(int(c) for c in a), 16 * (3 * th + 2), colour, -1, cv2.LINE_AA,
-               shift=4)
-
-
-def draw_overlay(
-    rgb: NDArray[np.uint8],
-    features_measured: LineFeatures,
-    features_true: LineFeatures | None = None,
-    roi: NDArray[np.float64] | None = None,
-    inliers: NDArray[np.float64] | None = None,
-    thickness: int | None = None,
-) -> NDArray[np.uint8]:
-    """A copy of ``rgb`` with the RoI (yellow), RANSAC inliers (magenta), the measured
-    line and P (red) and, if given, the true line and P (cyan). Inputs are in F_v px."""
-    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3:
-        raise ValueError("draw_overlay expects an HxWx3 uint8 image")
-    img = np.ascontiguousarray(rgb[..., :3]).copy()
-    H, W = img.shape[:2]
-    th = thickness if thickness is not None else max(1, int(round(W / 320)))
-    if roi is not None and len(roi) >= 3:
-        cv2.polylines(img, [_to_cv(roi, W, H)], True, (255, 220, 0), th, cv2.LINE_AA, shift=4)
-    if inliers is not None:
-        for q in _to_cv(inliers, W, H):
-            cv2.circle(img, (int(q[0]), int(q[1])), 16 * th, (255, 0, 255), -1, shift=4)
-    if features_true is not None:
-        _draw_features(img, features_true, (0, 255, 255), th)
-    _draw_features(img, features_measured, (255, 0, 0), th)
-    return img

@@ -66,7 +66,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowrow_env.vision.camera import INVALID, LineFeatures
-from crowrow_env.vision.perception import DetectionDebug, RowDetector, features_from_image_line
+from crowrow_env.vision.ground import apply_homography
+from crowrow_env.vision.image_line import features_from_image_line
+from crowrow_env.vision.perception import DetectionDebug, RowDetector
 
 
 def _wrap_half(a: float) -> float:
@@ -200,7 +202,7 @@ class RowTracker:
         error picks up -s_c times the heading error."""
         G, _ = self._homographies(W, H)
         p, u = line
-        g = RowDetector._apply(G, np.vstack([p, p + 20.0 * u, inliers]))
+        g = apply_homography(G, np.vstack([p, p + 20.0 * u, inliers]))
         if not np.all(np.isfinite(g[:2])):
             return None
         e = g[1] - g[0]
@@ -228,7 +230,7 @@ class RowTracker:
         q0 = np.array([-s * d + 2.0 * c, c * d + 2.0 * s])  # points 2 m and 4 m ahead
         q = np.array([q0, q0 + 2.0 * np.array([c, s])])
         _, proj = self._homographies(W, H)
-        im = RowDetector._apply(proj, q)
+        im = apply_homography(proj, q)
         if not np.all(np.isfinite(im)):
             return INVALID
         dv = im[1] - im[0]
