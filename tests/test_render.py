@@ -80,7 +80,7 @@ def test_plants_visible_and_culled():
     frac = np.mean(seg >= 0)
     assert 0.05 < frac < 0.8
     # far fewer chunks present than exist
-    assert 0 < len(r._active) < 0.2 * f.cfg.n_rows * r._n_bins
+    assert 0 < len(r._active) < 0.2 * f.cfg.n_rows * r._grid.n_bins
     # plant pixels are green-dominant
     g = img[seg >= 0].astype(int)
     assert np.mean(g[:, 1] > g[:, 0]) > 0.9

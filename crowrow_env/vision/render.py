@@ -3,17 +3,14 @@
 The camera image is composited from two parts:
 
 * the plants and weeds, rasterised by PyBullet's TinyRenderer in a private visual-only
-  DIRECT client. Plants are merged into one mesh per row and ``chunk_length`` metres of
-  arc length (plants and weeds as two meshes); only the chunks whose bounding box meets
-  the camera's ground footprint (the view frustum between z = 0 and the highest plant
-  top, cut at ``max_range``) are drawn, so the rasteriser never sees the rest of the
-  field (a chunk's bodies are created on first sight and hidden, not removed, when it
-  leaves the view: TinyRenderer skips transparent bodies);
-* the ground, NOT rasterised: a tiling soil texture (4 x 4 tiles, re-anchored on the
-  view each frame) is mapped onto the plane z = 0 by the exact ground-to-image
-  homography ``K [r1 r2 t]`` with ``cv2.warpPerspective``, and fills every pixel the
-  rasteriser left empty (depth 1). Pixels whose ray misses the ground (above the
-  horizon, or beyond the far plane) get the sky colour.
+  DIRECT client, merged into one mesh per row and ``chunk_length`` metres of arc length;
+  only the chunks that meet the camera's ground footprint are drawn
+  (:mod:`crowrow_env.vision.culling`), created on first sight and hidden, not removed,
+  when they leave the view (TinyRenderer skips transparent bodies);
+* the ground, NOT rasterised: a tiling soil texture mapped onto the plane z = 0 by the
+  exact ground-to-image homography, with the sky above the horizon
+  (:mod:`crowrow_env.vision.ground_image`): it fills every pixel the rasteriser left
+  empty (depth 1).
 
 The frame is composed at ``render_scale`` x the camera's resolution (default 0.5 for
 images wider than 400 px, so 640x480 is composed at 320x240, and 0.75 from 101 to 400
@@ -36,7 +33,6 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -46,52 +42,17 @@ from numpy.typing import ArrayLike, NDArray
 from crowrow_env.sim.bullet import BulletClient, create_mesh_visual_shape, p
 from crowrow_env.sim.field import Field, Plants
 from crowrow_env.sim.meshes import BUSHES, plant_mesh, soil_texture
+from crowrow_env.vision.appearance import BACKENDS, Appearance, default_render_scale
 from crowrow_env.vision.camera import CameraModel
+from crowrow_env.vision.culling import ChunkGrid
+from crowrow_env.vision.ground_image import composite_ground, texel_homography
 from crowrow_env.vision.topdown import top_down
 
 __all__ = ["BACKENDS", "BUSHES", "Appearance", "Renderer", "default_render_scale", "soil_texture",
            "top_down"]
 
 
-@dataclass(frozen=True)
-class Appearance:
-    """Randomisable appearance inputs of the renderer (RGB in 0..255).
-
-    Attributes:
-        soil_rgb: mean soil colour.
-        soil_contrast: relative amplitude of the soil texture (0 = uniform).
-        plant_rgb, weed_rgb: base colours of crop plants and weeds.
-        sky_rgb: colour above the horizon.
-        brightness: global gain applied to the final image.
-        light_direction: direction TO the light (world).
-        ambient, diffuse: TinyRenderer lighting coefficients for plants.
-        texture_seed: seed of the soil texture.
-        texture_res: soil texture resolution (m per texel).
-    """
-
-    soil_rgb: tuple[int, int, int] = (120, 92, 66)
-    soil_contrast: float = 0.25
-    plant_rgb: tuple[int, int, int] = (62, 140, 48)
-    weed_rgb: tuple[int, int, int] = (110, 160, 60)
-    sky_rgb: tuple[int, int, int] = (190, 205, 230)
-    brightness: float = 1.0
-    light_direction: tuple[float, float, float] = (0.4, 0.3, 1.0)
-    ambient: float = 0.6
-    diffuse: float = 0.5
-    texture_seed: int = 0
-    texture_res: float = 0.01
-
-
-#: Renderer backends: PyBullet's TinyRenderer (CPU, always there) or its EGL plugin.
-BACKENDS = ("tiny", "egl")
-
 _GL_FLIP = np.array([[1.0], [-1.0], [-1.0]])  # diag(1, -1, -1) as a row scaling
-
-def default_render_scale(width: int) -> float:
-    """The default ``render_scale`` for an image ``width`` px wide: 0.5 above 400 px
-    (640x480 is composed at 320x240), 0.75 above 100 px (160x120 at 120x90), else 1
-    (tiny images keep every pixel)."""
-    return 0.5 if width > 400 else 0.75 if width > 100 else 1.0
 
 
 class Renderer(BulletClient):
@@ -152,7 +113,7 @@ class Renderer(BulletClient):
         self._markers: list[int] = []
         self._proj_cache: dict[int, tuple[CameraModel, list[float]]] = {}
         self._kinv_cache: dict[int, tuple[CameraModel, NDArray[np.float64]]] = {}
-        self._setup_chunks()
+        self._grid = ChunkGrid(field, self.chunk_length)
         self.set_appearance(appearance or Appearance())
 
     def _load_egl(self) -> None:
@@ -276,93 +237,25 @@ class Renderer(BulletClient):
         return p.createVisualShape(p.GEOM_MESH, fileName=str(path), physicsClientId=self._cid)
 
     # ------------------------------------------------------------------ chunks
-    def _setup_chunks(self) -> None:
-        """Assign plants and weeds to (row, arc-length bin) chunks with xy bounding boxes."""
-        fld = self.field
-        n_bins = int(math.ceil(fld.row_length / self.chunk_length)) + 1
-        self._n_bins = n_bins
-        self._chunk_of: dict[str, NDArray[np.int64]] = {}
-        for kind in ("plants", "weeds"):
-            pl: Plants = getattr(fld, kind)
-            row = np.rint(pl.lateral / fld.cfg.row_spacing).astype(int) + fld.followed_row
-            row = np.clip(row, 0, fld.cfg.n_rows - 1)
-            b = np.clip((pl.s // self.chunk_length).astype(int), 0, n_bins - 1)
-            self._chunk_of[kind] = row * n_bins + b
-        n = fld.cfg.n_rows * n_bins
-        box = np.empty((n, 4))
-        box[:, :2], box[:, 2:] = np.inf, -np.inf  # xmin, ymin, xmax, ymax
-        for kind in ("plants", "weeds"):
-            pl = getattr(fld, kind)
-            ch = self._chunk_of[kind]
-            np.minimum.at(box[:, 0], ch, pl.x - pl.radius)
-            np.minimum.at(box[:, 1], ch, pl.y - pl.radius)
-            np.maximum.at(box[:, 2], ch, pl.x + pl.radius)
-            np.maximum.at(box[:, 3], ch, pl.y + pl.radius)
-        self._chunk_box = box
-        self._chunk_nonempty = np.isfinite(box[:, 0])
-        fin = np.where(self._chunk_nonempty[:, None], box, 0.0)  # empty chunks: never drawn
-        self._chunk_mid = 0.5 * (fin[:, :2] + fin[:, 2:])
-        self._chunk_half = 0.5 * (fin[:, 2:] - fin[:, :2])
-        tops = [getattr(fld, k).z + getattr(fld, k).height for k in ("plants", "weeds")]
-        self._z_top = float(max([t.max() for t in tops if len(t)] + [0.0]))
-
     def _chunk_shapes(self, chunk: int) -> list[int]:
         if chunk not in self._shapes:
             ids = []
             for kind in ("plants", "weeds"):
                 pl: Plants = getattr(self.field, kind)
-                idx = np.flatnonzero(self._chunk_of[kind] == chunk)
+                idx = np.flatnonzero(self._grid.chunk_of[kind] == chunk)
                 v, ind, nrm = plant_mesh(pl, idx, chunk * 2 + (kind == "weeds"), self.detail)
                 ids.append(self._mesh_shape(v, ind, nrm) if v else -1)
             self._shapes[chunk] = ids
         return self._shapes[chunk]
 
     def footprint(self, centre: NDArray[np.float64], R: NDArray[np.float64]) -> NDArray:
-        """(9, 2) points whose convex hull contains every ground point between z = 0 and
-        the highest plant top that the camera sees, cut at ``max_range``: the corner
-        rays' crossings of both planes, and the camera's own ground point.
-
-        Plain-float arithmetic on the four rays (numpy's per-call overhead dominated the
-        vectorised form on arrays this small)."""
-        cam = self.camera
-        if getattr(self, "_fp_cam", None) is not cam:  # corner pixels through K^-1, cached
-            px = np.array([[0, 0, 1], [cam.W, 0, 1], [cam.W, cam.H, 1], [0, cam.H, 1]], float)
-            self._fp_cam, self._fp_rays_cam = cam, px @ np.linalg.inv(cam.K).T
-        cx, cy, cz = (float(v) for v in centre[:3])
-        z_top, max_range = self._z_top, self.max_range
-        pts = []
-        for rx, ry, rz in (self._fp_rays_cam @ R).tolist():  # world directions (R^T r)
-            t_max = max_range / max(math.hypot(rx, ry), 1e-9)
-            if rz < -1e-9:
-                t0, t1 = min(-cz / rz, t_max), min((z_top - cz) / rz, t_max)
-            else:
-                t0 = t1 = t_max
-            pts += [(cx + t0 * rx, cy + t0 * ry), (cx + t1 * rx, cy + t1 * ry)]
-        pts.append((cx, cy))
-        return np.array(pts)
+        """The camera's ground footprint
+        (:meth:`~crowrow_env.vision.culling.ChunkGrid.footprint`)."""
+        return self._grid.footprint(self.camera, centre, R, self.max_range)
 
     def _update_chunks(self, centre: NDArray[np.float64], R: NDArray[np.float64]) -> None:
-        """Draw only the chunks whose bounding box meets the view footprint's convex
-        hull (separating-axis test: the boxes' axes, then the hull's edge normals)."""
-        pts = self.footprint(centre, R)
-        box = self._chunk_box
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        idx = np.flatnonzero(self._chunk_nonempty & (box[:, 0] <= hi[0]) & (box[:, 2] >= lo[0])
-                             & (box[:, 1] <= hi[1]) & (box[:, 3] >= lo[1]))
-        if len(idx):
-            # counter-clockwise (cv2's convention: x right, y up), so (e_y, -e_x) points out
-            hull = cv2.convexHull(pts.astype(np.float32), clockwise=False).reshape(-1, 2)
-            if len(hull) >= 3:
-                h = hull.tolist()
-                nrm = [(y1 - y0, x0 - x1) for (x0, y0), (x1, y1) in zip(h, h[1:] + h[:1])]
-                off = [nx * x0 + ny * y0 for (nx, ny), (x0, y0) in zip(nrm, h)]
-                N = np.array(nrm)
-                # a box lies outside edge k iff its nearest corner does: centre . n_k -
-                # half-size . |n_k| > offset_k
-                side = (self._chunk_mid[idx] @ N.T - self._chunk_half[idx] @ np.abs(N).T
-                        - np.array(off))
-                idx = idx[(side <= 0).all(axis=1)]
-        want = set(idx.tolist())
+        """Draw only the chunks that the view footprint meets."""
+        want = self._grid.visible(self.footprint(centre, R))
         for chunk in [c for c in self._active if c not in want]:
             self._hide(chunk)
         for chunk in want.difference(self._active):
@@ -442,18 +335,9 @@ class Renderer(BulletClient):
     def ground_homography(self, centre: ArrayLike, R_cw: ArrayLike,
                           origin: tuple[float, float] = (0.0, 0.0),
                           camera: CameraModel | None = None) -> NDArray[np.float64]:
-        """3x3 map from soil-texture texel (col, row) to image pixel (col, row) for the
-        plane z = 0 (pixel centres at integer coordinates); texel (0, 0) lies at ground
-        point ``origin``."""
-        R = np.asarray(R_cw, dtype=float)
-        t = -R @ np.asarray(centre, dtype=float)
-        K = (camera or self.camera).K.copy()
-        K[0, 2] -= 0.5
-        K[1, 2] -= 0.5
-        H_img_ground = K @ np.stack([R[:, 0], R[:, 1], t], axis=1)
-        res = self.appearance.texture_res
-        G = np.array([[res, 0.0, origin[0]], [0.0, res, origin[1]], [0.0, 0.0, 1.0]])
-        return H_img_ground @ G
+        """:func:`~crowrow_env.vision.ground_image.texel_homography` of this view."""
+        return texel_homography(centre, R_cw, (camera or self.camera).K,
+                                self.appearance.texture_res, origin)
 
     # ------------------------------------------------------------------ render
     def render(self, centre: ArrayLike, R_cw: ArrayLike,
@@ -499,37 +383,8 @@ class Renderer(BulletClient):
     def _ground(self, c: NDArray[np.float64], R: NDArray[np.float64],
                 cam: CameraModel) -> NDArray[np.uint8]:
         """The composited ground (and sky) image at ``cam``'s resolution."""
-        res = self.appearance.texture_res
-        period = self.texture.shape[0] * res
-        half = 0.5 * self._big_texture.shape[0] * res
-        # anchor the big texture (a whole number of periods) on the view's ground centre
-        ax, ay = c[0] + 2.5 * R[2, 0], c[1] + 2.5 * R[2, 1]
-        origin = (period * round(ax / period) - half, period * round(ay / period) - half)
-        Hm = self.ground_homography(c, R, origin, cam)
-        img = cv2.warpPerspective(self._big_texture, Hm, (cam.W, cam.H),
-                                  flags=cv2.INTER_LINEAR,
-                                  borderMode=cv2.BORDER_CONSTANT,
-                                  borderValue=tuple(int(v) for v in self.appearance.soil_rgb))
-        # world-z of the pixel rays: linear in (col, row); sky where it is not < 0
-        a = R[:, 2] @ self._K_inv(cam)  # dz = a . (col + 0.5, row + 0.5, 1)
-        corners = np.array([[0.5, 0.5, 1], [cam.W - 0.5, 0.5, 1], [0.5, cam.H - 0.5, 1],
-                            [cam.W - 0.5, cam.H - 0.5, 1]]) @ a
-        if np.all(corners < -c[2] / self.far):
-            return img
-        u = np.arange(cam.W) + 0.5
-        v = np.arange(cam.H) + 0.5
-        thr = -c[2] / self.far
-        # dz is monotonic along a row (float rounding is monotonic), so a row holds sky
-        # iff one of its end pixels does: evaluate the full rows only where needed
-        ends = a[0] * u[[0, -1]][None, :] + a[1] * v[:, None] + a[2]
-        rows = np.flatnonzero((ends > thr).any(axis=1))
-        if len(rows) == 0:
-            return img
-        r0, r1 = int(rows[0]), int(rows[-1]) + 1
-        dz = a[0] * u[None, :] + a[1] * v[r0:r1, None] + a[2]
-        # far ground (beyond the far plane) is also hidden as sky
-        img[r0:r1][dz > thr] = self.appearance.sky_rgb
-        return img
+        return composite_ground(self._big_texture, self.texture.shape[0], self.appearance,
+                                c, R, cam, self._K_inv(cam), self.far)
 
     def _K_inv(self, cam: CameraModel) -> NDArray[np.float64]:
         """K^-1 of ``cam``, cached (cameras are immutable)."""
