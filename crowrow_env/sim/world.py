@@ -41,36 +41,28 @@ from numpy.typing import NDArray
 from crowrow_env.sim.bullet import BulletClient, p
 from crowrow_env.sim.damage import DamageCounter
 from crowrow_env.sim.field import Field
-from crowrow_env.sim.robot import LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL, RobotSpec, urdf_path
+from crowrow_env.sim.ground_body import (
+    HEIGHTFIELD_FLAGS,
+    corridor_cells,
+    footprint_corners,
+    ground_body,
+    window_span,
+)
+from crowrow_env.sim.robot import RobotSpec
+from crowrow_env.sim.robot_body import WHEEL_JOINTS, load_robot, quaternion_yaw, tilted
 
-WHEEL_JOINTS = (LINK_LEFT_WHEEL, LINK_RIGHT_WHEEL)
-#: Heightfield flags: internal-edge contact correction (no spurious sideways normals where
-#: a wheel crosses a triangle edge; without it the robot drifts sideways on rough ground).
-HEIGHTFIELD_FLAGS = p.GEOM_CONCAVE_INTERNAL_EDGE
+__all__ = ["HEIGHTFIELD_FLAGS", "WHEEL_JOINTS", "WINDOW_KEEP", "WINDOW_PAD", "RobotState",
+           "World"]
+
 #: Terrain window margins (m): a window is built with the contact footprint this far
 #: inside its edges, and rebuilt once the footprint comes within ``WINDOW_KEEP`` of them
 #: (checked every damage sweep, 20 ms: at the 3 m/s top speed the robot moves 6 cm).
 WINDOW_PAD, WINDOW_KEEP = 0.5, 0.2
 
 
-def _yaw(q: tuple[float, float, float, float]) -> float:
-    """Yaw (rad) of the quaternion (x, y, z, w)."""
-    qx, qy, qz, qw = q
-    return math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-
-
-def _tilted(q: tuple[float, float, float, float], limit: float) -> bool:
-    """Whether |roll| or |pitch| of the quaternion (x, y, z, w) exceeds ``limit``."""
-    qx, qy, qz, qw = q
-    roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
-    return abs(roll) > limit or abs(pitch) > limit
-
-
 def _check_corridor(corridor: float | None) -> None:
     if corridor is not None and not (corridor > 0):
         raise ValueError(f"terrain_corridor must be > 0 or None, got {corridor!r}")
-
 
 
 @dataclass(frozen=True)
@@ -194,97 +186,25 @@ class World(BulletClient):
         self.terrain_id = self.robot_id = -1
 
     def _load_robot(self) -> None:
-        cid, sp = self._cid, self.spec
-        self.robot_id = rid = p.loadURDF(urdf_path(sp), [0, 0, 0],
-                                         flags=p.URDF_USE_INERTIA_FROM_FILE,
-                                         physicsClientId=cid)
-        for j in WHEEL_JOINTS:
-            p.changeDynamics(rid, j, lateralFriction=sp.wheel_friction,
-                             rollingFriction=0.0, spinningFriction=0.0, physicsClientId=cid)
-            if sp.tyre_stiffness > 0:  # compliant tyre: spring-damper contact
-                p.changeDynamics(rid, j, contactStiffness=sp.tyre_stiffness,
-                                 contactDamping=sp.tyre_damping,
-                                 contactProcessingThreshold=0.0, physicsClientId=cid)
-        self.links = links = {
-            p.getJointInfo(rid, j, physicsClientId=cid)[12].decode(): j
-            for j in range(p.getNumJoints(rid, physicsClientId=cid))}
-        if (links["left_wheel"], links["right_wheel"]) != WHEEL_JOINTS:
-            raise RuntimeError(f"URDF link order changed: wheels at {links}")
-        self.castor_links = (links["left_castor"], links["right_castor"])
-        for j in self.castor_links:  # castors: frictionless balls
-            p.changeDynamics(rid, j, lateralFriction=0.0, rollingFriction=0.0,
-                             spinningFriction=0.0, physicsClientId=cid)
-            if sp.castor_stiffness > 0:
-                p.changeDynamics(rid, j, contactStiffness=sp.castor_stiffness,
-                                 contactDamping=sp.castor_damping,
-                                 contactProcessingThreshold=0.0, physicsClientId=cid)
+        body = load_robot(self._cid, self.spec)
+        self.robot_id, self.links = body.robot_id, body.links
+        self.castor_links, self.pivot_joint = body.castor_links, body.pivot_joint
         self._load_links = (*WHEEL_JOINTS, *self.castor_links)
-        #: joint index of the rocking rear axle (None for a rigid chassis)
-        self.pivot_joint: int | None = links.get("rear_axle")
-        if self.pivot_joint is not None:
-            pj = self.pivot_joint
-            # passive joint: the default velocity motor becomes Coulomb friction of
-            # ``pivot_friction`` N m (0: free); viscous damping via Bullet's joint damping
-            p.setJointMotorControl2(rid, pj, p.VELOCITY_CONTROL, targetVelocity=0.0,
-                                    force=sp.pivot_friction, physicsClientId=cid)
-            p.changeDynamics(rid, pj, jointDamping=sp.pivot_damping,
-                             physicsClientId=cid)
 
     def _make_terrain(self, i0: int, i1: int, j0: int, j1: int) -> int:
-        """The ground body: a plane for flat terrain, else the heightfield on grid cells
-        i0..i1 x j0..j1 (inclusive); sets :attr:`ground_box`."""
-        t = self.field.terrain
-        cid = self._cid
+        """The ground body on grid cells i0..i1 x j0..j1 (:func:`ground_body`); sets
+        :attr:`ground_box`."""
         self.terrain_builds += 1
-        if t.flat:
-            self.ground_box = (-math.inf, math.inf, -math.inf, math.inf)
-            shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-            body = p.createMultiBody(0, shape, physicsClientId=cid)
-        else:
-            h = t.heights[i0:i1 + 1, j0:j1 + 1]
-            nx, ny = h.shape
-            data = h.T.reshape(-1).tolist()  # index i + j * nx, i along x
-            shape = p.createCollisionShape(
-                p.GEOM_HEIGHTFIELD, meshScale=[t.res, t.res, 1.0], heightfieldData=data,
-                flags=HEIGHTFIELD_FLAGS,
-                numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid)
-            x0, x1 = t.x0 + i0 * t.res, t.x0 + i1 * t.res
-            y0, y1 = t.y0 + j0 * t.res, t.y0 + j1 * t.res
-            self.ground_box = (x0, x1, y0, y1)
-            # Bullet centres a heightfield on its bounding box, heights included.
-            centre = [(x0 + x1) / 2, (y0 + y1) / 2, (float(h.min()) + float(h.max())) / 2]
-            body = p.createMultiBody(0, shape, basePosition=centre, physicsClientId=cid)
-        p.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=cid)
+        body, self.ground_box = ground_body(self._cid, self.field.terrain, i0, i1, j0, j1)
         return body
 
     def _terrain_window(self) -> tuple[int, int, int, int]:
-        """Grid index bounds (i0, i1, j0, j1), inclusive, of the physics heightfield:
-        the whole terrain, or the :attr:`terrain_corridor` box around the followed row."""
-        t = self.field.terrain
-        nx, ny = t.shape
-        if self.terrain_corridor is None:
-            return 0, nx - 1, 0, ny - 1
-        line = self.field.centerlines[self.field.followed_row]
-        lo = line.min(axis=0) - self.terrain_corridor
-        hi = line.max(axis=0) + self.terrain_corridor
-        i0 = max(0, int(math.floor((lo[0] - t.x0) / t.res)))
-        i1 = min(nx - 1, int(math.ceil((hi[0] - t.x0) / t.res)))
-        j0 = max(0, int(math.floor((lo[1] - t.y0) / t.res)))
-        j1 = min(ny - 1, int(math.ceil((hi[1] - t.y0) / t.res)))
-        return i0, i1, j0, j1
+        """Grid index bounds of the physics heightfield (:func:`corridor_cells`)."""
+        return corridor_cells(self.field, self.terrain_corridor)
 
     def _footprint(self, x: float, y: float, th: float, ahead: float = 0.0
                    ) -> tuple[list[float], list[float]]:
-        """World x and y of the contact footprint's corners at pose (x, y, th), and of
-        the same box moved ``ahead`` metres along the heading."""
-        c, s = math.cos(th), math.sin(th)
-        fx0, fx1, yh = self._foot
-        xs, ys = [], []
-        for fx in ((fx0, fx1) if ahead == 0.0 else (fx0, fx1, fx0 + ahead, fx1 + ahead)):
-            for fy in (-yh, yh):
-                xs.append(x + c * fx - s * fy)
-                ys.append(y + s * fx + c * fy)
-        return xs, ys
+        return footprint_corners(self._foot, x, y, th, ahead)
 
     def _build_window(self, x: float, y: float, th: float) -> None:
         """(Re)build the :attr:`terrain_window` heightfield for the robot at (x, y, th)."""
@@ -292,15 +212,8 @@ class World(BulletClient):
         t = self.field.terrain
         a0, a1, b0, b1 = self._terrain_window()
         xs, ys = self._footprint(x, y, th, self.terrain_window)
-        r = t.res
-
-        def span(lo: float, hi: float, o: float, m0: int, m1: int) -> tuple[int, int]:
-            k0 = min(max(int(math.floor((lo - WINDOW_PAD - o) / r)), m0), m1 - 1)
-            k1 = max(min(int(math.ceil((hi + WINDOW_PAD - o) / r)), m1), k0 + 1)
-            return k0, k1
-
-        i0, i1 = span(min(xs), max(xs), t.x0, a0, a1)
-        j0, j1 = span(min(ys), max(ys), t.y0, b0, b1)
+        i0, i1 = window_span(min(xs), max(xs), t.x0, t.res, a0, a1, WINDOW_PAD)
+        j0, j1 = window_span(min(ys), max(ys), t.y0, t.res, b0, b1, WINDOW_PAD)
         cid = self._cid
         if self.terrain_id >= 0:  # a rebuild during the episode (its shape stays
             p.removeBody(self.terrain_id, physicsClientId=cid)  # allocated until reset)
@@ -403,7 +316,7 @@ class World(BulletClient):
     def pose(self) -> tuple[float, float, float]:
         """(x, y, theta) of the axle midpoint."""
         pos, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
-        return pos[0], pos[1], _yaw(q)
+        return pos[0], pos[1], quaternion_yaw(q)
 
     def base_state(self, tilt_limit: float = math.radians(45)) -> tuple[
         tuple[float, float, float], tuple[float, float, float, float],
@@ -414,7 +327,7 @@ class World(BulletClient):
         cid, rid = self._cid, self.robot_id
         pos, q = p.getBasePositionAndOrientation(rid, physicsClientId=cid)
         (_, wl, _, _), (_, wr, _, _) = p.getJointStates(rid, WHEEL_JOINTS, physicsClientId=cid)
-        return pos, q, ((pos[0], pos[1], _yaw(q)), (wl, wr), _tilted(q, tilt_limit))
+        return pos, q, ((pos[0], pos[1], quaternion_yaw(q)), (wl, wr), tilted(q, tilt_limit))
 
     def planar_state(self, tilt_limit: float = math.radians(45)
                      ) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
@@ -461,7 +374,7 @@ class World(BulletClient):
     def tipped_over(self, limit: float = math.radians(45)) -> bool:
         """Whether |roll| or |pitch| exceeds ``limit``."""
         _, q = p.getBasePositionAndOrientation(self.robot_id, physicsClientId=self._cid)
-        return _tilted(q, limit)
+        return tilted(q, limit)
 
 
     # ------------------------------------------------------------------ damage
