@@ -39,8 +39,10 @@ def main() -> None:
     p.add_argument("--policies", nargs="+",
                    default=["baselines:RIBVS", "agents:PPOFeatures", "agents:SACFeatures"])
     p.add_argument("--scenario", default="paper")
-    p.add_argument("--feature-source", default="geometry", choices=["geometry", "perception"])
-    p.add_argument("--miscalibrate", default="camera", choices=["belief", "camera"])
+    from crowrow_env.env import FEATURE_SOURCES, MISCALIBRATE_MODES
+
+    p.add_argument("--feature-source", default="geometry", choices=list(FEATURE_SOURCES))
+    p.add_argument("--miscalibrate", default="camera", choices=list(MISCALIBRATE_MODES))
     p.add_argument("--seeds", default="test:5", help="test:N or validation:N")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, default=None)

@@ -47,10 +47,10 @@ def bare_physics_steps_per_s(n: int, driven: bool = True) -> float:
     env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED)
     env.reset(seed=0)
     u = env.unwrapped
-    world = u._dyn.world
-    sub = u._dyn.substeps
+    world = u.plant.world
+    sub = u.plant.substeps
     if driven:
-        w = u.scenario.v_d / u.spec_robot.wheel_radius
+        w = u.scenario.v_d / u.robot_spec.wheel_radius
         world.apply_wheel_speeds(w, w)
     t0 = time.perf_counter()
     for _ in range(n * sub):
@@ -68,10 +68,10 @@ def io_floor_steps_per_s(n: int) -> float:
     env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED)
     env.reset(seed=0)
     u = env.unwrapped
-    world = u._dyn.world
-    cid, rid, sub = world.client_id, world.robot_id, u._dyn.substeps
-    w = u.scenario.v_d / u.spec_robot.wheel_radius
-    joints, forces = WHEEL_JOINTS, [u.spec_robot.torque_limit] * 2
+    world = u.plant.world
+    cid, rid, sub = world.client_id, world.robot_id, u.plant.substeps
+    w = u.scenario.v_d / u.robot_spec.wheel_radius
+    joints, forces = WHEEL_JOINTS, [u.robot_spec.torque_limit] * 2
     t0 = time.perf_counter()
     for _ in range(n):
         p.setJointMotorControlArray(rid, joints, p.VELOCITY_CONTROL, targetVelocities=(w, w),

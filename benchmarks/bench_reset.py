@@ -87,8 +87,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", nargs="+", default=["paper", "rough", "nominal"])
     ap.add_argument("--repeats", type=int, default=30)
-    ap.add_argument("--obs-type", default="features", choices=["features", "rgb", "dict"])
-    ap.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"])
+    from crowrow_env.env import DYNAMICS, OBS_TYPES
+
+    ap.add_argument("--obs-type", default="features", choices=list(OBS_TYPES))
+    ap.add_argument("--dynamics", default="pybullet", choices=list(DYNAMICS))
     ap.add_argument("--parts", action="store_true", help="also time the reset's parts")
     ap.add_argument("--compare", type=Path, help="another checkout to measure after this one")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)

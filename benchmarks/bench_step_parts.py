@@ -84,10 +84,10 @@ def main() -> None:
 
     def floor_us(with_info: bool) -> float:
         env.reset(seed=0)
-        world = u._dyn.world
+        world = u.plant.world
         cid, rid = world.client_id, world.robot_id
-        w = u.scenario.v_d / u.spec_robot.wheel_radius
-        forces = [u.spec_robot.torque_limit] * 2
+        w = u.scenario.v_d / u.robot_spec.wheel_radius
+        forces = [u.robot_spec.torque_limit] * 2
         ft = fm = np.zeros(4, np.float32)
         t0 = time.perf_counter()
         for k in range(n):
@@ -119,8 +119,8 @@ def main() -> None:
 
     def bare_us() -> float:
         env.reset(seed=0)
-        world = u._dyn.world
-        w = u.scenario.v_d / u.spec_robot.wheel_radius
+        world = u.plant.world
+        w = u.scenario.v_d / u.robot_spec.wheel_radius
         world.apply_wheel_speeds(w, w)
         t0 = time.perf_counter()
         for _ in range(2 * n):

@@ -62,8 +62,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1_000_005)
     ap.add_argument("--policy", default="baselines:RIBVS")
     ap.add_argument("--scenario", default="paper")
-    ap.add_argument("--feature-source", default="geometry", choices=["geometry", "perception"])
-    ap.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"])
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES
+
+    ap.add_argument("--feature-source", default="geometry", choices=list(FEATURE_SOURCES))
+    ap.add_argument("--dynamics", default="pybullet", choices=list(DYNAMICS))
     ap.add_argument("--lag", type=float, default=None, help="fixed actuator lag (s)")
     ap.add_argument("--other-seeds", type=int, default=0)
     args = ap.parse_args()

@@ -64,7 +64,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--dynamics", default="kinematic", choices=["kinematic", "pybullet"])
+    from crowrow_env.env import DYNAMICS
+
+    ap.add_argument("--dynamics", default="kinematic", choices=list(DYNAMICS))
     ap.add_argument("--experiments", nargs="+", default=list(EXPERIMENTS),
                     choices=list(EXPERIMENTS))
     ap.add_argument("--workers", type=int, default=2)

@@ -49,7 +49,7 @@ def plant_line(u: Any) -> LineFeatures:
     pl, fld, cam = u.field.plants, u.field, u.camera
     sel = pl.row == fld.followed_row
     X = np.stack([pl.x[sel], pl.y[sel], pl.z[sel]], axis=1)
-    c, R = u._dyn.camera_pose(cam)
+    c, R = u.plant.camera_pose(cam)
     pc = (X - c) @ np.asarray(R).T
     with np.errstate(divide="ignore", invalid="ignore"):
         uu, vv = cam.fx * pc[:, 0] / pc[:, 2], cam.fy * pc[:, 1] / pc[:, 2]
@@ -82,11 +82,11 @@ def _frames(env: Any, policy: str, seed: int, duration: float, render_scale: flo
             u._renderer.set_render_scale(render_scale)
         if true_camera:
             W, H = u.image_size
-            inner = getattr(u._detector, "detector", u._detector)
+            inner = getattr(u.sensor.detector, "detector", u.sensor.detector)
             det = RowDetector(camera=u.camera.with_resolution(W, H),
                               plant_height=inner.plant_height)
-            u._detector = RowTracker(detector=det) if u.feature_source == "tracked" else det
-            u._detector.seed_track(u._to_image(u._true))
+            u.sensor.detector = RowTracker(detector=det) if u.feature_source == "tracked" else det
+            u.sensor.detector.seed_track(u._to_image(u._true))
         pol = make_policy(policy, env)
         start = np.array([True])
         done = False
@@ -147,16 +147,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", nargs="+", default=["nominal", "paper"])
     ap.add_argument("--seeds", type=int, default=3, help="first N seeds of --split")
-    ap.add_argument("--split", default="test", choices=["test", "train"],
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES, SPLITS
+
+    ap.add_argument("--split", default="test", choices=[s for s in SPLITS if s],
                     help="the seed range: test (the default) or train (for tuning)")
     ap.add_argument("--duration", type=float, default=20.0, help="s per episode")
     ap.add_argument("--policy", default="baselines.uvc:UVC")
-    ap.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"])
+    ap.add_argument("--dynamics", default="pybullet", choices=list(DYNAMICS))
     ap.add_argument("--size", type=int, nargs=2, default=(640, 480), metavar=("W", "H"))
     ap.add_argument("--render-scale", type=float, default=None,
                     help="override the Renderer's default render_scale")
     ap.add_argument("--sources", nargs="+", default=["perception", "tracked"],
-                    choices=["perception", "tracked"], help="feature sources to compare")
+                    choices=[k for k, c in FEATURE_SOURCES.items() if c.needs_image],
+                    help="feature sources to compare")
     ap.add_argument("--true-camera", action="store_true",
                     help="experiment: the detector believes the true camera")
     args = ap.parse_args()

@@ -69,7 +69,7 @@ class ContactProbe(gym.Wrapper):
 
     def reset(self, **kwargs: Any) -> Any:
         out = self.env.reset(**kwargs)
-        world = self.env.unwrapped._dyn.world
+        world = self.env.unwrapped.plant.world
         rid, cid = world.robot_id, world.client_id
         names = {p.getJointInfo(rid, j, physicsClientId=cid)[12].decode(): j
                  for j in range(p.getNumJoints(rid, physicsClientId=cid))}

@@ -99,12 +99,12 @@ def instrument(env: gym.Env, source: str, kwargs: dict, odometry: str,
     log: list[dict] = []
     rec: dict = {}
     if source == "tracked":
-        det = u._detector.detector
+        det = u.sensor.detector.detector
         if true_camera:
             det = RowDetector(camera=u.camera.with_resolution(W, H),
                               plant_height=det.plant_height)
         trk = RowTracker(detector=det, **kwargs)
-        u._detector = trk
+        u.sensor.detector = trk
         orig_update, orig_lose, orig_detect = trk._update, trk._lose, det.detect
         orig_predict = trk._predict
 
@@ -283,8 +283,10 @@ def main() -> None:
     ap.add_argument("--scenario", default="paper")
     ap.add_argument("--policy", default="baselines:RIBVS")
     ap.add_argument("--duration", type=float, default=60.0, help="s")
+    from crowrow_env.env import FEATURE_SOURCES
+
     ap.add_argument("--source", default="tracked",
-                    choices=["geometry", "perception", "tracked"])
+                    choices=list(FEATURE_SOURCES))
     ap.add_argument("--kwargs", default="{}", help="RowTracker parameters (JSON)")
     ap.add_argument("--odometry", default="wheels", choices=["wheels", "true"])
     ap.add_argument("--true-camera", action="store_true")
@@ -305,7 +307,7 @@ def main() -> None:
     log = instrument(env, args.source, json.loads(args.kwargs), args.odometry,
                      args.true_camera)
     if args.source != "geometry":
-        u._detector.seed_track(u._to_image(u._true))
+        u.sensor.detector.seed_track(u._to_image(u._true))
     pol = ConstantOmega(args.omega) if args.omega is not None else make_policy(args.policy, env)
     recorder = TraceRecorder()
     start, done = np.array([True]), False
@@ -321,7 +323,7 @@ def main() -> None:
     trace["terminated"] = np.array([float(term)])
     met = episode_metrics(trace, u.camera.H, steady_from=0.5 * u.scenario.duration)
     nom, true = u.nominal_camera, u.camera
-    k = getattr(u._detector, "k", None)
+    k = getattr(u.sensor.detector, "k", None)
     env.close()
     print(f"{args.scenario} seed {args.seed}, {args.duration:g} s, {args.policy}, "
           f"{args.source}, odometry {args.odometry}, kwargs {args.kwargs}, "

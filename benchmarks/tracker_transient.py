@@ -39,7 +39,10 @@ def main() -> None:
     ap.add_argument("--scenario", default="paper")
     ap.add_argument("--seed", type=int, default=0, help="index into the test seeds")
     ap.add_argument("--duration", type=float, default=6.0, help="s")
-    ap.add_argument("--source", default="tracked", choices=["perception", "tracked"])
+    from crowrow_env.env import FEATURE_SOURCES
+
+    ap.add_argument("--source", default="tracked",
+                    choices=[k for k, c in FEATURE_SOURCES.items() if c.needs_image])
     ap.add_argument("--kwargs", default="{}", help="RowTracker parameters (JSON)")
     ap.add_argument("--true-camera", action="store_true")
     args = ap.parse_args()
@@ -58,12 +61,12 @@ def main() -> None:
 
     u._frame = frame
     obs, _ = env.reset(seed=args.seed)
-    det = getattr(u._detector, "detector", u._detector)
+    det = getattr(u.sensor.detector, "detector", u.sensor.detector)
     if args.true_camera:
         det = RowDetector(camera=u.camera.with_resolution(640, 480),
                           plant_height=det.plant_height)
-    u._detector = RowTracker(detector=det, **kw) if args.source == "tracked" else det
-    u._detector.seed_track(u._to_image(u._true))
+    u.sensor.detector = RowTracker(detector=det, **kw) if args.source == "tracked" else det
+    u.sensor.detector.seed_track(u._to_image(u._true))
     pol = make_policy("baselines.uvc:UVC", env)
     start, done = np.array([True]), False
     while not done and u.t < args.duration - 1e-9:

@@ -40,8 +40,10 @@ def main() -> None:
                     default=["baselines:IBVS", "baselines:RIBVS", "baselines:UVC"])
     ap.add_argument("--scenario", default="wide_start")
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--dynamics", default="kinematic", choices=["pybullet", "kinematic"])
-    ap.add_argument("--feature-source", default="geometry", choices=["geometry", "perception"])
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES
+
+    ap.add_argument("--dynamics", default="kinematic", choices=list(DYNAMICS))
+    ap.add_argument("--feature-source", default="geometry", choices=list(FEATURE_SOURCES))
     ap.add_argument("--kwargs", default="{}", help="JSON kwargs for every policy's from_env")
     ap.add_argument("--overrides", default=None, help="JSON scenario overrides")
     ap.add_argument("--only", type=int, nargs="+", default=None,

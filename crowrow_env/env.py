@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from crowrow_env.actions import ACTION_TYPES
 from crowrow_env.dynamics import DYNAMICS, Dynamics
 from crowrow_env.episode import (
+    MISCALIBRATE_MODES,
     RANDOM_PARTS,
     SEEDLESS_MAX,
     SPLITS,
@@ -44,8 +45,8 @@ MAX_IMAGE_SIDE = 4096
 #: The reset ``options`` keys the env knows; it uses none of them today, and any other
 #: key is a ValueError (a misspelt option is never ignored without a word).
 RESET_OPTIONS: tuple[str, ...] = ()
-__all__ = ["ACTION_TYPES", "DYNAMICS", "FEATURE_SOURCES", "OBS_TYPES", "RANDOM_PARTS",
-           "SEEDLESS_MAX", "SPLITS", "TASKS", "CropRowEnv"]
+__all__ = ["ACTION_TYPES", "DYNAMICS", "FEATURE_SOURCES", "MISCALIBRATE_MODES", "OBS_TYPES",
+           "RANDOM_PARTS", "SEEDLESS_MAX", "SPLITS", "TASKS", "CropRowEnv"]
 
 
 def _choice(name: str, value: Any, allowed: Any) -> Any:

@@ -16,8 +16,8 @@ block for seedless resets.
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +26,9 @@ from crowrow_env.scenario import AppearanceRandomization, Scenario, Seeds
 from crowrow_env.sim.field import Field, generate_field
 from crowrow_env.vision.camera import CameraModel
 
+#: The scenario's ``miscalibrate`` values: which camera is drawn miscalibrated.
+MISCALIBRATE_MODES: tuple[str, ...] = typing.get_args(
+    typing.get_type_hints(Scenario)["miscalibrate"])
 #: The random parts of an episode, each drawn from its own stream, in this order.
 RANDOM_PARTS = ("field", "lag", "camera", "start", "noise", "appearance")
 #: The env's ``split`` values: None (no block) or a block of the scenario's ``seeds``.
@@ -104,7 +107,8 @@ def draw_start(scenario: Scenario, field: Field, camera: CameraModel,
                      "in 1000 draws of start (in_view: true)")
 
 
-def draw_appearance(randomization: AppearanceRandomization, rng: np.random.Generator) -> Any:
+def draw_appearance(randomization: AppearanceRandomization,
+                    rng: np.random.Generator) -> typing.Any:
     """The renderer's :class:`~crowrow_env.vision.render.Appearance` for the scenario's
     ``appearance`` record: the defaults, or with ``randomize`` their soil and plant
     colours scaled per channel by U[1 - soil / plant, 1 + ...], the brightness by

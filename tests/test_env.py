@@ -256,14 +256,14 @@ def test_world_plain_float_reads_match_pybullet_and_numpy() -> None:
     env.reset(seed=3)
     for _ in range(150):
         env.step(np.array([0.4], np.float32))
-    world = env._dyn.world
+    world = env.plant.world
     centre, R_cw = map(np.array, camera_pose_from_base(*world.base_position_orientation(),
                                                        env.camera))
     pos, R_wb = world.base_pose_3d()
     np.testing.assert_allclose(centre, pos + R_wb @ env.camera.t_cr, atol=1e-12)
     np.testing.assert_allclose(R_cw, env.camera.R_cr @ R_wb.T, atol=1e-12)
     assert np.max(np.abs(R_cw - env.camera.R_cr)) > 1e-3  # the turn and the terrain tilt it
-    pose, wheels, tipped = env._dyn.state()
+    pose, wheels, tipped = env.plant.state()
     full = world.full_state()
     np.testing.assert_allclose(pose, (*full.position[:2], full.rpy[2]), atol=1e-12)
     assert wheels == full.wheel_speeds
@@ -273,8 +273,8 @@ def test_world_plain_float_reads_match_pybullet_and_numpy() -> None:
         assert world.tipped_over(limit) == world.planar_state(limit)[2]
     assert not tipped
     # the dynamics' once-per-step read is the world's state now
-    assert env._dyn.state() == world.planar_state()
-    c2, R2 = env._dyn.camera_pose(env.camera, as_arrays=False)
+    assert env.plant.state() == world.planar_state()
+    c2, R2 = env.plant.camera_pose(env.camera, as_arrays=False)
     np.testing.assert_allclose(c2, centre, atol=1e-12)
     np.testing.assert_allclose(R2, R_cw, atol=1e-12)
     env.close()
@@ -288,10 +288,10 @@ def test_pybullet_dynamics_damage_on_its_own_read_matches_the_world() -> None:
     from crowrow_env.sim.robot import RobotSpec
 
     field = generate_field(FieldConfig(row_length=20.0), np.random.default_rng(4))
-    a, b = (PyBulletDynamics(field, RobotSpec(), 200, 100, lag=0.0) for _ in range(2))
+    a, b = (PyBulletDynamics(RobotSpec(), 200, 100) for _ in range(2))
     pose, w0 = (0.0, 0.3, 0.35), (7.5, 7.5)  # heading across the rows
     for dyn in (a, b):
-        dyn.reset(pose, w0)
+        dyn.new_episode(field, 0.0, pose, w0)
     for k in range(300):
         wl, wr = 7.5 - 0.5 * math.sin(0.02 * k), 7.5 + 0.5 * math.sin(0.02 * k)
         state = a.step(wl, wr)

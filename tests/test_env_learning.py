@@ -185,17 +185,17 @@ def test_reset_info_has_the_step_keys_and_zero_reward_terms() -> None:
 def _run_task(task, omega, ct, damage_every=0, v=1.5):  # noqa: ANN001, ANN202
     """Drive a RowTask for len(omega) steps at v (m/s); returns (terminated, truncated)."""
     dt = task.dt
-    task.reset(0.0, 1000.0)
+    task.start(0.0, 0.0, 1000.0)
     dmg = 0
     for k, (w, c) in enumerate(zip(omega, ct)):
         if damage_every and k % damage_every == 0:
             dmg += 1
-        out = task.step((k + 1) * dt, c, v * (k + 1) * dt, w, dmg, v * (k + 1) * dt, False)
+        out = task.update((k + 1) * dt, c, v * (k + 1) * dt, w, dmg, v * (k + 1) * dt, False)
     return out
 
 
 def test_success_rule_fails_a_centred_limit_cycle_that_the_rms_bound_passes() -> None:
-    from crowrow_env.task import RowTask
+    from crowrow_env.row_task import RowTask
 
     sc = load_scenario("paper")
     task = RowTask(sc, sc.control_dt)
@@ -225,7 +225,7 @@ def test_success_rule_fails_a_centred_limit_cycle_that_the_rms_bound_passes() ->
 
 
 def test_success_window_counts_only_its_tail() -> None:
-    from crowrow_env.task import RowTask
+    from crowrow_env.row_task import RowTask
 
     sc = load_scenario("paper", {"success": {"window": 5.0}})
     task = RowTask(sc, sc.control_dt)

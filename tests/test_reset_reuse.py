@@ -53,10 +53,10 @@ def test_reused_world_gives_the_fresh_envs_episode_bitwise(scenario: str) -> Non
     assert len(want) == 303  # 300 steps on the row: the windows were rebuilt on the way
     env = CropRowEnv(scenario=scenario)
     _episode(env, 3, 150)
-    world = env._dyn
+    world = env.plant.world
     info = _run_off(env, 4)  # a terminated episode: the robot far off its row
     assert abs(info["cross_track_error"]) > 0.3
-    assert env._dyn is world  # the same PyBullet world throughout
+    assert env.plant.world is world  # the same PyBullet world throughout
     assert _episode(env, 7) == want
     assert _episode(env, 7) == want  # and again, right after itself
     env.close()
@@ -65,7 +65,7 @@ def test_reused_world_gives_the_fresh_envs_episode_bitwise(scenario: str) -> Non
 def test_the_window_follows_the_robot_and_is_rebuilt_at_reset() -> None:
     env = CropRowEnv(scenario="paper")
     _, info = env.reset(seed=2)
-    world = env._dyn.world
+    world = env.plant.world
     builds = world.terrain_builds
     x0, x1, _, _ = world.ground_box
     assert x1 - x0 < 8.0  # a window, not the 100 m row

@@ -81,7 +81,7 @@ def _positive_float(text: str) -> float:
 
 def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     """The options of every study subcommand (policies, scenario, seeds, ..., --out)."""
-    from crowrow_env.env import FEATURE_SOURCES, MAX_IMAGE_SIDE
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES, MAX_IMAGE_SIDE, MISCALIBRATE_MODES
     from crowrow_env.scenario import available_scenarios
     from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
@@ -107,14 +107,14 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                         "row's ground line predicted by wheel odometry (tracked), or from "
                         "the exact geometry of the followed row plus the scenario's noise "
                         "(geometry)")
-    p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"],
+    p.add_argument("--dynamics", default="pybullet", choices=list(DYNAMICS),
                    help="the robot's simulation: PyBullet rigid bodies on the terrain, or "
                         "the lagged unicycle")
     p.add_argument("--image-size", type=_int_in(8, MAX_IMAGE_SIDE), nargs=2,
                    default=[640, 480], metavar=("W", "H"),
                    help=f"camera image size in pixels (perception input), each side in "
                         f"[8, {MAX_IMAGE_SIDE}]")
-    p.add_argument("--miscalibrate", choices=["belief", "camera"], default="belief",
+    p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default="belief",
                    help="belief: the controllers believe a miscalibrated camera (the "
                         "paper's Table I); camera: the true camera is miscalibrated and "
                         "the controllers believe the nominal one")
@@ -286,13 +286,15 @@ def _sweep(args: argparse.Namespace, backend: Any) -> int:
 
 # -------------------------------------------------------------------------- leaderboard
 def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
+    from crowrow_env.env import MISCALIBRATE_MODES
+
     p.add_argument("--config", type=Path, default=None,
                    help="leaderboard YAML (default: the packaged configs/leaderboard.yaml)")
     p.add_argument("--quick", action="store_true",
                    help="smoke test: the config's quick subset (2 seeds, short episodes)")
     p.add_argument("--seeds", type=_at_least(1), default=None,
                    help="test seeds per policy and scenario (default: the config's)")
-    p.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
+    p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
     _run_options(p, "results/leaderboard")

@@ -21,7 +21,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from crowrow_env.env import FEATURE_SOURCES
+from crowrow_env.env import DYNAMICS, FEATURE_SOURCES, MISCALIBRATE_MODES
 from crowrow_env.scenario import load_scenario
 from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve_policy, test_seeds
 from crowrow_env.study.outputs import (
@@ -81,9 +81,9 @@ TABLE1_SCHEMA: dict[str, Any] = {
         "schema": {"const": "crowrow.table1/1"},
         "scenario": {"type": "string"},
         "feature_source": {"enum": list(FEATURE_SOURCES)},
-        "dynamics": {"enum": ["pybullet", "kinematic"]},
+        "dynamics": {"enum": list(DYNAMICS)},
         "v_d": {"type": "number"}, "duration": {"type": "number"},
-        "miscalibrate": {"enum": ["belief", "camera"]},
+        "miscalibrate": {"enum": list(MISCALIBRATE_MODES)},
         "seeds": {"type": "array", "items": {"type": "integer"}},
         "elapsed_s": {"type": "number"},
         "controllers": {"type": "object", "additionalProperties": {

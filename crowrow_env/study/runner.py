@@ -33,15 +33,15 @@ from typing import Any, Protocol
 
 from tqdm import tqdm
 
+from crowrow_env.episode import MISCALIBRATE_MODES as MISCALIBRATE_MODES
 from crowrow_env.scenario import Scenario
 from crowrow_env.study.evaluation import EpisodeResult, evaluate
 
-#: The scenario key ``miscalibrate``: ``"belief"`` (the true camera is nominal, the
-#: controllers believe a camera miscalibrated by the scenario's ``miscalibration``;
-#: the paper's Table I) or ``"camera"`` (the TRUE camera is drawn within the
-#: ``miscalibration`` per episode, the controllers believe the nominal one; every
-#: policy, analytic or learned, then meets the same uncertainty).
-MISCALIBRATE_MODES = ("belief", "camera")
+# MISCALIBRATE_MODES, the scenario key ``miscalibrate``: ``"belief"`` (the true camera
+# is nominal, the controllers believe a camera miscalibrated by the scenario's
+# ``miscalibration``; the paper's Table I) or ``"camera"`` (the TRUE camera is drawn
+# within the ``miscalibration`` per episode, the controllers believe the nominal one;
+# every policy, analytic or learned, then meets the same uncertainty).
 
 
 def miscalibrate_override(mode: str | None) -> dict[str, Any]:
