@@ -10,11 +10,14 @@ The package is layered; each layer imports only the ones above it in this list
 * :mod:`crowrow_env.vision`: the camera model and line features (``camera``, with
   ``camera_pose_from_base``), the renderer and top-down view (``render``,
   ``topdown``), segmentation and line detection (``segmentation``, ``perception``),
-  and the camera clock and feature noise (``sensing``);
-* the task, at the package's top: the Gymnasium env (``env``), its reward
-  (``rewards``), the validated scenarios (``scenario``; the YAML files ship as
-  ``crowrow_env/configs``), the robot dynamics behind the env (``dynamics``) and the
-  registered ids (``registration``);
+  the row tracker (``tracking``), and the feature sources, camera clock and feature
+  noise (``sensing``);
+* the task, at the package's top: the Gymnasium env (``env``), the junction of its
+  parts: the observation and action types (``observations``, ``actions``), the plants
+  behind it (``dynamics``), the task interface and the row task (``task``,
+  ``row_task``), the reward (``rewards``), the episode draw and seed blocks
+  (``episode``), the validated scenarios (``scenario``; the YAML files ship as
+  ``crowrow_env/configs``) and the registered ids (``registration``);
 * :mod:`crowrow_env.study`: the evaluation of policies: the kinematic harness,
   ``evaluation`` (policy specs, seeds, statistics), ``metrics``, ``trace``, the
   figures, the paper's study (``reproduce``) and the ``crowrow`` command (``cli``).
@@ -24,7 +27,8 @@ model from here) and ``agents`` (learned); the study names them by spec strings
 ``package.module:Name``, resolved at run time.
 
 Importing the package registers the Gymnasium ids (see :mod:`crowrow_env.registration`),
-so ``gymnasium.make("crowrow_env:CropRow-v0")`` works in a fresh (spawned) process.
+so ``gymnasium.make("crowrow_env:CropRow-Nominal-Features-v1")`` works in a fresh
+(spawned) process.
 """
 
 from crowrow_env.registration import ENV_IDS, register_envs

@@ -89,6 +89,7 @@ class CropRowEnv(gym.Env[Any, Any]):
     takes the next seed of a permutation of the block (:class:`~crowrow_env.episode.
     SeedSchedule`). ``camera`` is the episode's true camera, ``nominal_camera`` the one
     controllers believe; the scenario's ``miscalibrate`` says which is drawn.
+    ``odometry`` is the (v m/s, omega rad/s) applied over the last control step.
 
     Args:
         scenario: a name in ``configs/scenarios``, a YAML path, a mapping or a
@@ -171,7 +172,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         self.seeds = SeedSchedule(None if split is None else getattr(sc.seeds, split))
         self._r, self._d = self.robot_spec.wheel_radius, self.robot_spec.track
         self._needs_image = observation.needs_image or self.sensor.needs_image
-        self._odometry = self.sensor.odometry if self.sensor.uses_odometry else None
+        self._feed_odometry = self.sensor.odometry if self.sensor.uses_odometry else None
         self.episode_seed: int | None = None
         self.field: Field | None = None
         self.plant: Dynamics | None = None
@@ -231,7 +232,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         self._trajectory: list[tuple[float, float]] = [pose[:2]]
         self._true, self._meas = INVALID, INVALID
         self._frame(pose)
-        v0, omega0 = wheels_to_unicycle(w0[0], w0[1], self._r, self._d)
+        v0, omega0 = self.odometry = wheels_to_unicycle(w0[0], w0[1], self._r, self._d)
         info = self._info(pose, w0, v0, omega0, damaged, task_info, False, False, w0)
         info["nominal_camera"] = dataclasses.asdict(self.nominal_camera)
         info["true_camera"] = dataclasses.asdict(self.camera)
@@ -280,9 +281,9 @@ class CropRowEnv(gym.Env[Any, Any]):
         self._n_steps += 1
         t = self.t = self._n_steps * self.dt  # no drift from summing dt
         wl, wr = wheels
-        v, omega = wheels_to_unicycle(wl, wr, self._r, self._d)
-        if self._odometry is not None:  # the tracker's odometry from the wheel speeds
-            self._odometry(v, omega, self.dt)
+        v, omega = self.odometry = wheels_to_unicycle(wl, wr, self._r, self._d)
+        if self._feed_odometry is not None:  # the tracker's odometry from the wheel speeds
+            self._feed_odometry(v, omega, self.dt)
         self.distance += abs(v) * self.dt
         if self._clock.due(t):
             self._frame(pose)

@@ -5,8 +5,8 @@ conditional imports too) and checked against the rules:
 
 * ``crowrow_env.sim``: nothing of crowrow_env outside ``sim``;
 * ``crowrow_env.vision``: only ``sim`` and ``vision``;
-* the task (the modules at the package's top: env, rewards, scenario, dynamics,
-  registration, ...): no ``study``;
+* the task (the modules at the package's top: env, task, row_task, episode,
+  observations, actions, rewards, scenario, dynamics, registration, ...): no ``study``;
 * nothing in crowrow_env imports ``agents`` or ``baselines`` (policies are named by spec
   strings and resolved at run time with importlib);
 * ``baselines``: only ``crowrow_env.vision.camera`` from crowrow_env.
@@ -110,7 +110,9 @@ def test_the_tree_has_the_layers() -> None:
     layers = {layer(module_name(p)) for p in _sources()}
     assert {"sim", "vision", "task", "study", "baselines"} <= layers
     for required in ("crowrow_env.sim.world", "crowrow_env.vision.camera", "crowrow_env.env",
-                     "crowrow_env.scenario", "crowrow_env.study.cli"):
+                     "crowrow_env.scenario", "crowrow_env.study.cli", "crowrow_env.task",
+                     "crowrow_env.row_task", "crowrow_env.episode", "crowrow_env.actions",
+                     "crowrow_env.observations", "crowrow_env.vision.sensing"):
         assert _is_module(required), required
 
 

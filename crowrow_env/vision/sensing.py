@@ -74,6 +74,14 @@ def noisy_features(
     return LineFeatures(x_v, y_v, th, f.border, True)
 
 
+def apply_noise(f: LineFeatures, camera: CameraModel, noise: Any,
+                rng: np.random.Generator) -> LineFeatures:
+    """``f`` with the scenario's feature noise: ``noise`` is its ``Noise`` record (``px``,
+    ``rad``, ``mode``; :func:`noisy_features`). Every reader of the record goes through
+    here, so a new noise parameter is read in one place."""
+    return noisy_features(f, camera, noise.px, noise.rad, rng, noise.mode)
+
+
 class SampleAndHold:
     """Decides when a camera frame is taken: at t = k / rate_hz, with the control loop
     running at ``control_dt``; the latest frame is held until the next one."""
@@ -157,8 +165,7 @@ class GeometryFeatures(FeatureSource):
 
     def measure(self, true: LineFeatures, image: NDArray[np.uint8] | None,
                 first: bool) -> LineFeatures:
-        n = self.scenario.noise
-        return noisy_features(true, self.camera, n.px, n.rad, self.noise, n.mode)
+        return apply_noise(true, self.camera, self.scenario.noise, self.noise)
 
 
 class PerceptionFeatures(FeatureSource):
