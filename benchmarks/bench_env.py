@@ -25,7 +25,7 @@ CENTRED = {"start": {"y": 0.0, "theta": 0.0, "jitter_y": 0.0, "jitter_theta": 0.
 
 
 def steps_per_s(n: int, **kwargs: object) -> float:
-    env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED, **kwargs)
+    env = gym.make("crowrow_env:CropRow-Nominal-Features-v1", scenario_overrides=CENTRED, **kwargs)
     env.reset(seed=0)
     a = np.zeros(env.action_space.shape, np.float32)
     t0 = time.perf_counter()
@@ -44,7 +44,7 @@ def bare_physics_steps_per_s(n: int, driven: bool = True) -> float:
     ``driven``: the wheel motors hold the env's straight-driving speed (v_d), as in the
     env's own steps; otherwise the motors brake the robot to rest after reset (a resting
     robot is cheaper to simulate: fewer active contacts)."""
-    env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED)
+    env = gym.make("crowrow_env:CropRow-Nominal-Features-v1", scenario_overrides=CENTRED)
     env.reset(seed=0)
     u = env.unwrapped
     world = u.plant.world
@@ -65,7 +65,7 @@ def io_floor_steps_per_s(n: int) -> float:
     command, ``substeps`` physics steps and one state read (base pose and wheel joints),
     in a bare loop. Its ratio to :func:`bare_physics_steps_per_s` is the floor of the
     env's cost ratio."""
-    env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED)
+    env = gym.make("crowrow_env:CropRow-Nominal-Features-v1", scenario_overrides=CENTRED)
     env.reset(seed=0)
     u = env.unwrapped
     world = u.plant.world
@@ -88,7 +88,7 @@ def io_floor_steps_per_s(n: int) -> float:
 def reset_seconds(scenario: str, n: int = 4) -> float:
     """Median wall time (s) of ``env.reset`` over seeds 1..n (a new field each), after a
     first reset that builds the env's PyBullet world (``bench_reset.py`` does more)."""
-    env = gym.make("crowrow_env:CropRow-v0", scenario=scenario)
+    env = gym.make("crowrow_env:CropRow-Nominal-Features-v1", scenario=scenario)
     env.reset(seed=0)
     ts = []
     for seed in range(1, n + 1):

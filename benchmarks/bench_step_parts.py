@@ -56,7 +56,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     n = args.steps
-    env = gym.make("crowrow_env:CropRow-v0", scenario_overrides=CENTRED)
+    env = gym.make("crowrow_env:CropRow-Nominal-Features-v1", scenario_overrides=CENTRED)
     u = env.unwrapped
     a = np.zeros(1, np.float32)
     inside = [0.0]

@@ -65,7 +65,7 @@ class ActionType:
         """``action`` as plain floats, checked for type, shape and finiteness."""
         if (type(action) is np.ndarray and action.shape == self._shape
                 and action.dtype.kind in _REAL_KINDS):
-            vals = action.tolist()  # the common case: the action space's own shape
+            vals: list[float] = action.tolist()  # the common case: the action space's own shape
         else:
             a = np.asarray(action) if not isinstance(action, (str, bytes)) else None
             if a is None or a.dtype.kind not in _REAL_KINDS:

@@ -46,6 +46,8 @@ State = tuple[tuple[float, float, float], tuple[float, float], bool]
 class Dynamics(Protocol):
     """What the env asks of a plant (module docstring)."""
 
+    def __init__(self, spec: RobotSpec, physics_hz: int, control_hz: int) -> None: ...
+
     def new_episode(self, field: Field, lag: float, pose: tuple[float, float, float],
                     wheel_speeds: tuple[float, float],
                     terrain_corridor: float | None = None) -> None:
@@ -90,7 +92,8 @@ class PyBulletDynamics:
                  tilt_limit: float = math.radians(45),
                  terrain_window: float | None = TERRAIN_WINDOW) -> None:
         self._camera_pose_from_base = camera_pose_from_base
-        self.world: Any = None  # built by the first new_episode
+        self.world: Any = None  # a World, built by the first new_episode
+        self._state: State
         self.physics_hz = physics_hz
         self.substeps = physics_hz // control_hz
         self._control_dt = 1.0 / control_hz
@@ -169,11 +172,13 @@ class PyBulletDynamics:
 
     @property
     def plants_damaged(self) -> int:
-        return self.world.plants_damaged
+        n: int = self.world.plants_damaged
+        return n
 
     @property
     def damaged(self) -> NDArray[np.bool_]:
-        return self.world.damaged
+        d: NDArray[np.bool_] = self.world.damaged
+        return d
 
     def close(self) -> None:
         if self.world is not None:

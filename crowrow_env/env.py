@@ -244,6 +244,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         from crowrow_env.vision.render import Renderer
 
         W, H = self.image_size
+        assert self.field is not None
         self._renderer = Renderer(self.field, self.camera.with_resolution(W, H),
                                   draw_appearance(self.scenario.appearance, rng),
                                   render_scale=self.render_scale, backend=self.render_backend)
@@ -330,7 +331,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         roi = getattr(getattr(self.sensor.detector, "debug", None), "roi", None)
         cam_view = draw_overlay(img, self._to_image(self._meas), self._to_image(self._true),
                                 roi=roi)
-        cam_view = cv2.resize(cam_view, (480, int(round(480 * H / W))))
+        cam_view = np.asarray(cv2.resize(cam_view, (480, int(round(480 * H / W)))), np.uint8)
         x, y, _ = self.plant.pose()
         top = top_down(self.field, np.asarray(self._trajectory), 240, 480,
                        window=(x - 4.0, x + 8.0, y - 3.0, y + 3.0), damaged=self.plant.damaged)
