@@ -26,14 +26,13 @@ from __future__ import annotations
 import dataclasses
 import importlib.resources
 import math
-import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-
+from crowrow_env import config
+from crowrow_env.config import ConfigError
 from crowrow_env.sim.field import FOLLOWED, MAX_CURVATURE, FieldConfig
 
 
@@ -57,9 +56,9 @@ CONFIG_DIR = _config_dir()
 SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
 
-class ScenarioError(ValueError):
-    """A scenario file or mapping is invalid; the message names the file (where there is
-    one), the key, and the allowed values or range."""
+#: A scenario file or mapping is invalid; the message names the file (where there is
+#: one), the key, and the allowed values or range. The config loader's one error class.
+ScenarioError = ConfigError
 
 
 #: The allowed range of every numeric scenario key: ``key: (lo, hi, unit)``, both ends
@@ -117,20 +116,9 @@ MAX_PLANTS = 200_000
 MAX_WEEDS = 100_000
 #: String keys with a fixed set of values (the Literal-typed keys name theirs too).
 CHOICES: dict[str, tuple[str, ...]] = {"field.followed": FOLLOWED}
-
-
-class _Loader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that reads ``1e9`` and ``-2.5E-3`` as floats, as YAML 1.2 does
-    (YAML 1.1, PyYAML's default, reads an exponent without a dot as a string)."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    __import__("re").compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)?
-        |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-        |[-+]?\.(?:inf|Inf|INF)
-        |\.(?:nan|NaN|NAN))$""", __import__("re").X),
-    list("-+0123456789."))
+#: The scenario files' kind for :mod:`crowrow_env.config`: named files in
+#: :data:`SCENARIO_DIR`, :data:`RANGES` and :data:`CHOICES`.
+KIND = config.Kind("scenario", SCENARIO_DIR, RANGES, CHOICES)
 
 
 @dataclass(frozen=True)
@@ -257,6 +245,7 @@ class Scenario:
         for key in ("rms_cross_track", "mad_omega", "damage_per_100m"):
             bound = getattr(ok, key)
             _check(bound is None or bound > 0, f"success.{key}", bound, "> 0, or null (off)")
+        _check_field_size(self.field, "field")
 
     @property
     def control_dt(self) -> float:
@@ -268,88 +257,10 @@ def _check(ok: bool, key: str, value: Any, allowed: str) -> None:
         raise ScenarioError(f"scenario key {key!r}: bad value {value!r}; allowed: {allowed}")
 
 
-def _convert(tp: Any, value: Any, key: str) -> Any:
-    """``value`` converted to the annotated type ``tp``, or a ScenarioError."""
-    origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise ScenarioError(f"scenario key {key!r} must be a mapping, got {value!r}")
-        return build(tp, value, key)  # type: ignore[arg-type]
-    if origin is tuple:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            value = [value, value]
-        args = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            raise ScenarioError(f"scenario key {key!r} must be a list of {len(args)}, "
-                                f"got {value!r}")
-        return tuple(_convert(a, v, key) for a, v in zip(args, value))
-    if origin is typing.Literal:
-        allowed = typing.get_args(tp)
-        if value not in allowed:
-            raise ScenarioError(f"scenario key {key!r}: bad value {value!r}; "
-                                f"allowed: {list(allowed)}")
-        return value
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if value is None and len(args) < len(typing.get_args(tp)):
-            return None  # an optional key set to null
-        if len(args) == 1:
-            return _convert(args[0], value, key)
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(f"scenario key {key!r} must be true/false, got {value!r}")
-        return value
-    if tp in (int, float):
-        rng = RANGES.get(key)
-        where = f" in [{rng[0]:g}, {rng[1]:g}] {rng[2]}" if rng else ""
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"scenario key {key!r} must be a number{where}, "
-                                f"got {value!r}")
-        if not math.isfinite(value):
-            raise ScenarioError(f"scenario key {key!r} must be finite{where}, got {value!r}")
-        if tp is int and int(value) != value:
-            raise ScenarioError(f"scenario key {key!r} must be an integer{where}, "
-                                f"got {value!r}")
-        if rng and not rng[0] <= value <= rng[1]:
-            raise ScenarioError(f"scenario key {key!r}: {value!r} is out of range; "
-                                f"allowed:{where}")
-        return tp(value)
-    if tp is str:
-        choices = CHOICES.get(key)
-        allowed = f"; allowed: {list(choices)}" if choices else ""
-        if not isinstance(value, str):
-            raise ScenarioError(f"scenario key {key!r} must be a string{allowed}, "
-                                f"got {value!r}")
-        if choices and value not in choices:
-            raise ScenarioError(f"scenario key {key!r}: bad value {value!r}{allowed}")
-        return value
-    return value
-
-
 def build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
-    """Instantiate dataclass ``cls`` from ``data``, rejecting unknown keys by name."""
-    hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    kwargs: dict[str, Any] = {}
-    if not isinstance(data, dict):
-        raise ScenarioError(f"scenario{' key ' + repr(prefix) if prefix else ''} must be a "
-                            f"mapping, got {type(data).__name__} {data!r:.60}")
-    for key, value in data.items():
-        full = f"{prefix}.{key}" if prefix else str(key)
-        if key not in names:
-            raise ScenarioError(f"unknown scenario key {full!r}; allowed keys"
-                                f"{' under ' + repr(prefix) if prefix else ''}: {names}")
-        kwargs[key] = _convert(hints[key], value, full)
-    try:
-        obj = cls(**kwargs)
-    except ScenarioError:
-        raise
-    except (ValueError, TypeError, ArithmeticError) as exc:  # FieldConfig names its field
-        raise ScenarioError(f"scenario key {prefix or cls.__name__!r}: {exc}") from exc
-    if isinstance(obj, FieldConfig):
-        _check_field_size(obj, prefix)
-    return obj
+    """Instantiate record ``cls`` from ``data`` (:func:`crowrow_env.config.build` with the
+    scenario's ranges), rejecting unknown keys by name."""
+    return config.build(cls, data, KIND, prefix)
 
 
 def _check_field_size(fc: FieldConfig, prefix: str) -> None:
@@ -376,84 +287,29 @@ def load_scenario(scenario: str | Path | dict[str, Any] | Scenario,
                   overrides: dict[str, Any] | None = None) -> Scenario:
     """A validated :class:`Scenario` from a name, a YAML path, a mapping or a Scenario.
 
+    A file may start from another scenario with ``extends: NAME`` (or a path relative to
+    it) and give only the keys that differ (:func:`crowrow_env.config.load_file`).
     ``overrides`` (a nested mapping, e.g. ``{"v_d": 2.0, "field": {"gap_prob": 0.3}}``)
     is merged over the file before validation. Any bad input (an unknown name, a file
-    that is missing, a folder, binary or malformed YAML, a value of the wrong type or
-    out of :data:`RANGES`) raises :class:`ScenarioError`, naming the file and the key.
+    that is missing, a folder, a FIFO, binary or malformed YAML, an alias or a key given
+    twice, a value of the wrong type or out of :data:`RANGES`) raises
+    :class:`ScenarioError`, naming the file and the key.
     """
     if overrides is not None and not isinstance(overrides, dict):
         raise ScenarioError(f"scenario_overrides must be a mapping (e.g. {{'v_d': 2.0}}), "
                             f"got {type(overrides).__name__} {overrides!r:.60}")
     if isinstance(scenario, Scenario) and not overrides:
         return scenario
-    source = ""
+    if isinstance(scenario, (str, Path)):
+        path = config.resolve_path(scenario, KIND)
+        return config.load_record(Scenario, path, KIND, defaults={"name": path.stem},
+                                  overrides=overrides)
     if isinstance(scenario, Scenario):
         data: dict[str, Any] = dataclasses.asdict(scenario)
     elif isinstance(scenario, dict):
         data = dict(scenario)
-    elif isinstance(scenario, (str, Path)):
-        path = _scenario_path(scenario)
-        source = f"scenario file {path}: "
-        data = _read_yaml(path)
-        data.setdefault("name", path.stem)
     else:
         raise ScenarioError(f"scenario must be a name ({', '.join(available_scenarios())}), "
                             f"a .yaml path, a mapping or a Scenario; got "
                             f"{type(scenario).__name__} {scenario!r:.60}")
-    if overrides:
-        data = _merge(data, overrides)
-    try:
-        return build(Scenario, data)
-    except ScenarioError as exc:
-        if not source:
-            raise
-        raise ScenarioError(source + str(exc)) from exc
-
-
-def _scenario_path(scenario: str | Path) -> Path:
-    path = Path(scenario)
-    if path.suffix not in (".yaml", ".yml"):
-        named = SCENARIO_DIR / f"{scenario}.yaml"
-        if not str(scenario) or not named.is_file():
-            raise ScenarioError(f"unknown scenario {str(scenario)!r}; available: "
-                                f"{available_scenarios()} (or a path to a .yaml file)")
-        return named
-    if not path.exists():
-        raise ScenarioError(f"scenario file not found: {path}")
-    if not path.is_file():
-        raise ScenarioError(f"scenario file {path}: is a folder, not a YAML file")
-    return path
-
-
-def _read_yaml(path: Path) -> dict[str, Any]:
-    """The mapping in YAML file ``path`` (read with :class:`_Loader`), or a ScenarioError
-    naming the file (and the line, for malformed YAML)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"scenario file {path}: not a UTF-8 text file "
-                            f"(byte {exc.start}); expected YAML") from exc
-    except OSError as exc:
-        raise ScenarioError(f"scenario file {path}: cannot be read "
-                            f"({exc.strerror or exc})") from exc
-    try:
-        loaded = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ScenarioError(f"scenario file {path}: malformed YAML{where}: {problem}") \
-            from exc
-    if loaded is None:
-        loaded = {}
-    if not isinstance(loaded, dict):
-        raise ScenarioError(f"scenario file {path} must hold a mapping of scenario keys, "
-                            f"got {type(loaded).__name__}")
-    return loaded
-
-
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
+    return build(Scenario, config.merge(data, overrides) if overrides else data)
