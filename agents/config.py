@@ -1,12 +1,16 @@
 """Agent configs: rl-zoo-style YAML files in ``configs/agents/``, validated on load.
 
-A config is a mapping with these keys (``*`` required)::
+A config is read by the one config loader (:mod:`crowrow_env.config`) into an
+:class:`AgentConfig` record; its keys are the record's fields (``*`` required)::
 
+    extends: base/features.yaml # optional: start from another agent config (a name in
+                                # configs/agents/ or a path relative to this file) and
+                                # give only the keys that differ
     name: ppo_features          # the run's name (default: the file's stem)
     algo*: ppo                  # ppo | a2c | sac | td3 (Stable-Baselines3)
     policy*: MlpPolicy          # MlpPolicy | CnnPolicy | MultiInputPolicy
     n_timesteps*: 400000        # env steps of the WRAPPED env (decisions)
-    n_envs: 1                   # parallel envs of the VecEnv
+    n_envs: 1                   # parallel envs of the VecEnv, at most MAX_ENVS
     vec_env: dummy              # dummy (one process) | subproc (one process per env)
     env_id: CropRow-v0          # a crowrow_env id (crowrow_env.registration.ENV_IDS)
     env_kwargs: {...}           # CropRowEnv keywords; split is forced to "train"
@@ -32,37 +36,52 @@ A config is a mapping with these keys (``*`` required)::
     checkpoint: {freq: 50000}   # CheckpointCallback every ``freq`` total steps
 
 Every value is a plain YAML value: nothing is evaluated as Python. A wrong key, type or
-value raises :class:`AgentConfigError` naming the key.
+value raises :class:`AgentConfigError` (the loader's :class:`~crowrow_env.config.ConfigError`)
+naming the file and the key, before any env is built: the env keywords are checked against
+``CropRowEnv``'s signature and choices, the hyperparameters against the algorithm's.
+A new key is one field of :class:`AgentConfig` (with its type and default).
 """
 
 from __future__ import annotations
 
-import copy
+import argparse
 import inspect
-from collections.abc import Mapping
+import re
+import typing
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-import yaml
-
+from crowrow_env import config as loader
+from crowrow_env.config import ConfigError
 from crowrow_env.scenario import CONFIG_DIR as _SHIPPED
 
-ALGOS = ("ppo", "a2c", "sac", "td3")
+Algo = Literal["ppo", "a2c", "sac", "td3"]
+ALGOS: tuple[str, ...] = typing.get_args(Algo)
 POLICIES = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
 VEC_ENVS = ("dummy", "subproc")
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
-KEYS = ("name", "algo", "policy", "n_timesteps", "n_envs", "vec_env", "env_id", "env_kwargs",
-        "env_variants", "train_wrappers", "wrappers", "normalize", "hyperparams",
-        "policy_kwargs", "seeds", "eval", "checkpoint")
-REQUIRED = ("algo", "policy", "n_timesteps")
-EVAL_KEYS = ("freq", "n_episodes", "deterministic", "env_kwargs", "env_variants")
+#: The most parallel envs of a run (each is an env with its own simulator).
+MAX_ENVS = 64
 #: Where the shipped agents' configs live (``configs/agents``, packaged with the scenarios).
 CONFIG_DIR = _SHIPPED / "agents"
+#: The agent configs' kind for :mod:`crowrow_env.config`.
+KIND = loader.Kind("agent config", CONFIG_DIR, ranges={
+    "n_timesteps": (1, 10**10, "steps"),
+    "n_envs": (1, MAX_ENVS, "envs"),
+    "eval.freq": (1, 10**10, "steps"),
+    "eval.n_episodes": (1, 10_000, "episodes"),
+    "checkpoint.freq": (1, 10**10, "steps"),
+    "seeds.train": (0, 2**31 - 1, "seed"),
+    "seeds.validation": (0, 2**31 - 1, "seed"),
+})
+#: SB3 constructor keywords a config may not set (the run sets them).
+RESERVED = ("policy", "env", "policy_kwargs", "seed", "tensorboard_log", "verbose", "device",
+            "_init_setup_model")
 
-
-class AgentConfigError(ValueError):
-    """An agent config is invalid; the message names the key."""
+#: The one config error class, under the name agents code has always caught.
+AgentConfigError = ConfigError
 
 
 def algo_class(algo: str) -> type:
@@ -74,62 +93,89 @@ def algo_class(algo: str) -> type:
     return {"ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
-def _int(cfg: Mapping[str, Any], key: str, lo: int, where: str = "") -> int:
-    v = cfg[key]
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise AgentConfigError(f"{where}{key}: must be an integer >= {lo}, got {v!r}")
-    return v
+#: ``base`` with ``over`` merged in (nested mappings merged, other values replaced).
+deep_merge = loader.merge
 
 
-def _mapping(cfg: Mapping[str, Any], key: str, where: str = "") -> dict[str, Any]:
-    v = cfg.get(key) or {}
-    if not isinstance(v, Mapping):
-        raise AgentConfigError(f"{where}{key}: must be a mapping, got {v!r}")
-    return dict(v)
+@dataclass(frozen=True)
+class SeedRanges:
+    """Half-open ranges [lo, hi) of reset seeds for training and validation, disjoint."""
+
+    train: tuple[int, int] = (0, 99_000)
+    validation: tuple[int, int] = (99_000, 99_010)
+
+    def __post_init__(self) -> None:
+        for key in ("train", "validation"):
+            lo, hi = getattr(self, key)
+            if not lo < hi:
+                raise ValueError(f"{key}: must be [lo, hi] with 0 <= lo < hi, "
+                                 f"got {list(getattr(self, key))}")
+        tr, va = self.train, self.validation
+        if tr[0] < va[1] and va[0] < tr[1]:
+            raise ValueError(f"train {list(tr)} and validation {list(va)} overlap")
 
 
-def _range(v: Any, key: str) -> tuple[int, int]:
-    if (not isinstance(v, (list, tuple)) or len(v) != 2
-            or not all(isinstance(x, int) and not isinstance(x, bool) for x in v)
-            or not 0 <= v[0] < v[1]):
-        raise AgentConfigError(f"seeds.{key}: must be [lo, hi] with 0 <= lo < hi, got {v!r}")
-    return int(v[0]), int(v[1])
+@dataclass(frozen=True)
+class Eval:
+    """The validation runs (SB3's ``EvalCallback``): every ``freq`` total steps,
+    ``n_episodes`` per validation variant, ``env_kwargs`` merged over the training ones."""
+
+    freq: int = 20_000
+    n_episodes: int = 4
+    deterministic: bool = True
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_variants: list[dict[str, Any]] | None = None
+
+    def __post_init__(self) -> None:
+        if self.env_variants is not None and not self.env_variants:
+            raise ValueError("env_variants: must be a non-empty list of mappings, got []")
 
 
-def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with ``over`` merged in (nested mappings merged, other values replaced)."""
-    out = copy.deepcopy(dict(base))
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = deep_merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
+@dataclass(frozen=True)
+class Checkpoint:
+    """SB3's ``CheckpointCallback`` every ``freq`` total steps."""
+
+    freq: int = 50_000
 
 
-@dataclass
+@dataclass(frozen=True)
 class AgentConfig:
-    """A validated agent config (see the module docstring); ``raw`` is the mapping."""
+    """A validated agent config (see the module docstring); ``raw`` is the resolved
+    mapping (``extends:`` merged in), written beside every checkpoint."""
 
-    name: str
-    algo: str
-    policy: str
+    algo: Algo
+    policy: Literal["MlpPolicy", "CnnPolicy", "MultiInputPolicy"]
     n_timesteps: int
+    name: str = "agent"
     n_envs: int = 1
-    vec_env: str = "dummy"
+    vec_env: Literal["dummy", "subproc"] = "dummy"
     env_id: str = "CropRow-v0"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     env_variants: list[dict[str, Any]] = field(default_factory=list)
-    wrappers: list[Any] = field(default_factory=list)
     train_wrappers: list[Any] = field(default_factory=list)
+    wrappers: list[Any] = field(default_factory=list)
     normalize: dict[str, Any] | None = None
     hyperparams: dict[str, Any] = field(default_factory=dict)
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
-    train_seeds: tuple[int, int] = (0, 99_000)
-    validation_seeds: tuple[int, int] = (99_000, 99_010)
-    eval: dict[str, Any] = field(default_factory=dict)
-    checkpoint_freq: int = 50_000
-    raw: dict[str, Any] = field(default_factory=dict)
+    seeds: SeedRanges = field(default_factory=SeedRanges)
+    eval: Eval = field(default_factory=Eval)
+    checkpoint: Checkpoint = field(default_factory=Checkpoint)
+    raw: dict[str, Any] = field(default_factory=dict, init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+    @property
+    def train_seeds(self) -> tuple[int, int]:
+        return self.seeds.train
+
+    @property
+    def validation_seeds(self) -> tuple[int, int]:
+        return self.seeds.validation
+
+    @property
+    def checkpoint_freq(self) -> int:
+        return self.checkpoint.freq
 
     def env_kwargs_for(self, rank: int, validation: bool = False) -> dict[str, Any]:
         """The env keywords of training env ``rank`` of the VecEnv (its variant merged
@@ -139,125 +185,159 @@ class AgentConfig:
         if variants:
             kw = deep_merge(kw, variants[rank % len(variants)])
         if validation:
-            kw = deep_merge(kw, self.eval["env_kwargs"])
+            kw = deep_merge(kw, self.eval.env_kwargs)
         kw["split"] = "train"  # training never sees a test seed
         return kw
 
     @property
     def validation_variants(self) -> list[dict[str, Any]]:
         """The validation envs' variants (``eval.env_variants``, else ``env_variants``)."""
-        return list(self.eval.get("env_variants") or self.env_variants)
+        return list(self.eval.env_variants or self.env_variants)
 
 
-def parse_config(raw: Mapping[str, Any], name: str = "agent") -> AgentConfig:
-    """Validate a config mapping (see the module docstring)."""
+# ------------------------------------------------------------------------- the checks
+def _check(cfg: AgentConfig) -> None:
+    """The checks across keys and against other code's signatures (the types and ranges
+    were checked by the loader): name, env id and keywords, wrappers, normalize,
+    hyperparameters and the activation."""
     from crowrow_env.registration import ENV_IDS
     from crowrow_env.wrappers import wrapper_specs
 
+    if not re.fullmatch(r"[A-Za-z0-9_-]+", cfg.name):
+        raise KIND.error("name", f"must be letters, digits, '_' or '-', got {cfg.name!r}")
+    bare = cfg.env_id.split(":", 1)[1] if ":" in cfg.env_id else cfg.env_id
+    if bare not in ENV_IDS:
+        raise KIND.error("env_id", f"{cfg.env_id!r} is not one of {sorted(ENV_IDS)}")
+    object.__setattr__(cfg, "env_id", bare)
+    if cfg.env_kwargs.get("split", "train") != "train":
+        raise KIND.error("env_kwargs.split", f"training uses split='train', got "
+                                             f"{cfg.env_kwargs['split']!r}")
+    loader.check_env_kwargs(cfg.env_kwargs, KIND, "env_kwargs")
+    for i, variant in enumerate(cfg.env_variants):
+        loader.check_env_kwargs(deep_merge(cfg.env_kwargs, variant), KIND, f"env_variants[{i}]")
+    for i in range(max(1, len(cfg.validation_variants))):
+        where = f"eval.env_variants[{i}]" if cfg.eval.env_variants else "eval.env_kwargs"
+        loader.check_env_kwargs(cfg.env_kwargs_for(i, validation=True), KIND, where)
+    for key in ("wrappers", "train_wrappers"):
+        try:
+            wrapper_specs(getattr(cfg, key))
+        except (TypeError, ValueError) as exc:
+            raise KIND.error(key, str(exc)) from exc
+    if cfg.normalize is not None:
+        _check_keywords(cfg.normalize, _vec_normalize_params(), "normalize", "VecNormalize")
+    _check_hyperparams(cfg.algo, cfg.hyperparams)
+    act = cfg.policy_kwargs.get("activation_fn")
+    if act is not None and act not in ACTIVATIONS:
+        raise KIND.error("policy_kwargs.activation_fn",
+                         f"{act!r} is not one of {list(ACTIVATIONS)}")
+
+
+def _vec_normalize_params() -> dict[str, inspect.Parameter]:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    params = dict(inspect.signature(VecNormalize.__init__).parameters)
+    for k in ("self", "venv", "training"):
+        params.pop(k, None)
+    return params
+
+
+def _check_keywords(values: Mapping[str, Any], params: Mapping[str, inspect.Parameter],
+                    key: str, owner: str) -> None:
+    """Each of ``values`` a keyword of ``params`` with a value of its annotated type; a
+    schedule keyword (a callable in its annotation) also takes ``"lin_<start>"``."""
+    hints = {k: p.annotation for k, p in params.items()}
+    for k, v in values.items():
+        if k not in params:
+            raise KIND.error(f"{key}.{k}", f"not a keyword of {owner} (or set elsewhere in "
+                                           f"the config)")
+        _check_value(hints[k], v, f"{key}.{k}")
+
+
+def _is_callable(tp: Any) -> bool:
+    return tp is Callable or typing.get_origin(tp) is Callable or \
+        getattr(typing.get_origin(tp), "__name__", "") == "Callable"
+
+
+def _check_value(tp: Any, value: Any, key: str) -> None:
+    if isinstance(tp, str) or tp is inspect.Parameter.empty:
+        return  # unannotated or a forward reference: taken as written
+    members = typing.get_args(tp) if typing.get_origin(tp) in (typing.Union, type(int | str)) \
+        else (tp,)
+    if any(_is_callable(m) for m in members) and isinstance(value, str):
+        if not re.fullmatch(r"lin_[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?", value):
+            raise KIND.error(key, f"bad value {value!r}; allowed: a number or a linear "
+                                  f"schedule 'lin_<start>' (e.g. 'lin_0.0003')")
+        return
+    problems = []
+    for m in members:
+        if _is_callable(m):
+            continue
+        if m is type(None):
+            if value is None:
+                return
+            continue
+        try:
+            loader.convert(m, value, KIND, key)
+            return
+        except ConfigError as exc:
+            problems.append(str(exc))
+    if problems:
+        raise ConfigError(problems[0] if len(problems) == 1 else
+                          f"{KIND.name} key {key!r}: bad value {value!r}; allowed: {tp}")
+
+
+def _check_hyperparams(algo: str, hyper: Mapping[str, Any]) -> None:
+    params = {k: p for k, p in inspect.signature(algo_class(algo).__init__).parameters.items()
+              if k not in RESERVED and k != "self"}
+    _check_keywords(hyper, params, "hyperparams", algo.upper())
+
+
+# ------------------------------------------------------------------------- loading
+def parse_config(raw: Mapping[str, Any], name: str = "agent") -> AgentConfig:
+    """Validate a config mapping (see the module docstring)."""
     if not isinstance(raw, Mapping):
         raise AgentConfigError(f"an agent config must be a mapping, got {type(raw).__name__}")
-    unknown = sorted(set(raw) - set(KEYS))
-    if unknown:
-        raise AgentConfigError(f"unknown key(s) {unknown}; allowed: {list(KEYS)}")
-    for k in REQUIRED:
-        if k not in raw:
-            raise AgentConfigError(f"{k}: required")
-    algo = raw["algo"]
-    if algo not in ALGOS:
-        raise AgentConfigError(f"algo: {algo!r} is not one of {list(ALGOS)}")
-    if raw["policy"] not in POLICIES:
-        raise AgentConfigError(f"policy: {raw['policy']!r} is not one of {list(POLICIES)}")
-    cfg = {"n_envs": 1, "vec_env": "dummy", "env_id": "CropRow-v0", **raw}
-    n_timesteps = _int(cfg, "n_timesteps", 1)
-    n_envs = _int(cfg, "n_envs", 1)
-    if cfg["vec_env"] not in VEC_ENVS:
-        raise AgentConfigError(f"vec_env: {cfg['vec_env']!r} is not one of {list(VEC_ENVS)}")
-    env_id = cfg["env_id"]
-    bare = env_id.split(":", 1)[1] if isinstance(env_id, str) and ":" in env_id else env_id
-    if bare not in ENV_IDS:
-        raise AgentConfigError(f"env_id: {env_id!r} is not one of {sorted(ENV_IDS)}")
-    env_kwargs = _mapping(cfg, "env_kwargs")
-    if env_kwargs.get("split", "train") != "train":
-        raise AgentConfigError(f"env_kwargs.split: training uses split='train', "
-                               f"got {env_kwargs['split']!r}")
-    variants = cfg.get("env_variants") or []
-    if not isinstance(variants, list) or not all(isinstance(v, Mapping) for v in variants):
-        raise AgentConfigError(f"env_variants: must be a list of mappings, got {variants!r}")
-    try:
-        wrappers = list(cfg.get("wrappers") or [])
-        wrapper_specs(wrappers)
-    except (TypeError, ValueError) as exc:
-        raise AgentConfigError(f"wrappers: {exc}") from exc
-    try:
-        train_wrappers = list(cfg.get("train_wrappers") or [])
-        wrapper_specs(train_wrappers)
-    except (TypeError, ValueError) as exc:
-        raise AgentConfigError(f"train_wrappers: {exc}") from exc
-    normalize = cfg.get("normalize")
-    if normalize is not None and not isinstance(normalize, Mapping):
-        raise AgentConfigError(f"normalize: must be a mapping or absent, got {normalize!r}")
-    hyper = _mapping(cfg, "hyperparams")
-    params = inspect.signature(algo_class(algo).__init__).parameters
-    reserved = {"policy", "env", "policy_kwargs", "seed", "tensorboard_log", "verbose",
-                "device", "_init_setup_model"}
-    for k in hyper:
-        if k not in params or k in reserved:
-            raise AgentConfigError(f"hyperparams.{k}: not a keyword of {algo.upper()} "
-                                   f"(or set elsewhere in the config)")
-    pkw = _mapping(cfg, "policy_kwargs")
-    act = pkw.get("activation_fn")
-    if act is not None and act not in ACTIVATIONS:
-        raise AgentConfigError(f"policy_kwargs.activation_fn: {act!r} is not one of "
-                               f"{list(ACTIVATIONS)}")
-    seeds = _mapping(cfg, "seeds")
-    bad = sorted(set(seeds) - {"train", "validation"})
-    if bad:
-        raise AgentConfigError(f"seeds: unknown key(s) {bad}; allowed: ['train', 'validation']")
-    tr = _range(seeds.get("train", [0, 99_000]), "train")
-    va = _range(seeds.get("validation", [99_000, 99_010]), "validation")
-    if tr[0] < va[1] and va[0] < tr[1]:
-        raise AgentConfigError(f"seeds: train {list(tr)} and validation {list(va)} overlap")
-    ev = _mapping(cfg, "eval")
-    bad = sorted(set(ev) - set(EVAL_KEYS))
-    if bad:
-        raise AgentConfigError(f"eval: unknown key(s) {bad}; allowed: {list(EVAL_KEYS)}")
-    ev = {"freq": 20_000, "n_episodes": 4, "deterministic": True, "env_kwargs": {}, **ev}
-    _int(ev, "freq", 1, "eval.")
-    _int(ev, "n_episodes", 1, "eval.")
-    if not isinstance(ev["env_kwargs"], Mapping):
-        raise AgentConfigError(f"eval.env_kwargs: must be a mapping, got {ev['env_kwargs']!r}")
-    ev_var = ev.get("env_variants")
-    if ev_var is not None and (not isinstance(ev_var, list) or not ev_var
-                               or not all(isinstance(v, Mapping) for v in ev_var)):
-        raise AgentConfigError(f"eval.env_variants: must be a non-empty list of mappings, "
-                               f"got {ev_var!r}")
-    ck = _mapping(cfg, "checkpoint")
-    bad = sorted(set(ck) - {"freq"})
-    if bad:
-        raise AgentConfigError(f"checkpoint: unknown key(s) {bad}; allowed: ['freq']")
-    ck_freq = _int({"freq": 50_000, **ck}, "freq", 1, "checkpoint.")
-    run_name = cfg.get("name", name)
-    if not isinstance(run_name, str) or not run_name.replace("_", "").replace("-", "").isalnum():
-        raise AgentConfigError(f"name: must be letters, digits, '_' or '-', got {run_name!r}")
-    return AgentConfig(
-        name=run_name, algo=algo, policy=cfg["policy"], n_timesteps=n_timesteps,
-        n_envs=n_envs, vec_env=cfg["vec_env"], env_id=bare, env_kwargs=env_kwargs,
-        env_variants=[dict(v) for v in variants], wrappers=wrappers,
-        train_wrappers=train_wrappers,
-        normalize=dict(normalize) if normalize is not None else None, hyperparams=hyper,
-        policy_kwargs=pkw, train_seeds=tr, validation_seeds=va, eval=ev,
-        checkpoint_freq=ck_freq, raw=copy.deepcopy(dict(raw)))
+    raw = loader.merge({}, loader.extend(raw, KIND))  # a deep copy
+    cfg: AgentConfig = loader.build(AgentConfig, loader.merge({"name": name}, raw), KIND)
+    object.__setattr__(cfg, "raw", raw)
+    return cfg
 
 
 def load_config(path: str | Path) -> AgentConfig:
-    """Load and validate ``path`` (a YAML file, or the name of one in :data:`CONFIG_DIR`)."""
+    """Load and validate ``path`` (a YAML file, or the name of one in :data:`CONFIG_DIR`),
+    its ``extends:`` chain merged in."""
     p = Path(path)
-    if not p.exists() and not p.suffix:
-        p = CONFIG_DIR / f"{path}.yaml"
-    if not p.is_file():
-        raise AgentConfigError(f"agent config {str(path)!r}: no such file")
+    if not p.suffix and not p.exists():
+        p = loader.resolve_path(str(path), KIND)
+    raw = loader.load_file(p, KIND)  # extends: resolved relative to the file
     try:
-        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise AgentConfigError(f"agent config {str(p)!r}: not valid YAML: {exc}") from exc
-    return parse_config(raw, name=p.stem)
+        return parse_config(raw, name=p.stem)
+    except ConfigError as exc:
+        raise ConfigError(f"{KIND.name} file {p}: {exc}") from exc
+
+
+def seed_argument(text: str) -> int:
+    """``--seed``'s type: an integer in [0, 2**32 - 1] (numpy's and SB3's seed range)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"must be in [0, {2**32 - 1}], got {value}")
+    return value
+
+
+def positive_argument(text: str) -> int:
+    """``--n-timesteps``' type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+__all__ = ["ACTIVATIONS", "ALGOS", "CONFIG_DIR", "KIND", "MAX_ENVS", "POLICIES", "VEC_ENVS",
+           "AgentConfig", "AgentConfigError", "Checkpoint", "Eval", "SeedRanges", "algo_class",
+           "deep_merge", "load_config", "parse_config"]

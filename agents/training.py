@@ -32,7 +32,13 @@ from typing import Any
 
 import yaml
 
-from agents.config import AgentConfig, algo_class, load_config
+from agents.config import (
+    AgentConfig,
+    algo_class,
+    load_config,
+    positive_argument,
+    seed_argument,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -217,9 +223,9 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
     per_call = max(1, cfg.n_envs)
     eval_cb = ValidationCallback(
         eval_venv, callback_on_new_best=BestMetadata(),
-        n_eval_episodes=ev["n_episodes"] * n_variants,
-        eval_freq=max(1, ev["freq"] // per_call), log_path=str(out / "best"),
-        best_model_save_path=str(out / "best"), deterministic=bool(ev["deterministic"]),
+        n_eval_episodes=ev.n_episodes * n_variants,
+        eval_freq=max(1, ev.freq // per_call), log_path=str(out / "best"),
+        best_model_save_path=str(out / "best"), deterministic=ev.deterministic,
         verbose=verbose)
     ckpt_cb = MetadataCheckpoint(save_freq=max(1, cfg.checkpoint_freq // per_call),
                                  save_path=str(out / "checkpoints"), name_prefix=cfg.name)
@@ -244,8 +250,8 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``crowrow train`` arguments."""
     p.add_argument("config", help="a YAML config (configs/agents/<name>.yaml) or its name")
-    p.add_argument("--seed", type=int, default=0, help="the training seed (default 0)")
-    p.add_argument("--n-timesteps", type=int, default=None,
+    p.add_argument("--seed", type=seed_argument, default=0, help="the training seed (default 0)")
+    p.add_argument("--n-timesteps", type=positive_argument, default=None,
                    help="override the config's n_timesteps")
     p.add_argument("--out", type=Path, default=None,
                    help="the run folder (default results/agents/<name>/seed<S>)")

@@ -195,25 +195,34 @@ def resolve_path(name: str | Path, kind: Kind, relative_to: Path | None = None) 
 
 def load_file(path: Path, kind: Kind, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The mapping of config file ``path`` with its ``extends:`` chain merged in."""
-    data = read_yaml(path, kind)
+    return extend(read_yaml(path, kind), kind, path, _chain)
+
+
+def extend(data: Mapping[str, Any], kind: Kind, origin: Path | None = None,
+           _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """``data`` merged over the file its ``extends:`` names (recursively), without the
+    ``extends`` key. The file is a name in ``kind.folder`` or a ``.yaml`` path relative
+    to ``origin``'s folder (to ``kind.folder`` for a mapping with no file)."""
+    data = dict(data)
     if "extends" not in data:
         return data
     parent = data.pop("extends")
+    where = f"{kind.name} file {origin}: " if origin is not None else ""
     if not isinstance(parent, str) or not parent:
-        raise ConfigError(f"{kind.name} file {path}: {kind.name} key 'extends' must be the "
-                          f"name or path of another {kind.name} file, got {parent!r}")
-    chain = (*_chain, path.resolve())
+        raise ConfigError(f"{where}{kind.name} key 'extends' must be the name or path of "
+                          f"another {kind.name} file, got {parent!r}")
+    base = origin if origin is not None else (
+        kind.folder / "_" if kind.folder is not None else None)
     try:
-        parent_path = resolve_path(parent, kind, relative_to=path)
+        parent_path = resolve_path(parent, kind, relative_to=base)
     except ConfigError as exc:
-        raise ConfigError(f"{kind.name} file {path}: {kind.name} key 'extends': {exc}") \
-            from exc
+        raise ConfigError(f"{where}{kind.name} key 'extends': {exc}") from exc
+    chain = (*_chain, origin.resolve()) if origin is not None else _chain
     if parent_path.resolve() in chain:
-        raise ConfigError(f"{kind.name} file {path}: {kind.name} key 'extends' makes a "
-                          f"cycle: {' -> '.join(p.name for p in (*chain, parent_path))}")
+        raise ConfigError(f"{where}{kind.name} key 'extends' makes a cycle: "
+                          f"{' -> '.join(p.name for p in (*chain, parent_path))}")
     if len(chain) > MAX_EXTENDS:
-        raise ConfigError(f"{kind.name} file {path}: more than {MAX_EXTENDS} files in its "
-                          f"'extends' chain")
+        raise ConfigError(f"{where}more than {MAX_EXTENDS} files in its 'extends' chain")
     return merge(load_file(parent_path, kind, chain), data)
 
 
@@ -372,8 +381,8 @@ def check_env_kwargs(kwargs: Mapping[str, Any], kind: Kind, key: str,
     from crowrow_env import env as env_module
     from crowrow_env.scenario import load_scenario
 
-    params = [p for p in inspect.signature(env_module.CropRowEnv.__init__).parameters
-              if p != "self"]
+    signature = inspect.signature(env_module.CropRowEnv.__init__).parameters
+    params = [p for p in signature if p != "self"]
     names = list(allowed) if allowed is not None else params
     for k, v in kwargs.items():
         if k not in names:
@@ -391,6 +400,7 @@ def check_env_kwargs(kwargs: Mapping[str, Any], kind: Kind, key: str,
                              f"must be [W, H], integers in [8, {side}], got {size!r}")
     if "scenario" in kwargs or "scenario_overrides" in kwargs:
         try:
-            load_scenario(kwargs.get("scenario", "nominal"), kwargs.get("scenario_overrides"))
+            load_scenario(kwargs.get("scenario", signature["scenario"].default),
+                          kwargs.get("scenario_overrides"))
         except ValueError as exc:
             raise kind.error(f"{key}.scenario", str(exc)) from exc

@@ -115,7 +115,7 @@ def test_config_validation_names_the_key(tmp_path):
         ({"algo": "dqn"}, "algo"),
         ({"policy": "LstmPolicy"}, "policy"),
         ({"n_timesteps": "many"}, "n_timesteps"),
-        ({"nonsense": 1}, "unknown key"),
+        ({"nonsense": 1}, "unknown agent config key"),
         ({"hyperparams": {"n_stepz": 64}}, "hyperparams.n_stepz"),
         ({"policy_kwargs": {"activation_fn": "torch.nn.Tanh"}}, "activation_fn"),
         ({"seeds": {"train": [0, 100], "validation": [50, 60]}}, "overlap"),
@@ -127,7 +127,7 @@ def test_config_validation_names_the_key(tmp_path):
     for change, msg in cases:
         with pytest.raises(AgentConfigError, match=msg):
             parse_config({**good, **change})
-    with pytest.raises(AgentConfigError, match="no such file"):
+    with pytest.raises(AgentConfigError, match="not found"):
         load_config(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("algo: [ppo\n")
