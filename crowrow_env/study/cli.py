@@ -30,15 +30,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import json
 import math
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
@@ -142,7 +139,7 @@ def _backend(args: argparse.Namespace) -> Iterator[Any]:
     """The episodes' backend of ``--backend``/``--address``/``--workers``; a Ray started
     here is shut down on leaving. Bad options or a missing Ray: StudySetupError (exit 2,
     before any episode runs)."""
-    from crowrow_env.study.reproduce import StudySetupError
+    from crowrow_env.study.errors import StudySetupError
     from crowrow_env.study.runner import LocalBackend
 
     if args.backend == "local":
@@ -218,70 +215,21 @@ def _sweep_parser(p: argparse.ArgumentParser) -> None:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from crowrow_env.study.outputs import OutputDirError, check_out_dir
-    from crowrow_env.study.reproduce import StudySetupError
+    from crowrow_env.study.sweep import run_sweep
 
+    written: list[Path] = []
+    notes: list[str] = []
     with _backend(args) as backend:
-        try:
-            check_out_dir(args.out)
-        except OutputDirError as exc:
-            raise StudySetupError(str(exc)) from exc
-        return _sweep(args, backend)
-
-
-def _sweep(args: argparse.Namespace, backend: Any) -> int:
-    from crowrow_env.study.figures import speed_sweep
-    from crowrow_env.study.outputs import OutputSet, atomic_write_text
-    from crowrow_env.study.reproduce import StudyInterrupted, run_study
-
-    kw = dict(_study_kwargs(args), backend=backend)
-    rows: dict[str, tuple[list[float], list[float]]] = {}
-    success: dict[str, list[float]] = {}
-    summary = []
-    failed = 0
-    for v in args.speeds:
-        try:
-            table = run_study(out=None, v_d=v, **kw)
-        except StudyInterrupted as stop:  # keep the speeds that finished
-            done = sorted({row["v_d"] for row in summary})
-            outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
-            outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(
-                {"incomplete": True, "speeds_done": done,
-                 "speeds_missing": [s for s in args.speeds if s not in done],
-                 "rows": summary}, indent=2)))
-            outputs.finish()
-            raise StudyInterrupted(f"interrupted at v_d = {v} m/s; the {len(done)} "
-                                   f"finished speed(s) are in {args.out / 'sweep.json'} "
-                                   "(marked incomplete)", outputs.written, stop.missing) \
-                from stop
-        for name, c in table["controllers"].items():
-            none = {"mean": None, "ci95": None, "n": 0}
-            st = c["metrics"].get("rmse_x_v", none)
-            mean, ci = rows.setdefault(name, ([], []))
-            mean.append(np.nan if st["mean"] is None else st["mean"])
-            ci.append(0.0 if st["ci95"] is None else st["ci95"])
-            succ = c["metrics"].get("is_success", none)["mean"]
-            success.setdefault(name, []).append(np.nan if succ is None else succ)
-            summary.append({"v_d": v, "controller": name, "rmse_x_v": st,
-                            "success": c["metrics"].get("is_success", none)})
-        failed += len(table["errors"])
-    args.out.mkdir(parents=True, exist_ok=True)
-    outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
-    speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
-                                          for k, (m, c) in rows.items()},
-                args.out / "sweep.png",
-                success={k: np.asarray(v) for k, v in success.items()})
-    outputs.add(args.out / "sweep.png")
-    outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(summary, indent=2)))
-    outputs.finish()
-    for row in summary:
+        result = run_sweep(args.speeds, out=args.out, backend=backend, written=written,
+                           notes=notes, **_study_kwargs(args))
+    for row in result["rows"]:
         print(row)
-    print(_wrote(outputs.written))
-    if outputs.summary():
-        print(outputs.summary())
-    if failed:
-        print(f"{failed} episode(s) failed", file=sys.stderr)
-    return 1 if failed else 0
+    print(_wrote(written))
+    for line in notes:
+        print(line)
+    if result["failed"]:
+        print(f"{result['failed']} episode(s) failed", file=sys.stderr)
+    return 1 if result["failed"] else 0
 
 
 # -------------------------------------------------------------------------- leaderboard
@@ -391,13 +339,14 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed), 2 (a usage
     error, before any episode runs) or 130 (Ctrl-C: the finished episodes are written
     as a table marked incomplete, and one line says where)."""
-    from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError
+    from crowrow_env.config import ConfigError
+    from crowrow_env.study.errors import StudyInterrupted, StudySetupError
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args._run(args))
-    except StudySetupError as exc:  # raised before any episode runs
+    except (StudySetupError, ConfigError) as exc:  # raised before any episode runs
         parser.exit(2, f"crowrow {args.command}: error: {exc}\n")
     except StudyInterrupted as stop:
         print(f"crowrow {args.command}: {stop.message}", file=sys.stderr)

@@ -35,14 +35,23 @@ import json
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import resolve, test_seeds
+from crowrow_env.study.config import (  # noqa: F401  (the config's names, kept here)
+    DEFAULT_CONFIG,
+    LeaderboardConfig,
+    LeaderboardConfigError,
+    Track,
+    load_config,
+    parse_config,
+)
+from crowrow_env.study.errors import StudyInterrupted, StudySetupError
+from crowrow_env.study.evaluation import test_seeds
+from crowrow_env.study.formatting import clean as _clean
+from crowrow_env.study.formatting import column_names as _names
+from crowrow_env.study.formatting import short as _fmt
 from crowrow_env.study.outputs import (
     OutputDirError,
     OutputSet,
@@ -51,7 +60,6 @@ from crowrow_env.study.outputs import (
     check_out_dir,
     write_output_set,
 )
-from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError, _names
 from crowrow_env.study.runner import (
     MISCALIBRATE_MODES,
     Backend,
@@ -62,9 +70,6 @@ from crowrow_env.study.runner import (
     run_jobs,
 )
 from crowrow_env.study.stats import bootstrap_mean, paired_difference
-
-#: The repository's leaderboard config.
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "leaderboard.yaml"
 
 #: (key, label, unit, better) of every metric the leaderboard reports.
 METRICS: tuple[tuple[str, str, str, str], ...] = (
@@ -85,148 +90,6 @@ RANKING_RULE = ("per scenario: success rate (higher first), then RMSE x_v (lower
                 "MAD ω (lower), missing values worst, ties share the best rank; overall "
                 "per track: mean success rate over the scenarios (higher first), then mean "
                 "per-scenario rank (lower first)")
-
-#: Keys of the config file, of a track, and the env kwargs a track may set.
-CONFIG_KEYS = ("seeds", "miscalibrate", "tracks", "quick")
-TRACK_KEYS = ("description", "env", "scenarios", "policies", "reference")
-ENV_KEYS = ("obs_type", "feature_source", "dynamics", "image_size", "action_type",
-            "render_scale", "render_backend")
-QUICK_KEYS = ("seeds", "duration", "scenarios")
-
-
-class LeaderboardConfigError(StudySetupError):
-    """An invalid leaderboard config; the message names the key."""
-
-
-@dataclass(frozen=True)
-class Track:
-    """One track: env kwargs shared by its scenarios, its policies and the reference
-    policy of its paired differences."""
-
-    name: str
-    description: str
-    env: dict[str, Any]
-    scenarios: tuple[str, ...]
-    policies: tuple[str, ...]
-    reference: str
-
-
-@dataclass(frozen=True)
-class LeaderboardConfig:
-    """A validated ``leaderboard.yaml``."""
-
-    seeds: int
-    miscalibrate: str
-    tracks: tuple[Track, ...]
-    quick_seeds: int = 2
-    quick_duration: float = 3.0
-    quick_scenarios: dict[str, tuple[str, ...]] = field(default_factory=dict)
-
-
-def _err(key: str, msg: str) -> LeaderboardConfigError:
-    return LeaderboardConfigError(f"leaderboard config key {key!r}: {msg}")
-
-
-def _mapping(value: Any, key: str, allowed: Sequence[str]) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise _err(key, f"must be a mapping, got {value!r}")
-    for k in value:
-        if k not in allowed:
-            raise _err(f"{key}.{k}" if key else str(k), f"unknown key; allowed: {list(allowed)}")
-    return value
-
-
-def _int_at_least(value: Any, key: str, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise _err(key, f"must be an integer >= {lo}, got {value!r}")
-    return int(value)
-
-
-def _names_list(value: Any, key: str) -> tuple[str, ...]:
-    if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
-        raise _err(key, f"must be a non-empty list of strings, got {value!r}")
-    if len(set(value)) != len(value):
-        raise _err(key, f"lists a name twice: {value!r}")
-    return tuple(value)
-
-
-def load_config(path: str | Path | None = None) -> LeaderboardConfig:
-    """Read and validate a leaderboard config (default :data:`DEFAULT_CONFIG`): keys,
-    types, scenario names and policy specs (each resolved), before any episode runs."""
-    path = Path(path) if path is not None else DEFAULT_CONFIG
-    if not path.exists():
-        raise LeaderboardConfigError(f"leaderboard config not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise LeaderboardConfigError(f"leaderboard config {path} is not valid YAML: {exc}") \
-            from exc
-    return parse_config(data)
-
-
-def parse_config(data: Any) -> LeaderboardConfig:
-    """Validate a config mapping (see :func:`load_config`)."""
-    data = _mapping(data, "", CONFIG_KEYS)
-    for key in ("seeds", "tracks"):
-        if key not in data:
-            raise _err(key, "is required")
-    seeds = _int_at_least(data["seeds"], "seeds", 1)
-    mis = data.get("miscalibrate", "camera")
-    if mis not in MISCALIBRATE_MODES:
-        raise _err("miscalibrate", f"must be one of {list(MISCALIBRATE_MODES)}, got {mis!r}")
-    tracks_data = data["tracks"]
-    if not isinstance(tracks_data, dict) or not tracks_data:
-        raise _err("tracks", f"must be a non-empty mapping of track names, got {tracks_data!r}")
-    tracks = []
-    for name, td in tracks_data.items():
-        key = f"tracks.{name}"
-        td = _mapping(td, key, TRACK_KEYS)
-        for req in ("env", "scenarios", "policies"):
-            if req not in td:
-                raise _err(f"{key}.{req}", "is required")
-        env = dict(_mapping(td["env"], f"{key}.env", ENV_KEYS))
-        if "image_size" in env:
-            size = env["image_size"]
-            if (not isinstance(size, list) or len(size) != 2
-                    or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 8
-                               for v in size)):
-                raise _err(f"{key}.env.image_size", f"must be [W, H], integers >= 8, got {size!r}")
-            env["image_size"] = tuple(size)
-        scenarios = _names_list(td["scenarios"], f"{key}.scenarios")
-        for i, sc in enumerate(scenarios):
-            try:
-                load_scenario(sc)
-            except ValueError as exc:
-                raise _err(f"{key}.scenarios[{i}]", str(exc)) from exc
-        policies = _names_list(td["policies"], f"{key}.policies")
-        for i, spec in enumerate(policies):
-            try:
-                resolve(spec)
-            except ValueError as exc:
-                raise _err(f"{key}.policies[{i}]", str(exc)) from exc
-        reference = td.get("reference", policies[0])
-        if reference not in policies:
-            raise _err(f"{key}.reference", f"{reference!r} is not one of its policies "
-                                           f"{list(policies)}")
-        tracks.append(Track(str(name), str(td.get("description", "")), env, scenarios,
-                            policies, reference))
-    quick = _mapping(data.get("quick", {}), "quick", QUICK_KEYS)
-    q_seeds = _int_at_least(quick.get("seeds", 2), "quick.seeds", 1)
-    q_dur = quick.get("duration", 3.0)
-    if isinstance(q_dur, bool) or not isinstance(q_dur, (int, float)) or not (
-            math.isfinite(q_dur) and q_dur > 0):
-        raise _err("quick.duration", f"must be a number > 0 (s), got {q_dur!r}")
-    names = {t.name: t for t in tracks}
-    q_sc = _mapping(quick.get("scenarios", {}), "quick.scenarios", list(names))
-    q_scenarios: dict[str, tuple[str, ...]] = {}
-    for tname, lst in q_sc.items():
-        q_scenarios[tname] = _names_list(lst, f"quick.scenarios.{tname}")
-        for i, sc in enumerate(q_scenarios[tname]):
-            if sc not in names[tname].scenarios:
-                raise _err(f"quick.scenarios.{tname}[{i}]",
-                           f"{sc!r} is not a scenario of track {tname!r}")
-    return LeaderboardConfig(seeds, mis, tuple(tracks), q_seeds, float(q_dur), q_scenarios)
-
 
 # ---------------------------------------------------------------------------- ranking
 def _rank_key(stats: Mapping[str, Mapping[str, Any]]) -> tuple[float, float, float]:
@@ -276,10 +139,6 @@ def rank_overall(ranks: Mapping[str, Mapping[str, int]],
 
 
 # ---------------------------------------------------------------------------- running
-def _clean(x: Any) -> float | None:
-    return None if x is None or not math.isfinite(float(x)) else float(x)
-
-
 def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | None = None,
               miscalibrate: str | None = None
               ) -> tuple[list[EpisodeJob], dict[tuple[str, str], dict[str, Any]]]:
@@ -427,12 +286,6 @@ def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick:
 
 
 # ---------------------------------------------------------------------------- outputs
-def _fmt(x: float | None) -> str:
-    if x is None:
-        return "n/a"
-    return f"{x:.2f}" if abs(x) >= 10 else f"{x:.3g}" if abs(x) >= 1e-3 or x == 0 else f"{x:.1e}"
-
-
 def _cell(stat: Mapping[str, Any] | None) -> str:
     """``mean [lo, hi]`` (``n/a`` without values)."""
     if not stat or stat.get("mean") is None:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import time
-from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +22,11 @@ from tqdm import tqdm
 
 from crowrow_env.env import FEATURE_SOURCES
 from crowrow_env.scenario import load_scenario
+from crowrow_env.study.errors import StudyInterrupted, StudySetupError
 from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve_policy, test_seeds
+from crowrow_env.study.formatting import clean as _clean
+from crowrow_env.study.formatting import column_names as _names
+from crowrow_env.study.formatting import mean_ci as _fmt
 from crowrow_env.study.outputs import (
     OutputDirError,
     OutputSet,
@@ -109,44 +112,8 @@ TABLE1_SCHEMA: dict[str, Any] = {
 }
 
 
-class StudySetupError(ValueError):
-    """A study that cannot start: an unknown policy spec or scenario, too many seeds, an
-    ``--out`` that cannot be written."""
-
-
-class StudyInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a study: the finished episodes were written (``written``) as a
-    table marked ``incomplete`` that names the ``missing`` episodes."""
-
-    def __init__(self, message: str, written: list[Path], missing: list[dict[str, Any]]):
-        super().__init__(message)
-        self.message, self.written, self.missing = message, written, missing
-
-    @classmethod
-    def after(cls, finished: int, total: int, missing: list[dict[str, Any]],
-              written: list[Path], table_path: Path | None) -> StudyInterrupted:
-        """The error of a run stopped with ``finished`` of ``total`` episodes done, its
-        incomplete table written to ``table_path`` (None: nothing written)."""
-        where = (f"the table (marked incomplete, naming the {len(missing)} missing) is in "
-                 f"{table_path}" if table_path is not None else "nothing written")
-        return cls(f"interrupted: {finished} of {total} episode(s) finished; {where}",
-                   written, missing)
-
-
 #: The files ``reproduce`` and ``evaluate`` write under ``--out`` (one consistent set).
 STUDY_FILES = ("table1.md", "table1.json", "fig6.png", "fig7.png", "fig8.png")
-
-
-def _names(specs: tuple[str, ...]) -> dict[str, str]:
-    """Column name per spec: its last name (``baselines:RIBVS`` -> ``RIBVS``), or the
-    whole spec where two specs share a last name, so that no column overwrites another."""
-    short = {spec: spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1] for spec in specs}
-    counts = Counter(short.values())
-    return {spec: (name if counts[name] == 1 else spec) for spec, name in short.items()}
-
-
-def _clean(x: float) -> float | None:
-    return None if x != x else float(x)  # NaN -> null
 
 
 def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "paper",
@@ -242,20 +209,6 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         raise StudyInterrupted.after(len(outcomes), len(jobs), missing, files,
                                      Path(out) / "table1.json" if out is not None else None)
     return table
-
-
-def _fmt(stat: dict[str, Any] | None, n_seeds: int | None = None) -> str:
-    """``mean ± ci``; with ``n_seeds``, ``(n of N)`` where fewer episodes had a value."""
-    if stat is None:
-        return "n/a"
-    m, ci = stat["mean"], stat["ci95"]
-    if m is None:
-        return "n/a"
-    digits = 2 if abs(m) >= 10 else 4
-    text = f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
-    if n_seeds is not None and stat["n"] < n_seeds:
-        text += f" ({stat['n']} of {n_seeds})"
-    return text
 
 
 def table_markdown(table: dict[str, Any]) -> str:
