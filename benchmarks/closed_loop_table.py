@@ -12,6 +12,7 @@ import argparse
 import numpy as np
 
 from baselines import IBVS, RIBVS, UVC
+from crowrow_env.scenario import Scenario
 from crowrow_env.study.evaluation import mean_ci95
 from crowrow_env.study.harness import HarnessConfig, run_closed_loop
 from crowrow_env.study.metrics import episode_metrics
@@ -36,7 +37,9 @@ def main() -> None:
                     nom, cfg = cam, HarnessConfig()
                 else:
                     nom = cam.miscalibrated(0.2, np.random.default_rng(seed))
-                    cfg = HarnessConfig(lag=0.3, noise_px=2.0, noise_rad=0.01)
+                    cfg = HarnessConfig.from_scenario(
+                        Scenario(), start_pose=(0.0, 1.0, 0.0), lag=0.3,
+                        noise={"px": 2.0, "rad": 0.01})
                 tr = run_closed_loop(cls(camera=nom), cam, cfg, seed=seed)
                 f = tr["features_true"][tr["t"] >= 40.0]
                 ok += bool(f[:, 3].min() > 0 and np.abs(f[:, 0]).max() < 5

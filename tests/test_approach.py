@@ -12,6 +12,7 @@ import pytest
 
 from baselines import RIBVS, UVC
 from baselines.approach import approach_angle, bound_approach, ground_line
+from crowrow_env.scenario import Scenario
 from crowrow_env.study.harness import HarnessConfig, run_closed_loop
 from crowrow_env.vision.camera import CameraModel
 
@@ -56,9 +57,11 @@ def _far_start(cls_name: str, approach_max: float | None) -> dict:
     parameters 20%-miscalibrated (draw 3)."""
     believed = CAM.miscalibrated(0.2, np.random.default_rng(3))
     believed = dataclasses.replace(believed, psi=CAM.psi / 1.15)
-    cfg = HarnessConfig(start_pose=(0.0, -1.5, 0.15), lag=0.3, noise_px=2.0, noise_rad=0.01)
+    cfg = HarnessConfig.from_scenario(Scenario(), start_pose=(0.0, -1.5, 0.15), lag=0.3,
+                                      noise={"px": 2.0, "rad": 0.01})
     cls = {"UVC": UVC, "RIBVS": RIBVS}[cls_name]
-    policy = cls(camera=believed, dt=cfg.control_dt, v_d=cfg.v_d, approach_max=approach_max)
+    policy = cls(camera=believed, dt=cfg.scenario.control_dt, v_d=cfg.scenario.v_d,
+                 approach_max=approach_max)
     tr = run_closed_loop(policy, CAM, cfg, seed=3)
     ft = np.asarray(tr["features_true"])
     tail = tr["t"] >= 40.0

@@ -11,13 +11,13 @@ the perturbed RIBVS runs. The whole file takes ~25 s serially, so nothing is mar
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 
 import numpy as np
 import pytest
 
 from baselines import IBVS, RIBVS, UVC
+from crowrow_env.scenario import Scenario
 from crowrow_env.study.harness import HarnessConfig, run_closed_loop
 from crowrow_env.vision.camera import CameraModel
 
@@ -25,9 +25,11 @@ TRUE_CAM = CameraModel()
 W, H = TRUE_CAM.W, TRUE_CAM.H
 START = (0.0, 1.0, 0.0)
 NOMINAL_CFG = HarnessConfig(start_pose=START)
-PERTURBED_CFG = HarnessConfig(start_pose=START, lag=0.3, noise_px=2.0, noise_rad=0.01)
+PERTURBED_CFG = HarnessConfig.from_scenario(Scenario(), start_pose=START, lag=0.3,
+                                            noise={"px": 2.0, "rad": 0.01})
 #: The same, with noise that moves P off its border (x_v and y_v each by 2 px).
-ISOTROPIC_CFG = dataclasses.replace(PERTURBED_CFG, noise_mode="isotropic")
+ISOTROPIC_CFG = HarnessConfig.from_scenario(PERTURBED_CFG.scenario, start_pose=START, lag=0.3,
+                                            noise={"mode": "isotropic"})
 CLASSES = {"IBVS": IBVS, "RIBVS": RIBVS, "UVC": UVC}
 WINDOW_S = 20.0
 
@@ -72,7 +74,7 @@ def run(name: str, perturbed: bool, seed: int = 0, isotropic: bool = False, **kw
         cfg = ISOTROPIC_CFG if isotropic else PERTURBED_CFG
     else:
         believed, cfg = TRUE_CAM, NOMINAL_CFG
-    policy = cls(camera=believed, dt=cfg.control_dt, v_d=cfg.v_d, **kwargs)
+    policy = cls(camera=believed, dt=cfg.scenario.control_dt, v_d=cfg.scenario.v_d, **kwargs)
     trace = run_closed_loop(policy, TRUE_CAM, cfg, seed=seed)
     return _summary(trace)
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from baselines import RIBVS, UVC, FieldRIBVS, FieldUVC
+from crowrow_env.scenario import Scenario
 from crowrow_env.study.harness import HarnessConfig, run_closed_loop
 from crowrow_env.vision.camera import CameraModel
 
@@ -76,8 +77,8 @@ def test_gain_supervisor_options_are_checked_and_on_in_the_field_laws():
 
 @functools.cache
 def _limit_cycle(gain_adapt: bool) -> dict:
-    cfg = HarnessConfig(v_d=2.5, start_pose=(0.0, 0.15, 0.05), lag=0.5, duration=30.0,
-                        noise_px=2.0, noise_rad=0.01)
+    cfg = HarnessConfig.from_scenario(Scenario(), start_pose=(0.0, 0.15, 0.05), lag=0.5,
+                                      v_d=2.5, duration=30.0, noise={"px": 2.0, "rad": 0.01})
     tr = run_closed_loop(UVC(camera=CAM, v_d=2.5, gain_adapt=gain_adapt), CAM, cfg)
     t, om = np.asarray(tr["t"]), np.asarray(tr["omega"])
     tail = t > 20.0

@@ -1,4 +1,4 @@
-"""HarnessConfig takes its settings from the scenario and the robot spec, not copies."""
+"""HarnessConfig holds the scenario's and the robot's records, not copies of their fields."""
 
 from __future__ import annotations
 
@@ -9,35 +9,36 @@ from crowrow_env.sim.robot import RobotSpec
 from crowrow_env.study.harness import HarnessConfig
 
 
-def test_defaults_are_the_scenario_and_robot_spec_defaults() -> None:
-    cfg, sc, spec = HarnessConfig(), Scenario(), RobotSpec()
-    assert cfg.wheel_speed_max == spec.wheel_speed_limit
-    assert (cfg.wheel_radius, cfg.track) == (spec.wheel_radius, spec.track)
-    assert (cfg.v_d, cfg.duration, cfg.control_dt, cfg.camera_hz) == (
-        sc.v_d, sc.duration, sc.control_dt, sc.rates.camera_hz)
+def test_defaults_are_the_default_scenario_and_robot_spec() -> None:
+    cfg = HarnessConfig()
+    assert cfg.scenario == Scenario() and cfg.robot == RobotSpec()
+    assert (cfg.lag, cfg.start_pose) == (0.0, (0.0, 1.0, 0.0))
 
 
-def test_from_scenario_reads_the_scenario_and_the_robot() -> None:
+def test_from_scenario_holds_the_scenario_and_the_robot() -> None:
     sc = load_scenario("paper")
     spec = RobotSpec(wheel_speed_limit=12.0, track=0.8)
     cfg = HarnessConfig.from_scenario("paper", spec)
-    assert cfg.v_d == sc.v_d and cfg.duration == sc.duration
-    assert cfg.control_dt == pytest.approx(1.0 / sc.rates.control_hz)
-    assert cfg.camera_hz == sc.rates.camera_hz
-    assert (cfg.noise_px, cfg.noise_rad) == (sc.noise.px, sc.noise.rad)
+    assert cfg.scenario == sc and cfg.robot is spec
     assert cfg.lag == pytest.approx(0.5 * sum(sc.lag))
     assert cfg.start_pose == (sc.start.x, sc.start.y, sc.start.theta)
-    assert (cfg.wheel_speed_max, cfg.track) == (12.0, 0.8)
-    over = HarnessConfig.from_scenario(sc, lag=0.1, duration=5.0, start_pose=(0, 1, 0))
-    assert (over.lag, over.duration, over.start_pose) == (0.1, 5.0, (0, 1, 0))
-    assert over.wheel_speed_max == RobotSpec().wheel_speed_limit
-    with pytest.raises(ValueError, match="unknown HarnessConfig fields"):
-        HarnessConfig.from_scenario(sc, wheel_speed_limit=3.0)
+    over = HarnessConfig.from_scenario(sc, lag=0.1, start_pose=(0, 1, 0), duration=5.0,
+                                       noise={"mode": "isotropic"})
+    assert (over.lag, over.scenario.duration, over.start_pose) == (0.1, 5.0, (0, 1, 0))
+    assert over.scenario.noise.mode == "isotropic" and over.scenario.noise.px == sc.noise.px
+    assert over.robot == RobotSpec()
 
 
-@pytest.mark.parametrize(("field", "value"), [("v_d", 0.0), ("duration", float("nan")),
-                                              ("lag", -0.1), ("noise_px", -1.0),
-                                              ("wheel_speed_max", 0.0)])
-def test_bad_values_name_the_field(field: str, value: float) -> None:
+def test_a_scenario_override_is_checked_by_the_scenario() -> None:
+    with pytest.raises(ValueError, match="unknown scenario key 'wheel_speed_limit'"):
+        HarnessConfig.from_scenario("paper", wheel_speed_limit=3.0)
+    with pytest.raises(ValueError, match="scenario key 'v_d'"):
+        HarnessConfig.from_scenario(Scenario(), v_d=0.0)
+
+
+@pytest.mark.parametrize(("field", "value"), [("lag", -0.1), ("lag", float("nan")),
+                                              ("start_pose", (0.0, 1.0)),
+                                              ("scenario", "paper")])
+def test_bad_values_name_the_field(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=f"HarnessConfig.{field}"):
         HarnessConfig(**{field: value})

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from baselines import IBVS, RIBVS, UVC
+from crowrow_env.scenario import Scenario
 from crowrow_env.study.harness import HarnessConfig, run_closed_loop
 from crowrow_env.vision.camera import CameraModel
 
@@ -64,7 +65,8 @@ def test_decay_is_the_default_and_never_seen_does_not_search():
 def _cross(name: str, lost_row: str, side: float) -> dict:
     """0.3 m beside the row, heading 1 rad across it: the row leaves the image at 0.26 s
     as the robot crosses it (true camera, lag 0.3 s, no noise)."""
-    cfg = HarnessConfig(start_pose=(0.0, 0.3 * side, -1.0 * side), lag=0.3, duration=30.0)
+    cfg = HarnessConfig.from_scenario(Scenario(), start_pose=(0.0, 0.3 * side, -1.0 * side),
+                                      lag=0.3, duration=30.0)
     tr = run_closed_loop(CLASSES[name](camera=CAM, lost_row=lost_row), CAM, cfg)
     ft = np.asarray(tr["features_true"])
     ct = np.abs(np.asarray(tr["cross_track_error"]))

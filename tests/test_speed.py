@@ -12,6 +12,7 @@ import pytest
 from baselines import RIBVS, FieldRIBVS, FieldUVC, SpeedAwareRIBVS
 from baselines.approach import ground_point
 from baselines.speed import image_row_for_distance
+from crowrow_env.scenario import Scenario
 from crowrow_env.study.harness import HarnessConfig, run_closed_loop
 from crowrow_env.vision.camera import CameraModel
 
@@ -49,8 +50,8 @@ def test_lookahead_point_on_the_line():
 @functools.cache
 def _fast(name: str, lag: float) -> dict:
     cls = {"RIBVS": RIBVS, "SpeedAwareRIBVS": SpeedAwareRIBVS}[name]
-    cfg = HarnessConfig(v_d=2.5, start_pose=(0.0, 0.15, 0.05), lag=lag, duration=20.0,
-                        noise_px=2.0, noise_rad=0.01)
+    cfg = HarnessConfig.from_scenario(Scenario(), start_pose=(0.0, 0.15, 0.05), lag=lag,
+                                      v_d=2.5, duration=20.0, noise={"px": 2.0, "rad": 0.01})
     tr = run_closed_loop(cls(camera=CAM, v_d=2.5), CAM, cfg)
     tail = tr["t"] > 10.0
     ft = np.asarray(tr["features_true"])
