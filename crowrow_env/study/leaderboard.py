@@ -48,7 +48,7 @@ from crowrow_env.study.config import (  # noqa: F401  (the config's names, kept 
     parse_config,
 )
 from crowrow_env.study.errors import StudyInterrupted, StudySetupError
-from crowrow_env.study.evaluation import test_seeds
+from crowrow_env.study.evaluation import block_seeds
 from crowrow_env.study.formatting import clean as _clean
 from crowrow_env.study.formatting import column_names as _names
 from crowrow_env.study.formatting import short as _fmt
@@ -162,7 +162,7 @@ def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | Non
         for sc_name in scenarios:
             try:
                 sc = load_scenario(sc_name, dict(base) or None)
-                seeds = test_seeds(sc, n)
+                seeds = block_seeds(sc, n, "test")
             except ValueError as exc:
                 raise StudySetupError(f"track {track.name!r}, scenario {sc_name!r}: {exc}") \
                     from exc
