@@ -367,7 +367,8 @@ def _number(tp: type, value: Any, kind: Kind, key: str) -> int | float:
 #: The env keywords with a fixed set of values, and the ``crowrow_env.env`` constant
 #: that lists them (read at check time, so the env's tables stay the one source).
 ENV_CHOICES = {"obs_type": "OBS_TYPES", "feature_source": "FEATURE_SOURCES",
-               "action_type": "ACTION_TYPES", "dynamics": "DYNAMICS", "split": "SPLITS"}
+               "action_type": "ACTION_TYPES", "dynamics": "DYNAMICS", "split": "SPLITS",
+               "task": "TASKS"}
 
 
 def check_env_kwargs(kwargs: Mapping[str, Any], kind: Kind, key: str,

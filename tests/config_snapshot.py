@@ -16,8 +16,14 @@ from pathlib import Path
 from typing import Any
 
 SNAPSHOT = Path(__file__).resolve().parent / "data" / "config_records.txt"
-HARNESS = ("v_d", "duration", "control_dt", "camera_hz", "lag", "noise_px", "noise_rad",
-           "noise_mode", "start_pose", "wheel_radius", "track", "wheel_speed_max")
+#: The closed-loop harness's settings, by the names its config had when it copied them,
+#: and where its config holds them now (HarnessConfig holds the scenario's records).
+HARNESS = {"v_d": "scenario.v_d", "duration": "scenario.duration",
+           "control_dt": "scenario.control_dt", "camera_hz": "scenario.rates.camera_hz",
+           "lag": "lag", "noise_px": "scenario.noise.px", "noise_rad": "scenario.noise.rad",
+           "noise_mode": "scenario.noise.mode", "start_pose": "start_pose",
+           "wheel_radius": "robot.wheel_radius", "track": "robot.track",
+           "wheel_speed_max": "robot.wheel_speed_limit"}
 AGENT = ("name", "algo", "policy", "n_timesteps", "n_envs", "vec_env", "env_id",
          "env_kwargs", "env_variants", "wrappers", "train_wrappers", "normalize",
          "hyperparams", "policy_kwargs", "train_seeds", "validation_seeds", "eval",
@@ -37,6 +43,12 @@ def plain(x: Any) -> Any:
     return x
 
 
+def _get(obj: Any, path: str) -> Any:
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
 def records() -> dict[str, Any]:
     from agents.config import CONFIG_DIR, load_config
     from crowrow_env.scenario import available_scenarios, load_scenario
@@ -47,7 +59,7 @@ def records() -> dict[str, Any]:
     for name in available_scenarios():
         out["scenarios"][name] = plain(load_scenario(name))
         h = HarnessConfig.from_scenario(name)
-        out["harness"][name] = {k: plain(getattr(h, k)) for k in HARNESS}
+        out["harness"][name] = {k: plain(_get(h, path)) for k, path in HARNESS.items()}
     for path in sorted(CONFIG_DIR.glob("*.yaml")):
         cfg = load_config(path)
         rec = {k: plain(getattr(cfg, k)) for k in AGENT}
