@@ -215,6 +215,7 @@ def extend(data: Mapping[str, Any], kind: Kind, origin: Path | None = None,
         kind.folder / "_" if kind.folder is not None else None)
     try:
         parent_path = resolve_path(parent, kind, relative_to=base)
+        check_file(parent_path, kind)
     except ConfigError as exc:
         raise ConfigError(f"{where}{kind.name} key 'extends': {exc}") from exc
     chain = (*_chain, origin.resolve()) if origin is not None else _chain
