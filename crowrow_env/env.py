@@ -107,13 +107,14 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from crowrow_env.dynamics import KinematicDynamics, PyBulletDynamics
+from crowrow_env.handle import PolicyHandle
 from crowrow_env.rewards import RewardWeights, reward_terms
 from crowrow_env.scenario import Scenario, load_scenario
 from crowrow_env.sim.field import Field, generate_field
 from crowrow_env.sim.kinematics import unicycle_to_wheels, wheels_to_unicycle, wrap_angle
 from crowrow_env.sim.robot import RobotSpec
 from crowrow_env.task import RowTask
-from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures, rescale_features
 from crowrow_env.vision.sensing import SampleAndHold, noisy_features
 
 OBS_TYPES = ("features", "rgb", "dict")
@@ -135,14 +136,6 @@ SEEDLESS_MAX = 2**31 - 1
 #: Ranges up to this many seeds are walked as random permutations by seedless resets.
 PERMUTED_MAX = 1 << 22
 _SEED_STREAM_TAG = 0x5EED  # keeps the episode-seed stream apart from np_random's
-
-
-def _rescale(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
-    """``f`` in an image scaled by (sx, sy): P scales, theta_v follows the pixel aspect."""
-    if not f.valid:
-        return f
-    th = math.atan2(math.sin(f.theta_v) * sx, math.cos(f.theta_v) * sy)
-    return LineFeatures(f.x_v * sx, f.y_v * sy, th, f.border, True)
 
 
 def _choice(name: str, value: Any, allowed: tuple) -> Any:
@@ -445,12 +438,12 @@ class CropRowEnv(gym.Env):
         W, H = self.image_size
         det = self._detector
         f = det.track(image) if self.feature_source == "tracked" else det.detect(image)
-        return _rescale(f, self.camera.W / W, self.camera.H / H)
+        return rescale_features(f, self.camera.W / W, self.camera.H / H)
 
     def _to_image(self, f: LineFeatures) -> LineFeatures:
         """Features in the 640x480 feature frame, converted to image pixels."""
         W, H = self.image_size
-        return _rescale(f, W / self.camera.W, H / self.camera.H)
+        return rescale_features(f, W / self.camera.W, H / self.camera.H)
 
     def _obs(self) -> Any:
         feats = self._meas_obs.copy()
@@ -588,6 +581,12 @@ class CropRowEnv(gym.Env):
         canvas[:cam_view.shape[0], :cam_view.shape[1]] = cam_view
         canvas[:top.shape[0], cam_view.shape[1]:] = top
         return canvas
+
+    def policy_handle(self) -> PolicyHandle:
+        """The fair handle a policy's ``from_env`` is given (:mod:`crowrow_env.handle`):
+        the current episode's nominal camera, dt, v_d, the spaces, the scenario's name,
+        the crops' nominal height and the image size; no path to the truth."""
+        return PolicyHandle.of(self)
 
     def close_world(self, keep_physics: bool = False) -> None:
         """Close the renderer and the dynamics; ``keep_physics`` keeps a PyBullet world

@@ -75,6 +75,15 @@ class LineFeatures:
 
 INVALID = LineFeatures(0.0, 0.0, 0.0, "none", False)
 
+
+def rescale_features(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
+    """``f`` in an image scaled by (sx, sy) (px per px): P scales, theta_v (rad) follows
+    the pixel aspect ratio; invalid features stay invalid (the same object)."""
+    if not f.valid:
+        return f
+    th = math.atan2(math.sin(f.theta_v) * sx, math.cos(f.theta_v) * sy)
+    return LineFeatures(f.x_v * sx, f.y_v * sy, th, f.border, True)
+
 Crossing = tuple[str, float, float]
 
 
