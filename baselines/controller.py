@@ -1,5 +1,5 @@
 """The common frame of the image-based controllers: primitives, saturation, memory,
-and Stable-Baselines3's ``PolicyPredictor`` protocol.
+on the project's predictor base (:mod:`baselines.predictor`, SB3's ``PolicyPredictor``).
 
 Every controller computes (Eqs. 9, 12, 13)
 
@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from baselines.approach import approach_angle, bound_approach, ground_line
 from baselines.jacobians import Rows, image_jacobians
+from baselines.predictor import EnvHandle, Predictor, as_handle, split_array
 from baselines.switching import Mode, border_point, clamp_to_mode, next_mode
 from crowrow_env.vision.camera import CameraModel
 
@@ -59,7 +61,10 @@ def _diag(value: float | tuple[float, float] | NDArray[np.float64]) -> NDArray[n
     return arr
 
 
-class FeatureController:
+C = TypeVar("C", bound="FeatureController")
+
+
+class FeatureController(Predictor[Memory]):
     """Base class: a policy from line features (x_v, y_v, theta_v, valid) to ``[omega]``.
 
     Args:
@@ -108,9 +113,9 @@ class FeatureController:
         adapt_min: the least g. adapt_tau: the averaging time constant (s).
         adapt_delay: the row primitive's time (s) before the supervisor acts.
 
-    ``predict`` follows SB3's ``PolicyPredictor``: it accepts one observation of shape
-    (4,) or a batch (n, 4), keeps one :class:`Memory` per batch index, resets it where
-    ``episode_start`` is true, and returns ``(action, None)``. Non-finite features are
+    ``predict`` is :class:`~baselines.predictor.Predictor`'s: one observation of shape
+    (4,) or a batch (n, 4), one :class:`Memory` per batch index, fresh where
+    ``episode_start`` is true, ``(action, None)`` back. Non-finite features are
     treated as ``valid = 0``; it never raises on an observation of the right shape.
     """
 
@@ -189,95 +194,60 @@ class FeatureController:
         self.adapt_threshold, self.adapt_rate = float(adapt_threshold), float(adapt_rate)
         self.adapt_recover, self.adapt_min = float(adapt_recover), float(adapt_min)
         self.adapt_tau, self.adapt_delay = float(adapt_tau), float(adapt_delay)
-        self._memories: list[Memory] = []
+        super().__init__()
         self.last_mode: Mode | None = None
-        self._env: object | None = None  # set by from_env: re-read on each episode start
-        self._fixed: frozenset[str] = frozenset()
-        self._synced = True
+        self._fixed: frozenset[str] = frozenset()  # from_env's overrides, kept on sync
 
     @classmethod
-    def from_env(cls, env: object, **kwargs: object) -> FeatureController:
+    def from_env(cls: type[C], env: object, **kwargs: Any) -> C:
         """A controller bound to a crop-row env, for any loop that calls ``predict``.
 
-        ``env`` is a :class:`~crowrow_env.env.CropRowEnv`, the same wrapped (e.g. by
-        ``gymnasium.make``; its ``unwrapped`` is used), or a one-env SB3 ``DummyVecEnv``
-        of one. The controller reads the env's NOMINAL camera (``nominal_camera``), its
-        control period (``dt``, s) and ``scenario.v_d`` (m/s) now, and reads them again
-        on the first ``predict`` call and on every call whose ``episode_start`` is true,
-        because each reset draws its own miscalibrated nominal camera. So one controller
-        serves a plain ``reset``/``step`` loop (pass ``episode_start=True`` on the first
-        step after each reset) and SB3's ``evaluate_policy``, which passes
-        ``episode_start`` after every (automatic) reset. ``kwargs`` override any
-        argument of the constructor; an overridden camera, dt or v_d is kept fixed.
+        ``env`` is the env's fair handle (:class:`~baselines.predictor.EnvHandle`, as
+        the study harness passes), or a :class:`~crowrow_env.env.CropRowEnv`, the same
+        wrapped (e.g. by ``gymnasium.make``), or a one-env SB3 ``DummyVecEnv`` of one,
+        whose handle is taken (:func:`~baselines.predictor.as_handle`): the controller
+        keeps only the handle. It reads the NOMINAL camera, the control period (``dt``,
+        s) and ``v_d`` (m/s) now, and again on the first ``predict`` call and on every
+        call whose ``episode_start`` is true, because each reset draws its own
+        miscalibrated nominal camera (:class:`~baselines.predictor.Predictor`'s rule).
+        So one controller serves a plain ``reset``/``step`` loop (pass
+        ``episode_start=True`` on the first step after each reset) and SB3's
+        ``evaluate_policy``, which passes ``episode_start`` after every (automatic)
+        reset. ``kwargs`` override any argument of the constructor; an overridden
+        camera, dt or v_d is kept fixed.
         """
-        target = _unwrap(env)
-        ctrl = cls(**{**_env_settings(target), **kwargs})  # type: ignore[arg-type]
-        ctrl._env = target
+        handle = as_handle(env)
+        settings: dict[str, Any] = {"camera": handle.nominal_camera, "dt": handle.dt,
+                                    "v_d": handle.v_d}
+        ctrl = cls(**{**settings, **kwargs})
         ctrl._fixed = frozenset(kwargs)
-        ctrl._synced = False
+        ctrl.bind(handle)
         return ctrl
 
-    def sync_with_env(self) -> None:
-        """Re-read the bound env's nominal camera, dt and v_d (no-op if not bound)."""
-        if self._env is None:
-            return
-        settings = {k: v for k, v in _env_settings(self._env).items() if k not in self._fixed}
-        if "camera" in settings:
-            self.camera = settings["camera"]  # type: ignore[assignment]
-        if "dt" in settings:
-            self.dt = float(settings["dt"])  # type: ignore[arg-type]
+    def sync(self, handle: EnvHandle) -> None:
+        """Re-read the handle's nominal camera, dt and v_d (those not overridden)."""
+        if "camera" not in self._fixed:
+            self.camera = handle.nominal_camera
+        if "dt" not in self._fixed:
+            self.dt = float(handle.dt)
             self.hold_decay = (math.exp(-self.dt / self.hold_tau) if self.hold_tau > 0
                                else 0.0)
-        if "v_d" in settings:
-            self.v_d = float(settings["v_d"])  # type: ignore[arg-type]
-        self._synced = True
+        if "v_d" not in self._fixed:
+            self.v_d = float(handle.v_d)
 
     # ------------------------------------------------------------------ protocol
-    def reset(self) -> None:
-        """Forget all per-env memory (integrators, primitive, last omega); a controller
-        bound by :meth:`from_env` re-reads its env on the next ``predict``."""
-        self._memories = []
-        self._synced = self._env is None
+    def split(self, observation: Any) -> tuple[list[Any], bool]:
+        """Rows of features (x_v, y_v, theta_v, valid), as float."""
+        batch, single = split_array(np.asarray(observation, dtype=float), (4,),
+                                    "(x_v, y_v, theta_v, valid)")
+        return batch, single
 
-    def predict(
-        self,
-        observation: NDArray[np.floating],
-        state: tuple[NDArray[np.floating], ...] | None = None,
-        episode_start: NDArray[np.bool_] | None = None,
-        deterministic: bool = False,
-    ) -> tuple[NDArray[np.float32], tuple[NDArray[np.floating], ...] | None]:
-        """SB3 ``PolicyPredictor.predict``: features -> ``[omega]`` (rad/s)."""
-        obs = np.asarray(observation, dtype=float)
-        single = obs.ndim == 1
-        batch = obs.reshape(1, -1) if single else obs
-        if batch.ndim != 2 or batch.shape[1] != 4:
-            raise ValueError(
-                f"observation must have shape (4,) or (n, 4) = (x_v, y_v, theta_v, valid), "
-                f"got {obs.shape}"
-            )
-        n = batch.shape[0]
-        if self._env is not None:
-            if n != 1:
-                raise ValueError(f"a controller bound to one env by from_env takes one "
-                                 f"observation per call, got a batch of {n}")
-            start = episode_start is not None and bool(np.asarray(episode_start).any())
-            if start or not self._synced:
-                self.sync_with_env()
-        while len(self._memories) < n:
-            self._memories.append(Memory())
-        starts = np.zeros(n, bool)
-        if episode_start is not None:
-            flags = np.asarray(episode_start, bool).reshape(-1)
-            if flags.size not in (1, n):
-                raise ValueError(f"episode_start must hold one flag per observation ({n}), "
-                                 f"or one for all; got {flags.size}")
-            starts = np.broadcast_to(flags, (n,))
-        actions = np.zeros((n, 1), dtype=np.float32)
-        for i in range(n):
-            if starts[i]:
-                self._memories[i] = Memory()
-            actions[i, 0] = self.step(batch[i], self._memories[i])
-        return (actions[0] if single else actions), None
+    def new_state(self) -> Memory:
+        return Memory()
+
+    def act(self, observation: Any, state: Memory, deterministic: bool) -> NDArray[Any]:
+        """``[omega]`` (rad/s) for one env's features."""
+        return np.array([self.step(observation, state)], dtype=np.float32)
 
     # ------------------------------------------------------------------ one step
     def step(self, obs: NDArray[np.float64], mem: Memory) -> float:
@@ -386,25 +356,3 @@ class FeatureController:
     def integrate(self, e: NDArray[np.float64], mode: Mode, mem: Memory) -> None:
         """Advance the subclass's integrators by one period ``dt`` (none by default)."""
 
-
-def _unwrap(env: object) -> object:
-    """The crop-row env inside ``env``: a Gymnasium wrapper's ``unwrapped``, or the one
-    env of an SB3 ``DummyVecEnv`` (duck-typed: no import of either library)."""
-    envs = getattr(env, "envs", None)
-    if envs is not None and not hasattr(env, "nominal_camera"):
-        if len(envs) != 1:
-            raise ValueError(f"from_env needs one env, got a vectorised env of {len(envs)}; "
-                             f"build one controller per env")
-        env = envs[0]
-    inner = getattr(env, "unwrapped", env)
-    missing = [a for a in ("nominal_camera", "dt", "scenario") if not hasattr(inner, a)]
-    if missing:
-        raise ValueError(f"from_env needs a crowrow env (with nominal_camera, dt and "
-                         f"scenario.v_d); {type(inner).__name__} has no {missing}")
-    return inner
-
-
-def _env_settings(env: object) -> dict[str, object]:
-    """The controller arguments an env fixes: its nominal camera, dt (s) and v_d (m/s)."""
-    return {"camera": env.nominal_camera, "dt": env.dt,  # type: ignore[attr-defined]
-            "v_d": env.scenario.v_d}  # type: ignore[attr-defined]

@@ -12,6 +12,8 @@ mean absolute deviation stays under 0.05 rad/s, as in steady following.
 
 from __future__ import annotations
 
+from typing import Any
+
 from baselines.ribvs import RIBVS
 from baselines.uvc import UVC
 
@@ -22,13 +24,13 @@ class FieldRIBVS(RIBVS):
     """rIBVS with ``approach_max = 0.5``, ``lost_row = "search"`` and
     ``gain_adapt = True`` by default."""
 
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        super().__init__(*args, **{**FIELD_OPTIONS, **kwargs})  # type: ignore[arg-type]
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **{**FIELD_OPTIONS, **kwargs})
 
 
 class FieldUVC(UVC):
     """UVC with ``approach_max = 0.5``, ``lost_row = "search"`` and
     ``gain_adapt = True`` by default."""
 
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        super().__init__(*args, **{**FIELD_OPTIONS, **kwargs})  # type: ignore[arg-type]
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **{**FIELD_OPTIONS, **kwargs})

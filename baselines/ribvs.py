@@ -32,6 +32,8 @@ through the actuator lag stays within a few pixels.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -54,7 +56,7 @@ class RIBVS(FeatureController):
 
     def __init__(
         self,
-        *args: object,
+        *args: Any,
         K_row: float | tuple[float, float] = 0.02,
         K_column: float | tuple[float, float] = 0.2,
         mu_row: float | tuple[float, float] = (3.0, 0.01),
@@ -63,9 +65,9 @@ class RIBVS(FeatureController):
         Gamma_column: float | tuple[float, float] = 0.5,
         gamma: float = 0.5,
         zeta_sign: float = 1.0,
-        **kwargs: object,
+        **kwargs: Any,
     ) -> None:
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        super().__init__(*args, **kwargs)
         if not (0.0 < gamma <= 1.0):
             raise ValueError(f"gamma must lie in (0, 1], got {gamma!r}")
         self.K = {"row": _diag(K_row), "column": _diag(K_column)}

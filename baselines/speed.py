@@ -23,17 +23,19 @@ entry; pass ``approach_max=None, lost_row="decay"`` for the schedule alone.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from baselines.ribvs import RIBVS
+from crowrow_env.vision.camera import CameraModel
 
 
-def image_row_for_distance(distance: float, cam: object) -> float:
+def image_row_for_distance(distance: float, cam: CameraModel) -> float:
     """y_v (px) of the image row that sees the ground ``distance`` m ahead of the axle
     (on the camera's ground plane; docs/math.md's 1/Z = (sin psi + Y cos psi) / t_z)."""
-    F = distance - cam.t_x  # type: ignore[attr-defined]
-    s, c, tz = math.sin(cam.psi), math.cos(cam.psi), cam.t_z  # type: ignore[attr-defined]
+    F = distance - cam.t_x
+    s, c, tz = math.sin(cam.psi), math.cos(cam.psi), cam.t_z
     Y = (tz * c - F * s) / (F * c + tz * s)
-    return cam.y_v0 + cam.fy * Y  # type: ignore[attr-defined]
+    return cam.y_v0 + cam.fy * Y
 
 
 class SpeedAwareRIBVS(RIBVS):
@@ -44,11 +46,11 @@ class SpeedAwareRIBVS(RIBVS):
         approach_max, lost_row: as for every controller, on by default here.
     """
 
-    def __init__(self, *args: object, lookahead_time: float = 0.45,
+    def __init__(self, *args: Any, lookahead_time: float = 0.45,
                  approach_max: float | None = 0.5, lost_row: str = "search",
-                 **kwargs: object) -> None:
+                 **kwargs: Any) -> None:
         super().__init__(*args, approach_max=approach_max, lost_row=lost_row,
-                         **kwargs)  # type: ignore[arg-type]
+                         **kwargs)
         if not (lookahead_time > 0 and math.isfinite(lookahead_time)):
             raise ValueError(f"lookahead_time must be finite and > 0, got {lookahead_time!r}")
         self.lookahead_time = float(lookahead_time)

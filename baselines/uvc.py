@@ -17,6 +17,8 @@ Gamma_r = 0.2/s, Gamma_c = 0.5/s as for rIBVS. Feed-forward on, as for rIBVS.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -37,16 +39,16 @@ class UVC(FeatureController):
 
     def __init__(
         self,
-        *args: object,
+        *args: Any,
         K_row: float | tuple[float, float] = (5.0, 0.01),
         K_column: float | tuple[float, float] = (250.0, 0.1),
         Gamma_row: float | tuple[float, float] = 0.2,
         Gamma_column: float | tuple[float, float] = 0.5,
         sigma_scale: tuple[float, float] = (1.0, 1.0),
         boundary: float = 2.0,
-        **kwargs: object,
+        **kwargs: Any,
     ) -> None:
-        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        super().__init__(*args, **kwargs)
         self.K = {"row": _diag(K_row), "column": _diag(K_column)}
         self.Gamma = {"row": _diag(Gamma_row), "column": _diag(Gamma_column)}
         self.sigma_scale = _diag(sigma_scale)

@@ -53,7 +53,7 @@ def test_episode_start_resets_integrators(cls):
     for _ in range(200):
         a, _ = ctrl.predict(obs, None, np.array([False]))
     assert abs(float(a[0]) - float(fresh[0])) > 1e-4  # the integrators moved omega
-    assert np.any(ctrl._memories[0].int_e != 0)
+    assert np.any(ctrl.state(0).int_e != 0)
     again, _ = ctrl.predict(obs, None, np.array([True]))
     assert float(again[0]) == pytest.approx(float(fresh[0]), abs=1e-7)
     # Per-index reset in a batch.
@@ -94,7 +94,7 @@ def test_nan_features_are_invalid(cls):
     a0, _ = ctrl.predict(ROW_OBS, None, np.array([True]))
     for bad in ([np.nan, H / 2, 0.0, 1.0], [0.0, np.inf, 0.0, 1.0], [0.0, H / 2, np.nan, 1.0],
                 [0.0, H / 2, 0.0, np.nan]):
-        before = ctrl._memories[0].omega
+        before = ctrl.state(0).omega
         a, _ = ctrl.predict(np.array(bad))
         assert np.isfinite(a).all()
         assert float(a[0]) == pytest.approx(before * ctrl.hold_decay, rel=1e-5, abs=1e-9)
@@ -217,7 +217,7 @@ def test_integrators_reset_at_switch(cls):
     ctrl.predict(col, None, np.array([True]))
     for _ in range(50):
         ctrl.predict(col)
-    mem = ctrl._memories[0]
+    mem = ctrl.state(0)
     assert mem.mode == "column" and np.any(mem.int_e != 0)
     row = np.array([50.0, H / 2, 0.2, 1.0])
     a, _ = ctrl.predict(row)
@@ -225,8 +225,8 @@ def test_integrators_reset_at_switch(cls):
     fresh = cls(camera=CAM)
     b, _ = fresh.predict(row, None, np.array([True]))
     assert float(a[0]) == pytest.approx(float(b[0]), abs=1e-7)
-    np.testing.assert_allclose(mem.int_e, fresh._memories[0].int_e, atol=1e-12)
-    np.testing.assert_allclose(mem.zeta, fresh._memories[0].zeta, atol=1e-12)
+    np.testing.assert_allclose(mem.int_e, fresh.state(0).int_e, atol=1e-12)
+    np.testing.assert_allclose(mem.zeta, fresh.state(0).zeta, atol=1e-12)
 
 
 def test_ribvs_integrators_accumulate():
@@ -235,12 +235,12 @@ def test_ribvs_integrators_accumulate():
     ctrl.predict(obs, None, np.array([True]))
     for _ in range(9):
         ctrl.predict(obs)
-    mem = ctrl._memories[0]
+    mem = ctrl.state(0)
     np.testing.assert_allclose(mem.int_e, 10 * 0.01 * np.array([20.0, 0.05]), rtol=1e-9)
     np.testing.assert_allclose(mem.zeta, 10 * 0.01 * np.array([3.0, 0.01]), rtol=1e-9)
     flip = RIBVS(camera=CAM, zeta_sign=-1.0)
     flip.predict(obs, None, np.array([True]))
-    np.testing.assert_allclose(flip._memories[0].zeta, -0.01 * np.array([3.0, 0.01]))
+    np.testing.assert_allclose(flip.state(0).zeta, -0.01 * np.array([3.0, 0.01]))
 
 
 def test_bad_arguments():

@@ -20,7 +20,7 @@ W, H = CAM.W, CAM.H
 
 
 def _gain(ctrl: RIBVS) -> float:
-    return ctrl._memories[0].gain
+    return ctrl.state(0).gain
 
 
 def test_oscillating_row_error_lowers_the_gain_to_its_floor_and_scales_omega():
@@ -54,7 +54,7 @@ def test_steady_following_and_the_column_leave_the_gain_at_one():
                         0.01 * rng.standard_normal(), 1.0])
         ctrl.predict(obs, None, start)
         start = np.array([False])
-    assert _gain(ctrl) == 1.0 and ctrl._memories[0].omega_dev < 0.05
+    assert _gain(ctrl) == 1.0 and ctrl.state(0).omega_dev < 0.05
     col = RIBVS(camera=CAM, gain_adapt=True)
     start = np.array([True])
     for k in range(600):  # P on the right column, swinging: the column is never scaled

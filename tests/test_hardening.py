@@ -378,7 +378,7 @@ def test_controllers_never_output_or_store_a_non_finite_omega(name: str) -> None
         obs[rng.integers(3)] = rng.choice([1e308, -1e308])
         action, _ = ctrl.predict(obs)
         assert np.isfinite(action).all(), obs
-        assert all(np.isfinite(m.omega) for m in ctrl._memories)
+        assert np.isfinite(ctrl.state(0).omega)
     action, _ = ctrl.predict(np.array([10.0, 240.0, 0.05, 1.0]))
     assert np.isfinite(action).all() and action[0] != 0.0  # a sane frame still steers
 

@@ -40,7 +40,7 @@ def test_search_turns_toward_the_last_side_then_stops():
     # a short drop-out (under search_delay) is the paper's decay
     for _ in range(5):
         ctrl.predict(right)
-    assert ctrl._memories[0].lost_for == 0.0 and ctrl._memories[0].searched == 0.0
+    assert ctrl.state(0).lost_for == 0.0 and ctrl.state(0).searched == 0.0
 
 
 def test_decay_is_the_default_and_never_seen_does_not_search():
