@@ -21,28 +21,36 @@ only when the image changes, and the last features are repeated in between.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from baselines import RIBVS
-from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
+from baselines.controller import Memory
+from baselines.predictor import EnvHandle, Predictor, as_handle
+from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures, rescale_features
 from crowrow_env.vision.perception import RowDetector
 
-
-def rescale_features(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
-    """``f`` in an image scaled by (sx, sy) (px per px): P scales, theta_v (rad) follows
-    the pixel aspect ratio; invalid features stay invalid."""
-    if not f.valid:
-        return f
-    th = math.atan2(math.sin(f.theta_v) * sx, math.cos(f.theta_v) * sy)
-    return LineFeatures(f.x_v * sx, f.y_v * sy, th, f.border, True)
+__all__ = ["PerceptionRIBVS", "rescale_features"]
 
 
-class PerceptionRIBVS:
+@dataclass
+class Track:
+    """One env's state: its detector (whose region of interest tracks the row), the last
+    image and its features, and rIBVS's memory."""
+
+    detector: RowDetector
+    memory: Memory = field(default_factory=Memory)
+    last_image: NDArray[np.uint8] | None = None
+    features: LineFeatures = INVALID
+
+
+class PerceptionRIBVS(Predictor[Track]):
     """RowDetector on the rgb observation -> features in the nominal camera's pixels ->
-    rIBVS; an SB3-style ``predict`` policy for one env.
+    rIBVS; an SB3 ``PolicyPredictor`` on :class:`~baselines.predictor.Predictor`'s rule
+    (one :class:`Track` per batch index, fresh where ``episode_start`` is true).
 
     Args:
         camera: the nominal camera the controller and the detector believe in; its
@@ -57,53 +65,76 @@ class PerceptionRIBVS:
     def __init__(self, camera: CameraModel | None = None,
                  image_size: tuple[int, int] = (160, 120), dt: float = 0.01,
                  v_d: float = 1.5, plant_height: float = 0.3, **ribvs_kwargs: Any) -> None:
-        self.camera = camera if camera is not None else CameraModel()
+        super().__init__()
         W, H = (int(v) for v in image_size)
         if W < 8 or H < 8:
             raise ValueError(f"image_size must be at least 8x8 px, got {image_size!r}")
         if not (plant_height >= 0 and math.isfinite(plant_height)):
             raise ValueError(f"plant_height must be finite and >= 0 (m), got {plant_height!r}")
         self.image_size = (W, H)
-        self.detector = RowDetector(camera=self.camera.with_resolution(W, H),
-                                    plant_height=0.5 * float(plant_height))
-        self.controller = RIBVS(camera=self.camera, dt=dt, v_d=v_d, **ribvs_kwargs)
-        self._sx, self._sy = self.camera.W / W, self.camera.H / H
-        self._last_image: NDArray[np.uint8] | None = None
-        self.features: LineFeatures = INVALID
+        self.plant_height = float(plant_height)
+        self.controller = RIBVS(camera=camera, dt=dt, v_d=v_d, **ribvs_kwargs)
+
+    @property
+    def camera(self) -> CameraModel:
+        """The nominal camera the detector and rIBVS believe in (this episode's)."""
+        return self.controller.camera
 
     @classmethod
-    def from_env(cls, env: Any, **kwargs: Any) -> PerceptionRIBVS:
-        """Build for a :class:`~crowrow_env.env.CropRowEnv` with ``obs_type="rgb"`` (after
-        its reset): its nominal camera, image size, control period, v_d and plant height."""
-        if getattr(env, "obs_type", None) != "rgb":
-            raise ValueError("PerceptionRIBVS needs an env with obs_type='rgb', got "
-                             f"obs_type={getattr(env, 'obs_type', None)!r}")
-        base = {"camera": env.nominal_camera, "image_size": env.image_size, "dt": env.dt,
-                "v_d": env.scenario.v_d, "plant_height": env.scenario.field.plant_height}
-        return cls(**{**base, **kwargs})
+    def from_env(cls, env: object, **kwargs: Any) -> PerceptionRIBVS:
+        """Build from an env's fair handle (or an env, whose handle is taken; see
+        :func:`~baselines.predictor.as_handle`) whose observations are rgb images: its
+        nominal camera, image size, control period, v_d and the crops' nominal height.
+        The nominal camera, dt and v_d are re-read at every episode start, as the
+        baselines do; ``kwargs`` override any argument (and are kept fixed)."""
+        handle = as_handle(env)
+        W, H = handle.image_size
+        space = handle.observation_space
+        if getattr(space, "shape", None) != (H, W, 3) or getattr(space, "dtype", None) != np.uint8:
+            raise ValueError(f"PerceptionRIBVS needs an env with obs_type='rgb' (HxWx3 uint8 "
+                             f"images), got the observation space {space}")
+        base: dict[str, Any] = {"camera": handle.nominal_camera, "image_size": (W, H),
+                                "dt": handle.dt, "v_d": handle.v_d,
+                                "plant_height": handle.plant_height}
+        pol = cls(**{**base, **kwargs})
+        pol.controller._fixed = frozenset(kwargs)  # kept fixed on sync, as from_env's
+        pol.bind(handle)
+        return pol
 
-    def reset(self) -> None:
-        """Forget the track and the controller's memory (a new episode)."""
-        self.detector.reset()
-        self.controller.reset()
-        self._last_image = None
-        self.features = INVALID
+    def sync(self, handle: EnvHandle) -> None:
+        """Re-read the nominal camera, dt and v_d (those not overridden) into rIBVS."""
+        self.controller.sync(handle)
 
-    def predict(self, observation: NDArray[np.uint8], state: Any = None,
-                episode_start: NDArray[np.bool_] | None = None,
-                deterministic: bool = False) -> tuple[NDArray[np.float32], None]:
-        """SB3 ``PolicyPredictor.predict`` on one HxWx3 uint8 image -> ``[omega]`` (rad/s)."""
+    # ------------------------------------------------------------------ one env
+    @property
+    def features(self) -> LineFeatures:
+        """Batch index 0's last features (in the nominal camera's pixels)."""
+        return self._states[0].features if self._states else INVALID
+
+    def new_state(self) -> Track:
+        W, H = self.image_size
+        return Track(RowDetector(camera=self.camera.with_resolution(W, H),
+                                 plant_height=0.5 * self.plant_height))
+
+    def split(self, observation: Any) -> tuple[list[Any], bool]:
+        """One HxWx3 uint8 image, or a batch (n, H, W, 3)."""
         img = np.asarray(observation)
         W, H = self.image_size
-        if img.shape != (H, W, 3) or img.dtype != np.uint8:
-            raise ValueError(f"observation must be a {H}x{W}x3 uint8 image, got "
-                             f"{img.dtype} array of shape {img.shape}")
-        start = episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0])
-        if start:
-            self.reset()
-        if self._last_image is None or not np.array_equal(img, self._last_image):
-            self.features = rescale_features(self.detector.detect(img), self._sx, self._sy)
-            self._last_image = img.copy()
-        action, _ = self.controller.predict(self.features.as_observation(), None,
-                                            np.array([start]), deterministic)
-        return action, None
+        if img.dtype == np.uint8 and img.shape == (H, W, 3):
+            return [img], True
+        if img.dtype == np.uint8 and img.ndim == 4 and img.shape[1:] == (H, W, 3):
+            return list(img), False
+        raise ValueError(f"observation must be a {H}x{W}x3 uint8 image (or a batch of "
+                         f"them), got {img.dtype} array of shape {img.shape}")
+
+    def act(self, observation: Any, state: Track, deterministic: bool) -> NDArray[Any]:
+        """Detect on a new frame (the env holds each camera frame for several steps, and
+        the detector is stateful), then one rIBVS step on the features."""
+        img: NDArray[np.uint8] = observation
+        if state.last_image is None or not np.array_equal(img, state.last_image):
+            cam, (W, H) = self.camera, self.image_size
+            state.features = rescale_features(state.detector.detect(img), cam.W / W,
+                                              cam.H / H)
+            state.last_image = img.copy()
+        obs = state.features.as_observation().astype(float)
+        return np.array([self.controller.step(obs, state.memory)], dtype=np.float32)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import pickle
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, SupportsFloat
 
@@ -33,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.predictor import EnvHandle, Predictor, as_handle, split_array
 from crowrow_env.wrappers import ActionRepeat, apply_wrappers, resolve_wrapper, wrapper_specs
 
 #: The shipped checkpoints.
@@ -41,21 +43,25 @@ CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 _CACHE: dict[tuple[str, float], tuple[Any, dict[str, Any], Any]] = {}
 
 
-class _Feed(gym.Env):
-    """A stand-in for the raw env under the replayed wrappers: ``reset`` and ``step``
-    return the raw observation last fed to it; other attributes (``scenario``) come from
-    the raw env."""
+@dataclass(frozen=True)
+class _ScenarioView:
+    """The scenario as the replayed wrappers may read it (``TargetSpeed`` reads v_d)."""
 
-    def __init__(self, raw: gym.Env) -> None:
-        self._raw = raw
-        self.observation_space = raw.observation_space
-        self.action_space = raw.action_space
+    name: str
+    v_d: float
+
+
+class _Feed(gym.Env[Any, Any]):
+    """A stand-in for the raw env under the replayed wrappers, built from the policy's
+    fair handle: ``reset`` and ``step`` return the raw observation last fed to it; it
+    has the handle's spaces, ``dt`` and a ``scenario`` of its name and v_d only."""
+
+    def __init__(self, handle: EnvHandle) -> None:
+        self.observation_space = handle.observation_space
+        self.action_space = handle.action_space
+        self.dt = handle.dt
+        self.scenario = _ScenarioView(handle.scenario_name, handle.v_d)
         self.obs: Any = None
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("_"):
-            raise AttributeError(name)
-        return getattr(self._raw, name)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -107,16 +113,57 @@ def load_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], Any]:
         raise ValueError(f"checkpoint {p}: not a readable SB3 {algo.upper()} checkpoint "
                          f"({type(exc).__name__}: {exc})") from exc
     vecnorm = None
-    if meta.get("vecnormalize"):
-        vn_path = p.parent / meta["vecnormalize"]
+    vn_path = _statistics_path(p, meta_path, meta.get("vecnormalize"))
+    if vn_path is not None:
         try:
             with open(vn_path, "rb") as fh:
-                vecnorm = pickle.load(fh)  # noqa: S301 (documented: trusted checkpoints)
-        except (OSError, pickle.UnpicklingError, EOFError) as exc:
+                vecnorm = _attached(pickle.load(fh))  # noqa: S301 (documented: trusted)
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ValueError,
+                TypeError, IndexError, ImportError) as exc:
             raise ValueError(f"checkpoint {p}: unreadable VecNormalize statistics "
-                             f"{vn_path}: {exc}") from exc
+                             f"{vn_path}: {type(exc).__name__}: {exc}") from exc
     _CACHE[key] = (model, meta, vecnorm)
     return _CACHE[key]
+
+
+def _statistics_path(path: Path, meta_path: Path, name: object) -> Path | None:
+    """The VecNormalize statistics file the metadata names (None: not normalised): a
+    file name inside the checkpoint's folder; ValueError naming the path otherwise."""
+    if name is None or name is False or name == "":
+        return None
+    if not isinstance(name, str):
+        raise ValueError(f"checkpoint {path}: metadata {meta_path.name}: vecnormalize must "
+                         f"be a file name beside the checkpoint, got {name!r}")
+    folder = path.parent.resolve()
+    target = (path.parent / name).resolve()
+    if not target.is_relative_to(folder):
+        raise ValueError(f"checkpoint {path}: metadata {meta_path.name}: its vecnormalize "
+                         f"file {target} lies outside the checkpoint's folder {folder}")
+    if not target.is_file():
+        raise ValueError(f"checkpoint {path}: its VecNormalize statistics {target} are "
+                         f"missing")
+    return target
+
+
+class _Spaces(gym.Env[Any, Any]):
+    """An env of given spaces only, for the venv a VecNormalize needs attached."""
+
+    def __init__(self, observation_space: gym.Space[Any], action_space: gym.Space[Any]):
+        self.observation_space, self.action_space = observation_space, action_space
+
+
+def _attached(vecnorm: Any) -> Any:
+    """``vecnorm`` (a VecNormalize as unpickled, with no venv) with a venv of its own
+    spaces attached, as SB3's ``VecNormalize.load`` does: a VecNormalize pickles only
+    with one (its ``__getstate__`` drops the venv and the attributes it set)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    if not isinstance(vecnorm, VecNormalize):
+        raise ValueError(f"not a VecNormalize but a {type(vecnorm).__name__}")
+    if vecnorm.venv is None:
+        obs, act = vecnorm.observation_space, vecnorm.action_space
+        vecnorm.set_venv(DummyVecEnv([lambda: _Spaces(obs, act)]))
+    return vecnorm
 
 
 def _model_space(space: gym.Space) -> gym.Space:
@@ -137,8 +184,8 @@ def _model_space(space: gym.Space) -> gym.Space:
 class _Replay:
     """The wrapper stack of one env index, fed by raw observations."""
 
-    def __init__(self, raw: gym.Env, wrappers: list[Any]) -> None:
-        self.feed = _Feed(raw)
+    def __init__(self, handle: EnvHandle, wrappers: list[Any]) -> None:
+        self.feed = _Feed(handle)
         self.env = apply_wrappers(self.feed, wrappers)
         self.prev_action: NDArray | None = None
         self.steps = 0
@@ -164,35 +211,43 @@ class _Replay:
         return np.asarray(a, dtype=np.float32)
 
 
-class LearnedPolicy:
+class LearnedPolicy(Predictor[_Replay]):
     """An SB3 checkpoint as a ``PolicyPredictor`` on the raw env (module docstring).
 
     Args:
         checkpoint: the ``.zip`` (its ``.json`` metadata beside it); subclasses name a
             default in :attr:`default_checkpoint`.
-        env: the RAW :class:`~crowrow_env.env.CropRowEnv` (for its spaces and v_d).
+        env: the env's fair handle (:class:`~baselines.predictor.EnvHandle`: its
+            spaces, dt, v_d and scenario name are all the replayed wrappers read), or a
+            :class:`~crowrow_env.env.CropRowEnv`, whose handle is taken.
         deterministic: use the policy's mean action (the default, as in evaluation).
 
-    ``predict(obs, state, episode_start, deterministic)`` takes one raw observation or a
-    batch, keeps one replayed wrapper stack per batch index (reset where
-    ``episode_start``), and returns raw actions (rad/s) of the env's action shape.
+    ``predict(obs, state, episode_start, deterministic)`` is
+    :class:`~baselines.predictor.Predictor`'s: one raw observation or a batch, one
+    replayed wrapper stack per batch index (fresh where ``episode_start``), raw actions
+    (rad/s) of the env's action shape back. A policy pickles (with ``pickle`` or
+    ``cloudpickle``, as Ray and ``SubprocVecEnv`` ship it) with its model, statistics
+    and per-env state.
     """
 
     default_checkpoint: ClassVar[Path | None] = None
 
-    def __init__(self, checkpoint: str | Path, env: gym.Env, deterministic: bool = True) -> None:
+    def __init__(self, checkpoint: str | Path, env: object, deterministic: bool = True) -> None:
+        super().__init__()
         self.path = Path(checkpoint)
         self.model, self.meta, self.vecnorm = load_checkpoint(self.path)
-        raw = env.unwrapped
-        self.raw = raw
+        handle = as_handle(env)
+        self.observation_space = handle.observation_space
+        self.action_space = handle.action_space
+        self._handle_for_replay = handle
         self.repeat, self.wrappers = _split_repeat(list(self.meta["config"].get("wrappers")
                                                         or []), self.path)
         try:
-            probe = _Replay(raw, self.wrappers)
+            probe = _Replay(handle, self.wrappers)
         except ValueError as exc:
             raise ValueError(f"checkpoint {self.path}: its wrappers do not fit this env "
-                             f"(observation {raw.observation_space}, action "
-                             f"{raw.action_space}): {exc}") from exc
+                             f"(observation {self.observation_space}, action "
+                             f"{self.action_space}): {exc}") from exc
         if _model_space(probe.env.observation_space) != self.model.observation_space:
             raise ValueError(f"checkpoint {self.path}: its observation space "
                              f"{self.model.observation_space} does not match this env's "
@@ -202,57 +257,61 @@ class LearnedPolicy:
                              f"{self.model.action_space} does not match this env's "
                              f"{probe.env.action_space} (after the checkpoint's wrappers)")
         self.deterministic = bool(deterministic)
-        self._replays: list[_Replay] = []
 
     @classmethod
-    def from_env(cls, env: gym.Env, checkpoint: str | Path | None = None,
+    def from_env(cls, env: object, checkpoint: str | Path | None = None,
                  deterministic: bool = True) -> LearnedPolicy:
-        """Build for ``env`` (after its reset) from ``checkpoint`` or the default one."""
+        """Build for ``env`` (its fair handle, or an env whose handle is taken) from
+        ``checkpoint`` or the default one."""
         path = checkpoint if checkpoint is not None else cls.default_checkpoint
         if path is None:
             raise ValueError(f"{cls.__name__}: no checkpoint given and no default")
         return cls(path, env, deterministic=deterministic)
 
-    def reset(self) -> None:
-        """Forget every env index's history."""
-        self._replays = []
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled: re-attach the statistics' venv, so the policy pickles again."""
+        self.__dict__.update(state)
+        if self.vecnorm is not None:
+            self.vecnorm = _attached(self.vecnorm)
 
-    def predict(self, observation: Any, state: Any = None,
-                episode_start: NDArray[np.bool_] | None = None,
-                deterministic: bool | None = None) -> tuple[NDArray[np.float32], None]:
-        """SB3 ``PolicyPredictor.predict`` on RAW observations -> raw actions."""
+    def predict(
+        self,
+        observation: Any,
+        state: tuple[NDArray[Any], ...] | None = None,
+        episode_start: NDArray[np.bool_] | None = None,
+        deterministic: bool | None = None,
+    ) -> tuple[NDArray[Any], None]:
+        """The base's ``predict``; ``deterministic=None`` uses the policy's own."""
         det = self.deterministic if deterministic is None else bool(deterministic)
-        space = self.raw.observation_space
-        obs = observation if isinstance(observation, dict) else np.asarray(observation)
-        if isinstance(obs, dict):
-            single = np.shape(obs[next(iter(obs))]) == space[next(iter(obs))].shape
-            batch = [obs] if single else [{k: v[i] for k, v in obs.items()}
-                                          for i in range(len(obs[next(iter(obs))]))]
-        else:
-            single = obs.shape == space.shape
-            if not single and obs.shape[1:] != space.shape:
-                raise ValueError(f"observation must have shape {space.shape} or (n, "
-                                 f"*{space.shape}), got {obs.shape}")
-            batch = [obs] if single else list(obs)
-        n = len(batch)
-        starts = np.zeros(n, bool)
-        if episode_start is not None:
-            starts = np.broadcast_to(np.asarray(episode_start, bool).reshape(-1), (n,))
-        while len(self._replays) < n:
-            self._replays.append(_Replay(self.raw, self.wrappers))
-        out = []
-        for i, o in enumerate(batch):
-            rep = self._replays[i]
-            if starts[i]:
-                rep.steps = 0
-            if rep.steps % self.repeat == 0 or rep.raw_action is None:
-                agent_obs = rep.observe(o, rep.steps == 0 or rep.prev_action is None)
-                if self.vecnorm is not None and getattr(self.vecnorm, "norm_obs", False):
-                    agent_obs = self.vecnorm.normalize_obs(agent_obs)
-                action, _ = self.model.predict(agent_obs, deterministic=det)
-                rep.prev_action = np.asarray(action)
-                rep.raw_action = rep.to_raw(rep.prev_action).reshape(self.raw.action_space.shape)
-            rep.steps += 1
-            out.append(rep.raw_action)
-        actions = np.stack(out).astype(np.float32)
-        return (actions[0] if single else actions), None
+        return super().predict(observation, state, episode_start, det)
+
+    # ------------------------------------------------------------------ one env
+    def split(self, observation: Any) -> tuple[list[Any], bool]:
+        """One raw observation (an array, or a dict of arrays) or a batch of them."""
+        space = self.observation_space
+        if isinstance(observation, dict):
+            key = next(iter(observation))
+            single = np.shape(observation[key]) == space[key].shape
+            if single:
+                return [observation], True
+            return [{k: v[i] for k, v in observation.items()}
+                    for i in range(len(observation[key]))], False
+        shape = space.shape
+        assert shape is not None
+        return split_array(observation, tuple(shape), "the env's observation")
+
+    def new_state(self) -> _Replay:
+        return _Replay(self._handle_for_replay, self.wrappers)
+
+    def act(self, observation: Any, state: _Replay, deterministic: bool) -> NDArray[Any]:
+        """The raw action: a new decision every ``repeat`` raw steps, held between."""
+        det, rep = bool(deterministic), state
+        if rep.steps % self.repeat == 0 or rep.raw_action is None:
+            agent_obs = rep.observe(observation, rep.steps == 0 or rep.prev_action is None)
+            if self.vecnorm is not None and getattr(self.vecnorm, "norm_obs", False):
+                agent_obs = self.vecnorm.normalize_obs(agent_obs)
+            action, _ = self.model.predict(agent_obs, deterministic=det)
+            rep.prev_action = np.asarray(action)
+            rep.raw_action = rep.to_raw(rep.prev_action).reshape(self.action_space.shape)
+        rep.steps += 1
+        return rep.raw_action

@@ -11,6 +11,7 @@ import crowrow_env  # noqa: F401  (registers the env ids)
 from agents.pipeline import PerceptionRIBVS, rescale_features
 from crowrow_env.study.evaluation import evaluate
 from crowrow_env.vision.camera import INVALID, LineFeatures
+from crowrow_env.vision.perception import RowDetector
 
 
 def test_perception_ribvs_follows_nominal_on_pixels() -> None:
@@ -23,17 +24,18 @@ def test_perception_ribvs_follows_nominal_on_pixels() -> None:
     assert m["rms_cross_track"] < 0.08 and m["max_abs_cross_track"] < 0.25
 
 
-def test_detector_runs_once_per_camera_frame_and_in_the_feature_frame() -> None:
+def test_detector_runs_once_per_camera_frame_and_in_the_feature_frame(monkeypatch) -> None:  # noqa: ANN001
     env = gym.make("crowrow_env:CropRow-v0", scenario="nominal", obs_type="rgb",
                    image_size=(160, 120))
     try:
         obs, _ = env.reset(seed=1_000_000)
         pol = PerceptionRIBVS.from_env(env.unwrapped)
-        assert pol.image_size == (160, 120) and pol.detector.camera.W == 160
-        assert pol.controller.camera is env.unwrapped.nominal_camera
+        assert pol.image_size == (160, 120) and pol.state(0).detector.camera.W == 160
+        assert pol.controller.camera == env.unwrapped.nominal_camera
         calls = []
-        detect = pol.detector.detect
-        pol.detector.detect = lambda img: calls.append(1) or detect(img)  # type: ignore
+        detect = RowDetector.detect
+        monkeypatch.setattr(RowDetector, "detect",
+                            lambda self, img: calls.append(1) or detect(self, img))
         start = np.array([True])
         for _ in range(30):  # 0.3 s at 100 Hz: the 30 Hz camera gives 9 or 10 frames
             action, _ = pol.predict(obs, None, start, True)
