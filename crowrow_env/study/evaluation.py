@@ -1,21 +1,19 @@
 """The evaluation harness: any ``PolicyPredictor``, analytic or learned, on the same
 scenarios, seeds and metrics.
 
-Policies are named by import-style spec strings ``"package.module:Name"`` resolved at
-run time, so the harness knows no policy by name. The resolved object is either
-
-* a class or object with ``from_env(env, **kwargs)`` (e.g. the baselines, which build
-  themselves with the env's NOMINAL camera, control period and v_d), or
-* a callable ``factory(env, **kwargs)``,
-
-returning an object with SB3's ``predict(obs, state, episode_start, deterministic)``.
-The policy is built anew after every reset, because each episode draws its own
-miscalibrated nominal camera.
+Policies are named by spec strings resolved at run time (:mod:`crowrow_env.study.specs`:
+``"package.module:Name"`` and the registered prefixed forms), so the harness knows no
+policy by name. The spec names a class with ``from_env(handle, **kwargs)`` or a
+``factory(handle, **kwargs)``; either gets the env's fair handle
+(:class:`~crowrow_env.handle.PolicyHandle`: the NOMINAL camera, control period, v_d,
+spaces, scenario name, nominal crop height and image size; never the env) and returns an
+object with SB3's ``predict(obs, state, episode_start, deterministic)``. The policy is
+built anew after every reset, because each episode draws its own miscalibrated nominal
+camera; what ``predict`` returns is checked (:func:`~crowrow_env.study.specs.policy_action`).
 """
 
 from __future__ import annotations
 
-import importlib
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -26,55 +24,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowrow_env.study.metrics import episode_metrics
+from crowrow_env.study.specs import make_policy, policy_action, resolve, resolve_policy
 from crowrow_env.study.trace import TraceRecorder
+
+__all__ = ["EpisodeResult", "aggregate", "evaluate", "make_policy", "mean_ci95", "resolve",
+           "resolve_policy", "run_episode", "test_seeds"]
 
 #: Two-sided 95% Student-t quantiles for 1..30 degrees of freedom.
 _T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
         2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074,
         2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
-
-
-def resolve(spec: str) -> Any:
-    """The object named by ``"package.module:Name"`` (``Name`` may be dotted)."""
-    if not isinstance(spec, str) or ":" not in spec:
-        raise ValueError(f"policy spec must look like 'package.module:Name', got {spec!r}")
-    module_name, _, attr = spec.partition(":")
-    if not module_name.strip() or not attr.strip() or any(not p for p in attr.split(".")):
-        raise ValueError(f"policy spec {spec!r} must look like 'package.module:Name', with "
-                         f"a module before the ':' and a name after it")
-    try:
-        obj: Any = importlib.import_module(module_name)
-    except (ImportError, ValueError, TypeError) as exc:
-        raise ValueError(f"policy spec {spec!r}: cannot import {module_name!r}: {exc}") from exc
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"policy spec {spec!r}: {module_name!r} has no {attr!r}")
-        obj = getattr(obj, part)
-    return obj
-
-
-def resolve_policy(spec: str) -> Any:
-    """:func:`resolve` ``spec`` and check that it names a policy: a class or object with
-    ``from_env``, a built policy (with ``predict``) or a callable factory; ValueError
-    naming the spec otherwise (``"numpy:pi"`` is a float, not a policy)."""
-    obj = resolve(spec)
-    if hasattr(obj, "from_env") or hasattr(obj, "predict") or callable(obj):
-        return obj
-    raise ValueError(f"policy spec {spec!r} names a {type(obj).__name__}, not a policy "
-                     f"(a class with from_env(env), or a factory(env) returning an object "
-                     f"with predict)")
-
-
-def make_policy(policy: str | Any, env: gym.Env, **kwargs: Any) -> Any:
-    """Build the policy for ``env`` (after its reset) from a spec, class or factory."""
-    obj = resolve(policy) if isinstance(policy, str) else policy
-    if hasattr(obj, "from_env"):
-        return obj.from_env(env.unwrapped, **kwargs)
-    if hasattr(obj, "predict") and not isinstance(obj, type):
-        return obj  # an already built policy
-    if callable(obj):
-        return obj(env.unwrapped, **kwargs)
-    raise ValueError(f"{policy!r} is neither a policy class with from_env nor a factory")
 
 
 @dataclass
@@ -97,15 +56,16 @@ def run_episode(env: gym.Env, policy: str | Any, seed: int,
     """Reset ``env`` with ``seed``, build the policy, run to the end; metrics of the run."""
     obs, info = env.reset(seed=int(seed))
     pol = make_policy(policy, env, **(policy_kwargs or {}))
+    name = policy if isinstance(policy, str) else type(pol).__name__
     recorder = TraceRecorder()
+    shape = tuple(env.action_space.shape or ())
     start = np.array([True])
     terminated = truncated = False
     steps = 0
     total = 0.0
     while not (terminated or truncated):
-        action, _ = pol.predict(obs, None, start, True)
+        action = policy_action(pol.predict(obs, None, start, True), shape, name)
         start = np.array([False])
-        action = np.asarray(action, dtype=np.float32).reshape(env.action_space.shape)
         obs, reward, terminated, truncated, info = env.step(action)
         total += float(reward)
         recorder.add(info["t"], info["pose"], info)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,14 +24,8 @@ from crowrow_env.study.trace import TraceRecorder
 from crowrow_env.vision.camera import CameraModel
 from crowrow_env.vision.sensing import NOISE_MODES, SampleAndHold, noisy_features
 
-
-class PolicyPredictor(Protocol):
-    """Stable-Baselines3's ``PolicyPredictor`` protocol."""
-
-    def predict(
-        self, observation: Any, state: Any = None, episode_start: Any = None,
-        deterministic: bool = False,
-    ) -> tuple[NDArray[Any], Any]: ...
+if TYPE_CHECKING:  # SB3 imports torch (1.6 s); the harness needs the protocol for types only
+    from stable_baselines3.common.type_aliases import PolicyPredictor
 
 
 _SCENARIO = Scenario()

@@ -42,7 +42,7 @@ from typing import Any
 import yaml
 
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import resolve, test_seeds
+from crowrow_env.study.evaluation import resolve_policy, test_seeds
 from crowrow_env.study.outputs import (
     OutputDirError,
     OutputSet,
@@ -201,7 +201,7 @@ def parse_config(data: Any) -> LeaderboardConfig:
         policies = _names_list(td["policies"], f"{key}.policies")
         for i, spec in enumerate(policies):
             try:
-                resolve(spec)
+                resolve_policy(spec)
             except ValueError as exc:
                 raise _err(f"{key}.policies[{i}]", str(exc)) from exc
         reference = td.get("reference", policies[0])
