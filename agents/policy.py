@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import pickle
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, SupportsFloat
@@ -108,8 +107,8 @@ def load_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], Any]:
         raise ValueError(f"checkpoint {p}: unreadable metadata {meta_path.name}: {exc}") from exc
     try:
         model = algo_class(algo).load(str(p), device="cpu")
-    except (zipfile.BadZipFile, KeyError, EOFError, RuntimeError, pickle.UnpicklingError,
-            OSError, ValueError) as exc:
+    except Exception as exc:  # noqa: BLE001 - SB3 reports a truncated file by assert
+        # (zipfile.BadZipFile, AssertionError "No data found", EOFError, RuntimeError ...)
         raise ValueError(f"checkpoint {p}: not a readable SB3 {algo.upper()} checkpoint "
                          f"({type(exc).__name__}: {exc})") from exc
     vecnorm = None
@@ -225,9 +224,10 @@ class LearnedPolicy(Predictor[_Replay]):
     ``predict(obs, state, episode_start, deterministic)`` is
     :class:`~baselines.predictor.Predictor`'s: one raw observation or a batch, one
     replayed wrapper stack per batch index (fresh where ``episode_start``), raw actions
-    (rad/s) of the env's action shape back. A policy pickles (with ``pickle`` or
-    ``cloudpickle``, as Ray and ``SubprocVecEnv`` ship it) with its model, statistics
-    and per-env state.
+    (rad/s) of the env's action shape back. A policy pickles with ``cloudpickle`` (as
+    Ray and ``SubprocVecEnv`` ship it; the replayed Gymnasium wrappers hold local
+    functions, which plain ``pickle`` refuses) with its model, statistics, handle and
+    per-env state.
     """
 
     default_checkpoint: ClassVar[Path | None] = None

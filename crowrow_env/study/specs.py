@@ -118,7 +118,7 @@ def check_policy(obj: Any, spec: str) -> Any:
                               f"does not take the env as its one positional argument "
                               f"(a factory(env, **kwargs))") from None
         return obj
-    kind = "builtin callable" if callable(obj) else type(obj).__name__
+    kind = "builtin callable" if inspect.isbuiltin(obj) else type(obj).__name__
     raise ValueError(f"policy spec {spec!r} names a {kind}, not a policy (a class with "
                      f"from_env(env), or a factory(env) returning an object with predict)")
 
