@@ -106,7 +106,8 @@ def load_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], Any]:
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"checkpoint {p}: unreadable metadata {meta_path.name}: {exc}") from exc
     try:
-        model = algo_class(algo).load(str(p), device="cpu")
+        algo_cls: Any = algo_class(algo)  # an SB3 algorithm class (PPO, SAC, ...)
+        model = algo_cls.load(str(p), device="cpu")
     except Exception as exc:  # noqa: BLE001 - SB3 reports a truncated file by assert
         # (zipfile.BadZipFile, AssertionError "No data found", EOFError, RuntimeError ...)
         raise ValueError(f"checkpoint {p}: not a readable SB3 {algo.upper()} checkpoint "
@@ -165,7 +166,7 @@ def _attached(vecnorm: Any) -> Any:
     return vecnorm
 
 
-def _model_space(space: gym.Space) -> gym.Space:
+def _model_space(space: gym.Space[Any]) -> gym.Space[Any]:
     """The space SB3 stores in a model trained on ``space``: channels first for a
     channels-last image (SB3's ``VecTransposeImage``), else ``space`` itself."""
     from stable_baselines3.common.preprocessing import (
@@ -186,9 +187,9 @@ class _Replay:
     def __init__(self, handle: EnvHandle, wrappers: list[Any]) -> None:
         self.feed = _Feed(handle)
         self.env = apply_wrappers(self.feed, wrappers)
-        self.prev_action: NDArray | None = None
+        self.prev_action: NDArray[Any] | None = None
         self.steps = 0
-        self.raw_action: NDArray | None = None
+        self.raw_action: NDArray[Any] | None = None
 
     def observe(self, raw_obs: Any, start: bool) -> Any:
         """The agent's observation for ``raw_obs`` at a decision (``start``: first)."""
@@ -199,7 +200,7 @@ class _Replay:
             obs = self.env.step(self.prev_action)[0]
         return obs
 
-    def to_raw(self, action: NDArray) -> NDArray:
+    def to_raw(self, action: NDArray[Any]) -> NDArray[np.float32]:
         """The raw action of an agent ``action``, through each action wrapper's map."""
         a: Any = action
         env: Any = self.env
@@ -289,7 +290,7 @@ class LearnedPolicy(Predictor[_Replay]):
     def split(self, observation: Any) -> tuple[list[Any], bool]:
         """One raw observation (an array, or a dict of arrays) or a batch of them."""
         space = self.observation_space
-        if isinstance(observation, dict):
+        if isinstance(observation, dict) and isinstance(space, gym.spaces.Dict):
             key = next(iter(observation))
             single = np.shape(observation[key]) == space[key].shape
             if single:

@@ -55,7 +55,7 @@ class Memory:
 
 
 def _diag(value: float | tuple[float, float] | NDArray[np.float64]) -> NDArray[np.float64]:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy()
+    arr: NDArray[np.float64] = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy()
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
         raise ValueError(f"gains must be finite and >= 0, got {value!r}")
     return arr

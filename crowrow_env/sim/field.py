@@ -221,8 +221,8 @@ class Field:
         ``xy`` relative to row ``row`` (default the followed row). Cross-track is positive
         LEFT of the row; ``s`` is the followed row's arc length and extends linearly
         before the start and past the end."""
-        x = float(xy[0])  # type: ignore[index]
-        y = float(xy[1])  # type: ignore[index]
+        x = float(xy[0])  # type: ignore[index]  # ArrayLike admits scalars; xy is 2-D
+        y = float(xy[1])  # type: ignore[index]  # as above
         off = 0.0 if row is None else float(self.row_offsets[row])
         shape = self.cfg.shape
         if shape == "straight":
@@ -303,7 +303,7 @@ class Field:
         least-squares line through centre-line samples between ``near`` and ``far``
         metres ahead of the camera ground footprint (``t_x`` ahead of the axle). The
         direction points along increasing arc length."""
-        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])  # type: ignore[index]
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])  # type: ignore[index]  # ArrayLike: a 3-vector
         off = self._offset(row)
         if self.cfg.shape == "straight" or (self.cfg.shape == "arc" and self.cfg.curvature == 0):
             return np.array([x, off]), np.array([1.0, 0.0])

@@ -91,7 +91,8 @@ class KinematicRobot:
 
     def reset(self, pose: tuple[float, float, float], wheel_speeds: tuple[float, float]) -> None:
         """Place the robot at ``pose`` with its wheels already turning at ``wheel_speeds``."""
-        self.xyth = tuple(float(v) for v in pose)
+        x, y, th = (float(v) for v in pose)
+        self.xyth = (x, y, th)
         self.wheels = (float(wheel_speeds[0]), float(wheel_speeds[1]))
         self._lag.reset(np.asarray(self.wheels))
 

@@ -38,7 +38,7 @@ class Terrain:
     @property
     def shape(self) -> tuple[int, int]:
         """(nx, ny) grid size."""
-        return self.heights.shape  # type: ignore[return-value]
+        return self.heights.shape  # type: ignore[return-value]  # a 2-D grid
 
     @property
     def extent(self) -> tuple[float, float, float, float]:

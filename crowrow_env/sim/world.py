@@ -428,14 +428,14 @@ class World(BulletClient):
         lin, ang = p.getBaseVelocity(rid, physicsClientId=cid)
         js = p.getJointStates(rid, WHEEL_JOINTS, physicsClientId=cid)
         rpy = p.getEulerFromQuaternion(q)
-        return RobotState(tuple(pos), tuple(rpy), tuple(lin), tuple(ang),  # type: ignore[arg-type]
+        return RobotState(tuple(pos), tuple(rpy), tuple(lin), tuple(ang),  # type: ignore[arg-type]  # pybullet is untyped: 3-tuples
                           (js[0][1], js[1][1]))
 
     def wheel_loads(self) -> tuple[float, float, float, float]:
         """Normal forces (N) of the terrain on the left and right drive wheels and the
         left and right castors, from the last physics step's contacts."""
         cid, rid, tid = self._cid, self.robot_id, self.terrain_id
-        return tuple(  # type: ignore[return-value]
+        return tuple(  # type: ignore[return-value]  # a 4-link generator: 4 floats
             sum(c[9] for c in p.getContactPoints(rid, tid, link, -1, physicsClientId=cid))
             for link in self._load_links)
 

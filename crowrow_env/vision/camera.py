@@ -20,14 +20,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Border = Literal["bottom", "left", "right", "none"]
+#: A small vector of floats (a pose (x, y, theta), a point, a direction): a sequence or
+#: an array; the per-frame code reads it as plain floats.
+Vec = Sequence[float] | NDArray[np.floating[Any]]
+#: A 3x3 matrix as nested sequences (the fast path) or an array.
+Mat3 = Sequence[Sequence[float]] | NDArray[np.floating[Any]]
 
 #: Selection matrix S of Eq. (2): V_r = S u, u = (v, omega).
 SELECTION_S: NDArray[np.float64] = np.array(
@@ -133,14 +139,15 @@ def features_from_crossings(visible: list[Crossing]) -> LineFeatures:
     theta_v = math.atan2(Q[1] - px, -(Q[2] - py))
     if theta_v <= -math.pi:
         theta_v += 2 * math.pi
-    return LineFeatures(px, py, theta_v, P[0], True)  # type: ignore[arg-type]
+    return LineFeatures(px, py, theta_v, cast(Border, P[0]), True)
 
 
-def _floats3(v: ArrayLike) -> tuple[float, float, float] | list[float]:
+def _floats3(v: Vec) -> tuple[float, float, float] | list[float]:
     """A 3-vector as plain floats (``tolist`` for an array: the fast path)."""
     if type(v) is np.ndarray:
-        return v.tolist()  # type: ignore[no-any-return]
-    return float(v[0]), float(v[1]), float(v[2])  # type: ignore[index]
+        floats: list[float] = v.tolist()
+        return floats
+    return float(v[0]), float(v[1]), float(v[2])
 
 
 @dataclass(frozen=True)
@@ -228,7 +235,7 @@ class CameraModel:
     def R_cr_rows(self) -> tuple[tuple[float, float, float], ...]:
         """:attr:`R_cr` as a tuple of rows of plain floats (for the per-frame float math
         of the env's camera pose)."""
-        return tuple(tuple(float(v) for v in row) for row in self.R_cr)
+        return tuple((float(r[0]), float(r[1]), float(r[2])) for r in self.R_cr)
 
     @cached_property
     def t_cr(self) -> NDArray[np.float64]:
@@ -251,26 +258,27 @@ class CameraModel:
         """T_cr = A_cr S (Eqs. 2, 5): camera twist per unit (v, omega), 6x2, read-only."""
         return _frozen(self.A_cr @ SELECTION_S)
 
-    def flat_pose(self, pose: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def flat_pose(self, pose: Vec) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(centre (3,), R_cw (3, 3)) of the mounted camera for the flat, level robot pose
         (x, y, theta): the pose :meth:`project` and :meth:`line_features` assume, in the
         form :meth:`line_features_3d` and the renderer take."""
-        x, y, th = (float(v) for v in pose)  # type: ignore[union-attr]
+        x, y, th = (float(v) for v in pose)
         c, s = math.cos(th), math.sin(th)
         R_wr = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         return np.array([x, y, 0.0]) + R_wr @ self.t_cr, self.R_cr @ R_wr.T
 
     # ------------------------------------------------------------------ projection
-    def world_to_camera(self, points_world: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
+    def world_to_camera(self, points_world: ArrayLike, pose: Vec) -> NDArray[np.float64]:
         """World points (N, 3) to camera-frame coordinates for robot pose (x, y, theta)."""
         pts = np.atleast_2d(np.asarray(points_world, dtype=float))
         x, y, th = (float(v) for v in pose)
         c, s = np.cos(th), np.sin(th)
         dx, dy, dz = pts[:, 0] - x, pts[:, 1] - y, pts[:, 2]
         robot = np.stack([c * dx + s * dy, -s * dx + c * dy, dz], axis=1)
-        return (robot - self.t_cr) @ self.R_cr.T
+        out: NDArray[np.float64] = (robot - self.t_cr) @ self.R_cr.T
+        return out
 
-    def project(self, points_world: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
+    def project(self, points_world: ArrayLike, pose: Vec) -> NDArray[np.float64]:
         """Project world points to F_v pixels (origin at the centre), Eq. (3).
 
         Points at or behind the camera plane give NaN.
@@ -284,7 +292,7 @@ class CameraModel:
 
     # ------------------------------------------------------------------ features
     def line_features(
-        self, pose: ArrayLike, line_point: ArrayLike, line_direction: ArrayLike
+        self, pose: Vec, line_point: Vec, line_direction: Vec
     ) -> LineFeatures:
         """Features s = (x_v, y_v, theta_v) of the straight ground line through
         ``line_point`` with ``line_direction`` (world frame, z ignored), seen from
@@ -307,8 +315,7 @@ class CameraModel:
         return self._features_from_camera_line(pc0, dc)
 
     def line_features_3d(
-        self, centre: ArrayLike, R_cw: ArrayLike, line_point: ArrayLike,
-        line_direction: ArrayLike,
+        self, centre: Vec, R_cw: Mat3, line_point: Vec, line_direction: Vec,
     ) -> LineFeatures:
         """Features of the 3-D line through ``line_point`` along ``line_direction``
         (world frame) for a camera at ``centre`` with rotation ``R_cw`` (world -> camera,
@@ -360,14 +367,17 @@ class CameraModel:
             raise ValueError(f"miscalibration p must lie in [0, 1), got {p!r}")
         names = ("f", "alpha_x", "alpha_y", "t_x", "t_z", "psi")
         factors = rng.uniform(1.0 - p, 1.0 + p, size=len(names))
-        changes = {n: float(getattr(self, n) * k) for n, k in zip(names, factors)}
+        changes: dict[str, Any] = {n: float(getattr(self, n) * k)
+                                   for n, k in zip(names, factors)}
         changes["psi"] = float(np.clip(changes["psi"], 1e-3, np.pi / 2 - 1e-3))
         return dataclasses.replace(self, **changes)
 
     def depth_inverse(self, Y: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
         """1/Z = (sin psi + Y cos psi) / t_z of the ground point seen at normalized image
         ordinate Y (``docs/math.md``)."""
-        return (np.sin(self.psi) + Y * np.cos(self.psi)) / self.t_z
+        inverse: float | NDArray[np.float64] = (np.sin(self.psi) + Y * np.cos(self.psi)) \
+            / self.t_z
+        return inverse
 
 def camera_pose_from_base(
     pos: tuple[float, float, float], q: tuple[float, float, float, float],

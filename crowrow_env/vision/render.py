@@ -404,7 +404,7 @@ class Renderer(BulletClient):
         """A small sphere at ``xyz`` (always drawn); returns its body id (seg value)."""
         vs = p.createVisualShape(p.GEOM_SPHERE, radius=radius,
                                  rgbaColor=[c / 255 for c in rgb] + [1], physicsClientId=self._cid)
-        b = p.createMultiBody(0, -1, vs, basePosition=list(map(float, xyz)),  # type: ignore
+        b = p.createMultiBody(0, -1, vs, basePosition=list(map(float, xyz)),  # type: ignore[arg-type]  # ArrayLike: 3 floats
                               physicsClientId=self._cid)
         self._markers.append(b)
         return b
