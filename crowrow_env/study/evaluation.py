@@ -15,7 +15,6 @@ miscalibrated nominal camera.
 
 from __future__ import annotations
 
-import importlib
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -26,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowrow_env.study.metrics import episode_metrics
+from crowrow_env.study.timeouts import import_module
 from crowrow_env.study.trace import TraceRecorder
 
 #: Two-sided 95% Student-t quantiles for 1..30 degrees of freedom.
@@ -42,8 +42,8 @@ def resolve(spec: str) -> Any:
     if not module_name.strip() or not attr.strip() or any(not p for p in attr.split(".")):
         raise ValueError(f"policy spec {spec!r} must look like 'package.module:Name', with "
                          f"a module before the ':' and a name after it")
-    try:
-        obj: Any = importlib.import_module(module_name)
+    try:  # within --episode-timeout (crowrow_env.study.timeouts.set_import_timeout)
+        obj: Any = import_module(module_name)
     except (ImportError, ValueError, TypeError) as exc:
         raise ValueError(f"policy spec {spec!r}: cannot import {module_name!r}: {exc}") from exc
     for part in attr.split("."):

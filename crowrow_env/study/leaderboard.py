@@ -418,7 +418,7 @@ def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick:
     table.update(summarise(cfg, cells, outcomes))
     table["incomplete"], table["missing"] = bool(missing), missing
     files = write_output_set(out, LEADERBOARD_FILES,
-                             lambda outputs: write_outputs(table, Path(out), outputs),
+                             lambda outputs: write_outputs(table, outputs.out, outputs),
                              written, notes)
     if missing:
         raise StudyInterrupted.after(len(outcomes), len(jobs), missing, files,

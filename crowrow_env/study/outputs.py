@@ -9,16 +9,23 @@ results through this module:
 * :func:`atomic_write` writes a file to a temporary file in the same folder and moves
   it into place with :func:`os.replace` (atomic on POSIX and Windows), so a reader, or
   an interrupted or failed write, never sees a half-written file; :func:`atomic_write_text`
-  and :func:`atomic_savefig` are its two uses (text, a matplotlib figure);
+  and :func:`atomic_savefig` are its two uses (text, a matplotlib figure). The file gets
+  the mode a plain ``open`` gives under the process's umask (0644 under umask 022),
+  not the temporary file's 0600;
 * :class:`OutputSet` keeps a folder's outputs one consistent set: the outputs of an
   earlier run of the same command that this run does not write (e.g. ``fig6.png`` when
   this run has no trace) are removed, and :meth:`OutputSet.summary` says what was
-  replaced and what was removed. Files that no crowrow command writes are never touched.
+  replaced and what was removed. Files that no crowrow command writes are never touched;
+* :func:`write_output_set` writes the whole set into a staging folder inside ``--out``
+  first and moves the files into place only once every one is written: a write that
+  fails (a full disk: ENOSPC) leaves the previous run's set as it was, and is one
+  :class:`OutputWriteError` (the command prints one line and exits 1).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -27,6 +34,18 @@ from typing import Any
 
 class OutputDirError(ValueError):
     """An output folder that cannot hold the results (raised before any episode runs)."""
+
+
+class OutputWriteError(OSError):
+    """The results could not be written (e.g. the disk is full); the folder holds the
+    previous run's outputs, untouched. Its message is one line naming the folder."""
+
+
+def umask_mode() -> int:
+    """The mode of a new file under the process's umask (``0o666 & ~umask``)."""
+    mask = os.umask(0o022)  # reading the umask means setting it: set it back at once
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def check_out_dir(out: str | Path) -> Path:
@@ -64,6 +83,7 @@ def atomic_write(path: str | Path, write: Callable[[Path], Any]) -> Path:
     tmp = Path(tmp_name)
     try:
         write(tmp)
+        os.chmod(tmp, umask_mode())  # mkstemp's file is 0600
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -128,14 +148,37 @@ def write_output_set(out: str | Path | None, names: Iterable[str],
                      write: Callable[[OutputSet], list[Path]],
                      written: list[Path] | None = None,
                      notes: list[str] | None = None) -> list[Path]:
-    """Write one command's outputs into ``out`` (nothing if None) through an
-    :class:`OutputSet` of ``names``: ``write(outputs)`` writes them and returns the paths.
-    ``written``, if given, receives those paths, and ``notes`` the set's
-    :meth:`~OutputSet.summary` (the earlier outputs replaced or removed), if any."""
+    """Write one command's outputs into ``out`` (nothing if None) as one set.
+
+    ``write(outputs)`` writes them into ``outputs.out`` (a staging folder inside
+    ``out``) and returns the paths; once it has returned, each file is moved into
+    ``out`` (a rename: no disk space needed) and the earlier outputs of ``names`` this
+    run did not write are removed (:class:`OutputSet`). ``written``, if given, receives
+    the final paths, and ``notes`` the set's :meth:`~OutputSet.summary` (the earlier
+    outputs replaced or removed), if any. A write that fails with an OSError leaves
+    ``out``'s earlier outputs untouched and raises :class:`OutputWriteError`."""
     if out is None:
         return []
-    outputs = OutputSet(out, names)
-    files = write(outputs)
+    out = Path(out)
+    names = tuple(names)
+    staging: Path | None = None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".crowrow-staging-", dir=out))
+        staged = OutputSet(staging, names)
+        write(staged)
+        outputs = OutputSet(out, names)
+        for path in staged.written:
+            os.replace(path, out / path.name)
+            outputs.add(out / path.name)
+        files = outputs.finish()
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise OutputWriteError(f"could not write the results into {out}: {reason}; the "
+                               f"folder keeps its previous outputs") from exc
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
     if written is not None:
         written.extend(files)
     if notes is not None and outputs.summary():

@@ -32,9 +32,15 @@ attempt's error text, or the lost worker's ``WorkerCrashedError``, plus the numb
 attempts), and the study records it in ``errors`` as any failed episode. The others go
 on.
 
-**Ctrl-C** stops the outstanding tasks (running ones killed, queued ones dropped; see
-:meth:`RayBackend._stop`) and ``run_jobs`` raises
-:class:`~crowrow_env.study.runner.RunInterrupted` with the finished episodes. The
+**The episode bound** (``episode_timeout``, ``--episode-timeout``): each task runs its
+episode under :func:`~crowrow_env.study.timeouts.call_bounded`; an episode past the
+bound is returned as ``EpisodeTimeout: ...`` and is not retried (a hung policy would
+hang again).
+
+**Ctrl-C or SIGTERM** stops the outstanding tasks (running ones killed, queued ones
+dropped; see :meth:`RayBackend._stop`) and ``run_jobs`` raises
+:class:`~crowrow_env.study.runner.RunInterrupted` with the finished episodes
+(:func:`~crowrow_env.study.signals.stop_signals_as_flag`, as the local pool). The
 episodes themselves ignore SIGINT (a local Ray's workers share the terminal's process
 group): the driver alone stops them.
 """
@@ -47,6 +53,8 @@ from typing import Any
 
 from crowrow_env.study.reproduce import StudySetupError
 from crowrow_env.study.runner import EpisodeJob, EpisodeOutcome, one_thread_per_worker
+from crowrow_env.study.signals import stop_signals_as_flag
+from crowrow_env.study.timeouts import call_bounded, check_timeout
 
 #: The one line that says how to get Ray.
 INSTALL_HINT = 'pip install "crowrow-env[ray]"'
@@ -83,9 +91,10 @@ def import_ray() -> Any:
     return ray
 
 
-def _attempt(fn: Callable[[EpisodeJob], EpisodeOutcome], job: EpisodeJob) -> EpisodeOutcome:
-    """The body of one Ray task: ``fn(job)``, an error outcome raised as
-    :class:`EpisodeFailedError` (for Ray to retry).
+def _attempt(fn: Callable[[EpisodeJob], EpisodeOutcome], job: EpisodeJob,
+             timeout: float | None = None) -> EpisodeOutcome:
+    """The body of one Ray task: ``fn(job)`` within ``timeout`` seconds, an error
+    outcome raised as :class:`EpisodeFailedError` (for Ray to retry), except a timeout.
 
     The episode ignores SIGINT: a terminal's Ctrl-C reaches the workers of a local Ray
     too (they share the driver's process group), and the driver alone decides, by
@@ -98,11 +107,11 @@ def _attempt(fn: Callable[[EpisodeJob], EpisodeOutcome], job: EpisodeJob) -> Epi
     except ValueError:  # not the main thread of the worker: leave the handler alone
         previous = None
     try:
-        outcome = fn(job)
+        outcome = call_bounded(fn, job, timeout)
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
-    if not outcome.ok:
+    if not outcome.ok and not (outcome.error or "").startswith("EpisodeTimeout"):
         raise EpisodeFailedError(outcome)
     return outcome
 
@@ -117,6 +126,7 @@ class RayBackend:
             joining a cluster, whose nodes declare their own.
         max_retries: retries per episode after the first attempt, for a lost worker
             and for an episode that raised (>= 0).
+        episode_timeout: the bound (s) of each episode, None for none.
 
     Ray is started (or joined) on the first :meth:`imap_unordered`, and only if it is
     not running in this process already (then the running one is used). Each task asks
@@ -126,7 +136,7 @@ class RayBackend:
     name = "ray"
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None,
-                 max_retries: int = 2) -> None:
+                 max_retries: int = 2, episode_timeout: float | None = None) -> None:
         self._ray = import_ray()
         if num_cpus is not None and int(num_cpus) < 1:
             raise ValueError(f"num_cpus must be >= 1, got {num_cpus!r}")
@@ -135,6 +145,7 @@ class RayBackend:
         self.address = address
         self.num_cpus = None if num_cpus is None else int(num_cpus)
         self.max_retries = int(max_retries)
+        self.episode_timeout = check_timeout(episode_timeout)
         self._started = False
 
     # ------------------------------------------------------------------ cluster
@@ -201,19 +212,23 @@ class RayBackend:
         self.start()
         task = ray.remote(_attempt).options(
             num_cpus=1, max_retries=self.max_retries, retry_exceptions=[EpisodeFailedError])
-        pending = {task.remote(fn, item): i for i, item in enumerate(items)}
+        pending = {task.remote(fn, item, self.episode_timeout): i
+                   for i, item in enumerate(items)}
         try:
-            while pending:
-                # a timeout so that Ctrl-C is seen within a second
-                done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
-                for ref in done:
-                    i = pending.pop(ref)
-                    try:
-                        outcome = ray.get(ref)
-                    except ray.exceptions.RayError as exc:
-                        outcome = self._failed(items[i], exc)
-                    yield i, outcome
-        except BaseException:  # Ctrl-C, or a consumer that stops early (GeneratorExit)
+            with stop_signals_as_flag() as stop:
+                while pending:
+                    # a timeout so that a stop signal is seen within a second
+                    done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+                    stop.raise_if_set()
+                    for ref in done:
+                        i = pending.pop(ref)
+                        try:
+                            outcome = ray.get(ref)
+                        except ray.exceptions.RayError as exc:
+                            outcome = self._failed(items[i], exc)
+                        yield i, outcome
+                        stop.raise_if_set()
+        except BaseException:  # a stop signal, or a consumer that stops early
             self._stop(list(pending))
             raise
 

@@ -236,7 +236,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     }
     first = {names[s]: r[0].trace for s, r in results.items() if r and r[0].seed == seeds[0]}
     files = write_output_set(out, STUDY_FILES,
-                             lambda outputs: write_outputs(table, first, Path(out), outputs),
+                             lambda outputs: write_outputs(table, first, outputs.out, outputs),
                              written, notes)
     if missing:
         raise StudyInterrupted.after(len(outcomes), len(jobs), missing, files,

@@ -10,24 +10,23 @@ reaches the worker by its spec string, never as an object.
 :func:`run_jobs` maps :func:`run_job` over the jobs through a :class:`Backend` and
 returns the outcomes in job order, with a tqdm progress bar. A failed episode is
 returned as an :class:`EpisodeOutcome` holding the error text, never raised, so that
-it does not lose the others. :class:`LocalBackend` runs in this process
-(``workers=1``) or over a spawned process pool; another backend (e.g. Ray, one task
-per job) only has to implement :meth:`Backend.imap_unordered`.
+it does not lose the others: an exception, a policy's ``SystemExit`` or
+``KeyboardInterrupt``, an episode past ``episode_timeout``
+(:mod:`crowrow_env.study.timeouts`), a worker process that died
+(:mod:`crowrow_env.study.pool`). Only a stop signal (SIGINT, SIGTERM:
+:mod:`crowrow_env.study.signals`) stops the run. :class:`LocalBackend` runs in this
+process (``workers=1``) or over a spawned process pool; another backend (e.g. Ray, one
+task per job) only has to implement :meth:`Backend.imap_unordered`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing as mp
 import os
-import signal
 import sys
-import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -35,6 +34,8 @@ from tqdm import tqdm
 
 from crowrow_env.scenario import Scenario
 from crowrow_env.study.evaluation import EpisodeResult, evaluate
+from crowrow_env.study.signals import StopRequested, stop_signals_raise
+from crowrow_env.study.timeouts import call_bounded, check_timeout
 
 #: The scenario key ``miscalibrate``: ``"belief"`` (the true camera is nominal, the
 #: controllers believe a camera miscalibrated by the scenario's ``miscalibration``;
@@ -98,13 +99,17 @@ class EpisodeOutcome:
 
 
 def run_job(job: EpisodeJob) -> EpisodeOutcome:
-    """Run one episode; an exception is returned in the outcome, not raised."""
+    """Run one episode; whatever it raises (an exception, or a policy's ``SystemExit``
+    or ``KeyboardInterrupt``) is returned in the outcome, not raised. Only a stop
+    signal (:class:`~crowrow_env.study.signals.StopRequested`) goes through."""
     import crowrow_env  # noqa: F401  (registers the env ids in a spawned worker)
 
     t0, c0 = time.perf_counter(), time.process_time()
     try:
         (res,) = evaluate(job.spec, seeds=[job.seed], env_kwargs=job.env_kwargs)
-    except Exception as exc:  # noqa: BLE001 - reported in the outputs' "errors"
+    except StopRequested:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - reported in the outputs' "errors"
         return EpisodeOutcome(job, None,
                               f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
                               time.perf_counter() - t0, time.process_time() - c0)
@@ -144,50 +149,6 @@ def one_thread_per_worker() -> None:
         torch.set_num_threads(1)
 
 
-def _init_worker() -> None:
-    """Worker initializer: one thread per worker (:func:`one_thread_per_worker`), and
-    SIGINT ignored: Ctrl-C in a terminal reaches the whole process group; the workers
-    ignore it and the parent stops them (:meth:`LocalBackend.imap_unordered`)."""
-    one_thread_per_worker()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-@contextmanager
-def _sigint_as_flag() -> Iterator[threading.Event]:
-    """Inside: SIGINT (Ctrl-C) sets the event yielded instead of raising
-    KeyboardInterrupt wherever the main thread happens to be. The pool's loop checks it
-    at least every :data:`POLL_S` and raises there, so a Ctrl-C is never lost inside
-    the executor's own bookkeeping nor left waiting for the next episode to end.
-    Outside the main thread (where no signal handler can be set) the event is never
-    set and Ctrl-C behaves as usual."""
-    stop = threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
-    try:
-        yield stop
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-#: How often (s) the pool's loop looks for a Ctrl-C while it waits for episodes.
-POLL_S = 0.2
-
-
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Drop the episodes that have not started and terminate the running workers now (a
-    pool's own shutdown would wait for their episodes to end). The pool cancels its
-    queued futures itself (``cancel_futures``): a future cancelled from outside would
-    make its manager thread fail on marking it broken (CPython 3.11)."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())  # shutdown clears it
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.terminate()
-    for proc in procs:
-        proc.join(timeout=5.0)
-
-
 class Backend(Protocol):
     """Where episodes run: yields ``(index, fn(items[index]))`` as each one finishes."""
 
@@ -198,40 +159,29 @@ class Backend(Protocol):
 
 class LocalBackend:
     """This machine: in this process (``workers=1``, with the libraries' own thread
-    counts) or over ``workers`` spawned processes, each on one thread (spawn, not fork:
-    PyBullet and threaded BLAS do not survive a fork)."""
+    counts) or over ``workers`` spawned processes, each on one thread
+    (:func:`~crowrow_env.study.pool.imap_pool`). ``episode_timeout``: the bound (s) of
+    each episode (None: none), see :mod:`crowrow_env.study.timeouts`."""
 
     name = "local"
 
-    def __init__(self, workers: int = 2) -> None:
+    def __init__(self, workers: int = 2, episode_timeout: float | None = None) -> None:
         if int(workers) < 1:
             raise ValueError(f"workers must be >= 1, got {workers!r}")
         self.workers = int(workers)
+        self.episode_timeout = check_timeout(episode_timeout)
 
     def imap_unordered(self, fn: Callable[[EpisodeJob], EpisodeOutcome],
                        items: Sequence[EpisodeJob]) -> Iterator[tuple[int, EpisodeOutcome]]:
+        from crowrow_env.study.pool import imap_pool
+
         if self.workers == 1 or len(items) <= 1:
-            for i, item in enumerate(items):
-                yield i, fn(item)
+            with stop_signals_raise():
+                for i, item in enumerate(items):
+                    yield i, call_bounded(fn, item, self.episode_timeout)
             return
-        n = min(self.workers, len(items))
-        pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"),
-                                   initializer=_init_worker)
-        pending = {pool.submit(fn, item): i for i, item in enumerate(items)}
-        try:
-            with _sigint_as_flag() as ctrl_c:
-                while pending:
-                    done, _ = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
-                    for fut in done:
-                        if ctrl_c.is_set():
-                            break
-                        yield pending.pop(fut), fut.result()
-                    if ctrl_c.is_set():
-                        raise KeyboardInterrupt
-        except BaseException:  # Ctrl-C, or a consumer that stops early (GeneratorExit)
-            _stop_pool(pool)
-            raise
-        pool.shutdown(wait=True)
+        yield from imap_pool(fn, items, self.workers, self.episode_timeout,
+                             lambda job, text: EpisodeOutcome(job, None, text))
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], workers: int = 2, progress: bool = True,
@@ -240,8 +190,8 @@ def run_jobs(jobs: Sequence[EpisodeJob], workers: int = 2, progress: bool = True
              ) -> list[EpisodeOutcome]:
     """Run every job (on ``backend``, default a :class:`LocalBackend` of ``workers``);
     the outcomes in job order. Failures are reported through ``on_error`` (default: a
-    line under the progress bar) as they come. Ctrl-C stops the workers and raises
-    :class:`RunInterrupted` holding the finished outcomes and the missing jobs."""
+    line under the progress bar) as they come. Ctrl-C or SIGTERM stops the workers and
+    raises :class:`RunInterrupted` holding the finished outcomes and the missing jobs."""
     backend = backend if backend is not None else LocalBackend(workers)
     jobs = list(jobs)
     outcomes: list[EpisodeOutcome | None] = [None] * len(jobs)
