@@ -40,7 +40,8 @@ def test_evaluate_takes_positional_specs_and_lists_what_it_wrote(
     assert set(table["controllers"]) == {"UVC", "IBVS"}
     line = _wrote_line(capsys.readouterr().out)
     names = {"table1.md", "table1.json", "fig6.png", "fig7.png", "fig8.png"}
-    assert {p.name for p in out.iterdir()} == names
+    # and the episodes' journal (--resume, crowrow_env.study.journal)
+    assert {p.name for p in out.iterdir()} == names | {"evaluate.journal.jsonl"}
     assert all(n in line for n in names)
 
 
@@ -49,7 +50,8 @@ def test_only_the_files_written_are_listed(tmp_path: Path,
     out = tmp_path / "failed"
     rc = main(["evaluate", "tests.test_cli:exploding_factory", *FAST, "--out", str(out)])
     assert rc == 1  # every episode failed: the tables say so, no figure is drawn
-    assert {p.name for p in out.iterdir()} == {"table1.md", "table1.json"}
+    assert {p.name for p in out.iterdir()} == {"table1.md", "table1.json",
+                                                "evaluate.journal.jsonl"}
     line = _wrote_line(capsys.readouterr().out)
     assert "table1.md" in line and "fig6" not in line
 

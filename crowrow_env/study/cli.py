@@ -121,9 +121,16 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     _run_options(p, out)
 
 
-def _run_options(p: argparse.ArgumentParser, out: str) -> None:
+#: The leaderboard's default --episode-timeout (s): 22 times its longest episode's CPU
+#: time measured (26.8 s, docs/leaderboard.md), room for a loaded machine.
+LEADERBOARD_EPISODE_TIMEOUT = 600.0
+
+
+def _run_options(p: argparse.ArgumentParser, out: str,
+                 episode_timeout: float | None = None) -> None:
     """Where the episodes run and where the outputs go: --workers, --backend, --address,
-    --out and --no-progress (reproduce, evaluate, sweep and leaderboard)."""
+    --out, --no-progress, --episode-timeout and --resume (reproduce, evaluate, sweep and
+    leaderboard)."""
     p.add_argument("--workers", type=_at_least(1), default=2,
                    help="parallel worker processes (1: run in this process); with "
                         "--backend ray and no --address, the local Ray's CPUs")
@@ -135,27 +142,41 @@ def _run_options(p: argparse.ArgumentParser, out: str) -> None:
                         "local Ray of --workers CPUs)")
     p.add_argument("--out", type=Path, default=Path(out), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--episode-timeout", type=_positive_float, default=episode_timeout,
+                   metavar="S",
+                   help="an episode, or a policy module's import, that does not return "
+                        "within S seconds is recorded as timed out and the run goes on "
+                        f"(default: {'no bound' if episode_timeout is None else episode_timeout})")
+    p.add_argument("--resume", action="store_true",
+                   help="skip the episodes already in --out's journal "
+                        "(<command>.journal.jsonl) and write the same tables as an "
+                        "uninterrupted run")
 
 
 @contextlib.contextmanager
 def _backend(args: argparse.Namespace) -> Iterator[Any]:
-    """The episodes' backend of ``--backend``/``--address``/``--workers``; a Ray started
-    here is shut down on leaving. Bad options or a missing Ray: StudySetupError (exit 2,
-    before any episode runs)."""
+    """The episodes' backend of ``--backend``/``--address``/``--workers``, bounded by
+    ``--episode-timeout`` and journalling into ``--out`` (``--resume``:
+    :mod:`crowrow_env.study.journal`); a Ray started here is shut down on leaving. Bad
+    options or a missing Ray: StudySetupError (exit 2, before any episode runs)."""
+    from crowrow_env.study.journal import Journal, JournalBackend, command_config, journal_path
     from crowrow_env.study.reproduce import StudySetupError
     from crowrow_env.study.runner import LocalBackend
 
+    journal = Journal(journal_path(args.out, args.command), args.command,
+                      command_config(args), resume=args.resume)
     if args.backend == "local":
         if args.address is not None:
             raise StudySetupError("--address needs --backend ray")
-        yield LocalBackend(args.workers)
+        yield JournalBackend(LocalBackend(args.workers, args.episode_timeout), journal)
         return
     from crowrow_env.study.ray_backend import RayBackend
 
     backend = RayBackend(address=args.address,
-                         num_cpus=args.workers if args.address is None else None)
+                         num_cpus=args.workers if args.address is None else None,
+                         episode_timeout=args.episode_timeout)
     try:
-        yield backend
+        yield JournalBackend(backend, journal)
     finally:
         backend.close()
 
@@ -231,7 +252,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace, backend: Any) -> int:
     from crowrow_env.study.figures import speed_sweep
-    from crowrow_env.study.outputs import OutputSet, atomic_write_text
+    from crowrow_env.study.outputs import atomic_write_text, write_output_set
     from crowrow_env.study.reproduce import StudyInterrupted, run_study
 
     kw = dict(_study_kwargs(args), backend=backend)
@@ -244,15 +265,14 @@ def _sweep(args: argparse.Namespace, backend: Any) -> int:
             table = run_study(out=None, v_d=v, **kw)
         except StudyInterrupted as stop:  # keep the speeds that finished
             done = sorted({row["v_d"] for row in summary})
-            outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
-            outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(
-                {"incomplete": True, "speeds_done": done,
-                 "speeds_missing": [s for s in args.speeds if s not in done],
-                 "rows": summary}, indent=2)))
-            outputs.finish()
+            text = json.dumps({"incomplete": True, "speeds_done": done,
+                               "speeds_missing": [s for s in args.speeds if s not in done],
+                               "rows": summary}, indent=2)
+            files = write_output_set(args.out, ("sweep.png", "sweep.json"), lambda o, text=text: [
+                o.add(atomic_write_text(o.out / "sweep.json", text))])
             raise StudyInterrupted(f"interrupted at v_d = {v} m/s; the {len(done)} "
                                    f"finished speed(s) are in {args.out / 'sweep.json'} "
-                                   "(marked incomplete)", outputs.written, stop.missing) \
+                                   "(marked incomplete)", files, stop.missing) \
                 from stop
         for name, c in table["controllers"].items():
             none = {"mean": None, "ci95": None, "n": 0}
@@ -265,20 +285,23 @@ def _sweep(args: argparse.Namespace, backend: Any) -> int:
             summary.append({"v_d": v, "controller": name, "rmse_x_v": st,
                             "success": c["metrics"].get("is_success", none)})
         failed += len(table["errors"])
-    args.out.mkdir(parents=True, exist_ok=True)
-    outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
-    speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
-                                          for k, (m, c) in rows.items()},
-                args.out / "sweep.png",
-                success={k: np.asarray(v) for k, v in success.items()})
-    outputs.add(args.out / "sweep.png")
-    outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(summary, indent=2)))
-    outputs.finish()
+    def write(outputs: Any) -> list[Path]:
+        speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
+                                              for k, (m, c) in rows.items()},
+                    outputs.out / "sweep.png",
+                    success={k: np.asarray(v) for k, v in success.items()})
+        outputs.add(outputs.out / "sweep.png")
+        outputs.add(atomic_write_text(outputs.out / "sweep.json",
+                                      json.dumps(summary, indent=2)))
+        return outputs.written
+
+    notes: list[str] = []
+    files = write_output_set(args.out, ("sweep.png", "sweep.json"), write, notes=notes)
     for row in summary:
         print(row)
-    print(_wrote(outputs.written))
-    if outputs.summary():
-        print(outputs.summary())
+    print(_wrote(files))
+    for line in notes:
+        print(line)
     if failed:
         print(f"{failed} episode(s) failed", file=sys.stderr)
     return 1 if failed else 0
@@ -295,7 +318,7 @@ def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
-    _run_options(p, "results/leaderboard")
+    _run_options(p, "results/leaderboard", episode_timeout=LEADERBOARD_EPISODE_TIMEOUT)
 
 
 def _run_leaderboard(args: argparse.Namespace) -> int:
@@ -383,29 +406,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: The exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
+#: The exit status after Ctrl-C (128 + SIGINT, as a shell reports it); after SIGTERM it
+#: is 143 (128 + SIGTERM).
 EXIT_INTERRUPTED = 130
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed), 2 (a usage
-    error, before any episode runs) or 130 (Ctrl-C: the finished episodes are written
-    as a table marked incomplete, and one line says where)."""
+    """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed, or the results
+    could not be written: one line, the folder keeps its previous outputs), 2 (a usage
+    error, before any episode runs) or 128 + the signal's number for Ctrl-C (130) and
+    SIGTERM (143): the finished episodes are written as a table marked incomplete, and
+    one line says where."""
+    from crowrow_env.study import signals
+    from crowrow_env.study.outputs import OutputWriteError
     from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError
+    from crowrow_env.study.timeouts import set_import_timeout
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    signals.reset()
+    set_import_timeout(getattr(args, "episode_timeout", None))
     try:
-        return int(args._run(args))
+        with signals.stop_signals_raise():
+            return int(args._run(args))
     except StudySetupError as exc:  # raised before any episode runs
         parser.exit(2, f"crowrow {args.command}: error: {exc}\n")
+    except OutputWriteError as exc:
+        print(f"crowrow {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except StudyInterrupted as stop:
         print(f"crowrow {args.command}: {stop.message}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except KeyboardInterrupt:
-        print(f"crowrow {args.command}: interrupted before any result was written",
+        return signals.exit_status()
+    except KeyboardInterrupt as stop:
+        print(f"crowrow {args.command}: "
+              f"{getattr(stop, 'message', 'interrupted before any result was written')}",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return signals.exit_status()
+    finally:
+        set_import_timeout(None)
     return 2  # not reached: parser.exit raises SystemExit
 
 

@@ -85,11 +85,15 @@ def call_bounded(fn: Callable[[Any], Any], job: Any, timeout: float | None) -> A
     ``timeout`` seconds; past it, the job's error outcome ``EpisodeTimeout: ...``."""
     from crowrow_env.study.runner import EpisodeOutcome
 
+    if timeout is None:
+        return fn(job)
+    what = (f"episode {job.spec} seed {job.seed}" if hasattr(job, "spec")
+            else f"{getattr(fn, '__name__', 'the call')}({job!r})")
     try:
-        with time_limit(timeout, f"episode {job.spec} seed {job.seed}"):
+        with time_limit(timeout, what):
             return fn(job)
     except EpisodeTimeout as exc:
-        return EpisodeOutcome(job, None, f"EpisodeTimeout: {exc}", float(timeout or 0.0))
+        return EpisodeOutcome(job, None, f"EpisodeTimeout: {exc}", float(timeout))
 
 
 def set_import_timeout(seconds: float | None) -> None:
@@ -99,8 +103,12 @@ def set_import_timeout(seconds: float | None) -> None:
 
 def import_module(name: str) -> ModuleType:
     """:func:`importlib.import_module` within the bound of :func:`set_import_timeout`; a
-    module that does not finish importing in time is a ValueError."""
+    module that does not finish importing in time is a ValueError. Inside an episode's
+    bound (an alarm already running) the import is the episode's: its timeout stays an
+    :class:`EpisodeTimeout`."""
     seconds = _import_timeout[0]
+    if seconds is None or not _can_alarm() or signal.getitimer(signal.ITIMER_REAL)[0] > 0:
+        return importlib.import_module(name)
     try:
         with time_limit(seconds, f"the import of {name!r}"):
             return importlib.import_module(name)
