@@ -233,12 +233,40 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         final = out / "final.zip"
         model.save(str(final))
         write_meta(final, model)
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: keep what was learnt
+        raise interrupted(out, model, write_meta, (venv, eval_venv)) from stop
     finally:
         venv.close()
         eval_venv.close()
     best = out / "best" / "best_model.zip"
     return TrainResult(out, final, best if best.exists() else None,
                        time.perf_counter() - t0, int(model.num_timesteps))
+
+
+def interrupted(out: Path, model: Any, write_meta: Any, venvs: tuple[Any, ...]
+                ) -> KeyboardInterrupt:
+    """A run stopped by Ctrl-C or SIGTERM: ``final.zip`` (and its metadata, marked
+    ``interrupted``) saved from the current model; the error's message names it and the
+    last checkpoint written. The vec envs are closed first, quietly: their worker
+    processes may have died with the same Ctrl-C."""
+    import contextlib
+
+    from crowrow_env.study.reproduce import StudyInterrupted
+
+    for venv in venvs:
+        with contextlib.suppress(Exception):
+            venv.close()
+    final = out / "final.zip"
+    model.save(str(final))
+    write_meta(final, model)
+    meta = json.loads(final.with_suffix(".json").read_text(encoding="utf-8"))
+    final.with_suffix(".json").write_text(json.dumps({**meta, "interrupted": True}, indent=2),
+                                          encoding="utf-8")
+    done = sorted((int(p.stem.rsplit("_", 2)[-2]), p) for p in
+                  (out / "checkpoints").glob("*_steps.zip") if p.with_suffix(".json").is_file())
+    last = f"the last checkpoint written is {done[-1][1]}" if done else "no checkpoint was written"
+    return StudyInterrupted(f"interrupted at {int(model.num_timesteps)} steps; {last}; "
+                            f"{final} saved from the current model", [final], [])
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

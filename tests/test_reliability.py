@@ -448,3 +448,46 @@ def test_journal_backend_yields_the_journalled_and_records_the_rest(tmp_path: Pa
             assert arr.dtype == b.result.trace[key].dtype
             assert (arr.tobytes() == b.result.trace[key].tobytes()), key
     assert again[0].result.trace and not again[1].result.trace
+
+
+# ------------------------------------------------------------------ 12. Ctrl-C in training
+@pytest.mark.skipif(not LINUX, reason="reads /proc")
+def test_ctrl_c_during_training_saves_final_zip_and_names_the_last_checkpoint(
+        tmp_path: Path) -> None:
+    from agents.config import CONFIG_DIR
+
+    raw = yaml.safe_load((CONFIG_DIR / "ppo_features.yaml").read_text())
+    raw.update(name="tiny", n_envs=1, vec_env="dummy", checkpoint={"freq": 64},
+               eval={"freq": 10**6, "n_episodes": 1})
+    raw["env_kwargs"]["dynamics"] = "kinematic"
+    raw["hyperparams"].update(n_steps=32, batch_size=32, n_epochs=1)
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    run = tmp_path / "run"
+    proc = _start(["train", str(cfg), "--n-timesteps", "1000000", "--out", str(run),
+                   "--no-progress"], hang=False)
+    try:
+        t0 = time.monotonic()
+        while not list((run / "checkpoints").glob("*_steps.json")):
+            assert proc.poll() is None, proc.stderr.read().decode(errors="replace")
+            assert time.monotonic() - t0 < 240, "no checkpoint written"
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = err.decode(errors="replace")
+    assert proc.returncode == 130, text
+    assert "Traceback" not in text, text
+    ckpts = sorted((run / "checkpoints").glob("*_steps.json"),
+                   key=lambda p: int(p.stem.rsplit("_", 2)[-2]))
+    line = text.strip().splitlines()[-1]
+    assert f"the last checkpoint written is {ckpts[-1].with_suffix('.zip')}" in line, line
+    assert f"{run / 'final.zip'} saved from the current model" in line
+    meta = json.loads((run / "final.json").read_text())
+    assert meta["interrupted"] is True
+    assert meta["timesteps"] >= json.loads(ckpts[-1].read_text())["timesteps"]
+    from stable_baselines3 import PPO
+
+    assert PPO.load(run / "final.zip", device="cpu").num_timesteps == meta["timesteps"]
