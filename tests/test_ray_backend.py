@@ -47,6 +47,12 @@ def _exits(env, **kwargs):  # noqa: ANN001, ANN202 - kills its worker process
     os._exit(3)
 
 
+def _sleeps_counted(env, **kwargs):  # noqa: ANN001, ANN202 - counts, then hangs
+    _count_attempt("sleeps")
+    time.sleep(120.0)
+    raise RuntimeError("not stopped by the bound")
+
+
 def _sleeps(env, **kwargs):  # noqa: ANN001, ANN202 - holds its worker for 120 s
     time.sleep(120.0)
     raise RuntimeError("not cancelled")
@@ -178,6 +184,19 @@ def test_ctrl_c_cancels_the_outstanding_tasks_and_keeps_the_finished(
                         backend=RayBackend(), progress=False)
     assert after.ok
     assert time.perf_counter() - t0 < 60.0
+
+
+def test_an_episode_past_the_bound_is_a_timeout_and_not_retried(attempts_dir: Path) -> None:
+    """``episode_timeout`` on Ray: the hung episode is ``EpisodeTimeout`` after one
+    attempt (a hung policy would hang again), the other episode runs."""
+    jobs = [EpisodeJob("tests.test_ray_backend:_sleeps_counted", FAST_KW, 1_000_000),
+            EpisodeJob("baselines:UVC", FAST_KW, 1_000_000)]
+    out = run_jobs(jobs, backend=RayBackend(max_retries=2, episode_timeout=5.0),
+                   progress=False, on_error=lambda o: None)
+    assert out[0].error.startswith("EpisodeTimeout: episode tests.test_ray_backend:"
+                                   "_sleeps_counted seed 1000000 did not return within 5 s")
+    assert _attempts(attempts_dir, "sleeps") == 1
+    assert out[1].ok
 
 
 # ------------------------------------------------------------------ arguments
