@@ -199,6 +199,42 @@ def test_an_episode_past_the_bound_is_a_timeout_and_not_retried(attempts_dir: Pa
     assert out[1].ok
 
 
+def test_sigterm_stops_the_tasks_as_ctrl_c_does() -> None:
+    """SIGTERM to this process while the driver waits: the outstanding tasks are
+    stopped and RunInterrupted holds the finished episode, as for Ctrl-C. (The test's
+    own handler, which fails the test, is what a SIGTERM would otherwise meet.)"""
+    import signal
+
+    from crowrow_env.study.signals import StopRequested
+
+    def reached_default(signum, frame):  # noqa: ANN001, ANN202
+        raise AssertionError("SIGTERM was not handled by the backend")
+
+    jobs = [EpisodeJob("baselines:UVC", FAST_KW, 1_000_000),
+            EpisodeJob("tests.test_ray_backend:_sleeps", FAST_KW, 1_000_000)]
+    seen = []
+
+    def sigterm_after_first(outcome: object) -> None:
+        seen.append(outcome)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    class Stream(RayBackend):  # calls back after each outcome, as a consumer would
+        def imap_unordered(self, fn, items):  # noqa: ANN001, ANN202
+            for i, o in super().imap_unordered(fn, items):
+                yield i, o
+                sigterm_after_first(o)
+
+    previous = signal.signal(signal.SIGTERM, reached_default)
+    try:
+        with pytest.raises(RunInterrupted) as stop:
+            run_jobs(jobs, backend=Stream(max_retries=0), progress=False)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert isinstance(stop.value.__cause__, StopRequested)
+    assert stop.value.__cause__.signum == signal.SIGTERM
+    assert [o.job for o in stop.value.outcomes] == jobs[:1] and len(seen) == 1
+
+
 # ------------------------------------------------------------------ arguments
 def test_the_backend_checks_its_arguments() -> None:
     with pytest.raises(ValueError, match="num_cpus"):

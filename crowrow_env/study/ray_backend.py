@@ -48,6 +48,7 @@ group): the driver alone stops them.
 from __future__ import annotations
 
 import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -156,11 +157,16 @@ class RayBackend:
             return
         kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False,
                                   configure_logging=True, logging_level="warning")
+        # ray.init sets its own SIGTERM handler (sys.exit): SIGTERM keeps stopping a study
+        # as Ctrl-C does (crowrow_env.study.signals), so the caller's handler is kept
+        sigterm = signal.getsignal(signal.SIGTERM)
         try:
             if self.address is not None:
                 ray.init(address=self.address, **kw)
             else:
                 ray.init(num_cpus=self.num_cpus, **kw)
+            if sigterm is not None and threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGTERM, sigterm)
         except Exception as exc:  # noqa: BLE001 - ConnectionError, RuntimeError, ...
             where = f"join the Ray cluster at {self.address}" if self.address is not None \
                 else "start a local Ray"
