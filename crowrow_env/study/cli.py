@@ -118,9 +118,16 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     _run_options(p, out)
 
 
-def _run_options(p: argparse.ArgumentParser, out: str) -> None:
+#: The leaderboard's default --episode-timeout (s): 22 times its longest episode's CPU
+#: time measured (26.8 s, docs/leaderboard.md), room for a loaded machine.
+LEADERBOARD_EPISODE_TIMEOUT = 600.0
+
+
+def _run_options(p: argparse.ArgumentParser, out: str,
+                 episode_timeout: float | None = None) -> None:
     """Where the episodes run and where the outputs go: --workers, --backend, --address,
-    --out and --no-progress (reproduce, evaluate, sweep and leaderboard)."""
+    --out, --no-progress, --episode-timeout and --resume (reproduce, evaluate, sweep and
+    leaderboard)."""
     p.add_argument("--workers", type=_at_least(1), default=2,
                    help="parallel worker processes (1: run in this process); with "
                         "--backend ray and no --address, the local Ray's CPUs")
@@ -132,27 +139,41 @@ def _run_options(p: argparse.ArgumentParser, out: str) -> None:
                         "local Ray of --workers CPUs)")
     p.add_argument("--out", type=Path, default=Path(out), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--episode-timeout", type=_positive_float, default=episode_timeout,
+                   metavar="S",
+                   help="an episode, or a policy module's import, that does not return "
+                        "within S seconds is recorded as timed out and the run goes on "
+                        f"(default: {'no bound' if episode_timeout is None else episode_timeout})")
+    p.add_argument("--resume", action="store_true",
+                   help="skip the episodes already in --out's journal "
+                        "(<command>.journal.jsonl) and write the same tables as an "
+                        "uninterrupted run")
 
 
 @contextlib.contextmanager
 def _backend(args: argparse.Namespace) -> Iterator[Any]:
-    """The episodes' backend of ``--backend``/``--address``/``--workers``; a Ray started
-    here is shut down on leaving. Bad options or a missing Ray: StudySetupError (exit 2,
-    before any episode runs)."""
+    """The episodes' backend of ``--backend``/``--address``/``--workers``, bounded by
+    ``--episode-timeout`` and journalling into ``--out`` (``--resume``:
+    :mod:`crowrow_env.study.journal`); a Ray started here is shut down on leaving. Bad
+    options or a missing Ray: StudySetupError (exit 2, before any episode runs)."""
     from crowrow_env.study.errors import StudySetupError
+    from crowrow_env.study.journal import Journal, JournalBackend, command_config, journal_path
     from crowrow_env.study.runner import LocalBackend
 
+    journal = Journal(journal_path(args.out, args.command), args.command,
+                      command_config(args), resume=args.resume)
     if args.backend == "local":
         if args.address is not None:
             raise StudySetupError("--address needs --backend ray")
-        yield LocalBackend(args.workers)
+        yield JournalBackend(LocalBackend(args.workers, args.episode_timeout), journal)
         return
     from crowrow_env.study.ray_backend import RayBackend
 
     backend = RayBackend(address=args.address,
-                         num_cpus=args.workers if args.address is None else None)
+                         num_cpus=args.workers if args.address is None else None,
+                         episode_timeout=args.episode_timeout)
     try:
-        yield backend
+        yield JournalBackend(backend, journal)
     finally:
         backend.close()
 
@@ -245,7 +266,7 @@ def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
-    _run_options(p, "results/leaderboard")
+    _run_options(p, "results/leaderboard", episode_timeout=LEADERBOARD_EPISODE_TIMEOUT)
 
 
 def _run_leaderboard(args: argparse.Namespace) -> int:
@@ -333,30 +354,45 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: The exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
+#: The exit status after Ctrl-C (128 + SIGINT, as a shell reports it); after SIGTERM it
+#: is 143 (128 + SIGTERM).
 EXIT_INTERRUPTED = 130
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed), 2 (a usage
-    error, before any episode runs) or 130 (Ctrl-C: the finished episodes are written
-    as a table marked incomplete, and one line says where)."""
+    """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed, or the results
+    could not be written: one line, the folder keeps its previous outputs), 2 (a usage
+    error, before any episode runs) or 128 + the signal's number for Ctrl-C (130) and
+    SIGTERM (143): the finished episodes are written as a table marked incomplete, and
+    one line says where."""
     from crowrow_env.config import ConfigError
+    from crowrow_env.study import signals
     from crowrow_env.study.errors import StudyInterrupted, StudySetupError
+    from crowrow_env.study.outputs import OutputWriteError
+    from crowrow_env.study.timeouts import set_import_timeout
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    signals.reset()
+    set_import_timeout(getattr(args, "episode_timeout", None))
     try:
-        return int(args._run(args))
+        with signals.stop_signals_raise():
+            return int(args._run(args))
     except (StudySetupError, ConfigError) as exc:  # raised before any episode runs
         parser.exit(2, f"crowrow {args.command}: error: {exc}\n")
+    except OutputWriteError as exc:
+        print(f"crowrow {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except StudyInterrupted as stop:
         print(f"crowrow {args.command}: {stop.message}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except KeyboardInterrupt:
-        print(f"crowrow {args.command}: interrupted before any result was written",
+        return signals.exit_status()
+    except KeyboardInterrupt as stop:
+        print(f"crowrow {args.command}: "
+              f"{getattr(stop, 'message', 'interrupted before any result was written')}",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return signals.exit_status()
+    finally:
+        set_import_timeout(None)
     return 2  # not reached: parser.exit raises SystemExit
 
 

@@ -22,6 +22,7 @@ from crowrow_env.study.outputs import (
     OutputSet,
     atomic_write_text,
     check_out_dir,
+    write_output_set,
 )
 from crowrow_env.study.reproduce import run_study
 
@@ -54,15 +55,14 @@ def run_sweep(speeds: Sequence[float], out: Path, backend: Any = None,
             table = run_study(out=None, v_d=v, backend=backend, **study)
         except StudyInterrupted as stop:  # keep the speeds that finished
             done = sorted({row["v_d"] for row in summary})
-            outputs = OutputSet(out, SWEEP_FILES)
-            outputs.add(atomic_write_text(out / "sweep.json", json.dumps(
-                {"incomplete": True, "speeds_done": done,
-                 "speeds_missing": [s for s in speeds if s not in done],
-                 "rows": summary}, indent=2)))
-            outputs.finish()
+            text = json.dumps({"incomplete": True, "speeds_done": done,
+                               "speeds_missing": [s for s in speeds if s not in done],
+                               "rows": summary}, indent=2)
+            files = write_output_set(out, SWEEP_FILES, lambda o, text=text: [
+                o.add(atomic_write_text(o.out / "sweep.json", text))])
             raise StudyInterrupted(f"interrupted at v_d = {v} m/s; the {len(done)} "
                                    f"finished speed(s) are in {out / 'sweep.json'} "
-                                   "(marked incomplete)", outputs.written, stop.missing) \
+                                   "(marked incomplete)", files, stop.missing) \
                 from stop
         for name, c in table["controllers"].items():
             none = {"mean": None, "ci95": None, "n": 0}
@@ -84,15 +84,14 @@ def _write(out: Path, speeds: list[float], rows: dict[str, tuple[list[float], li
            written: list[Path] | None, notes: list[str] | None) -> None:
     from crowrow_env.study.figures import speed_sweep
 
-    out.mkdir(parents=True, exist_ok=True)
-    outputs = OutputSet(out, SWEEP_FILES)
-    speed_sweep(np.asarray(speeds), {k: (np.asarray(m), np.asarray(c))
-                                     for k, (m, c) in rows.items()},
-                out / "sweep.png", success={k: np.asarray(v) for k, v in success.items()})
-    outputs.add(out / "sweep.png")
-    outputs.add(atomic_write_text(out / "sweep.json", json.dumps(summary, indent=2)))
-    outputs.finish()
-    if written is not None:
-        written.extend(outputs.written)
-    if notes is not None and outputs.summary():
-        notes.append(outputs.summary())
+    def write(outputs: OutputSet) -> list[Path]:
+        speed_sweep(np.asarray(speeds), {k: (np.asarray(m), np.asarray(c))
+                                         for k, (m, c) in rows.items()},
+                    outputs.out / "sweep.png",
+                    success={k: np.asarray(v) for k, v in success.items()})
+        outputs.add(outputs.out / "sweep.png")
+        outputs.add(atomic_write_text(outputs.out / "sweep.json",
+                                      json.dumps(summary, indent=2)))
+        return outputs.written
+
+    write_output_set(out, SWEEP_FILES, write, written=written, notes=notes)
