@@ -30,8 +30,8 @@ FEATURE_STACK = [{"ActionRepeat": {"repeat": 3}}, "UnitAction", "ScaledFeatures"
 
 
 def _env(**kw):
-    return gym.make("crowrow_env:CropRow-v0", **{"scenario": "paper", "dynamics": "kinematic",
-                                                  **kw})
+    return gym.make("crowrow_env:CropRow-Nominal-Features-v1",
+                    **{"scenario": "paper", "dynamics": "kinematic", **kw})
 
 
 # ---------------------------------------------------------------- reward
@@ -253,8 +253,8 @@ def test_mirror_episodes_flip_the_image_and_negate_omega():
 
     kw = {"obs_type": "rgb", "image_size": (48, 36), "dynamics": "kinematic",
           "scenario": "nominal"}
-    env = MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=1.0)
-    raw = gym.make("crowrow_env:CropRow-v0", **kw)
+    env = MirrorEpisodes(gym.make("crowrow_env:CropRow-Nominal-Features-v1", **kw), p=1.0)
+    raw = gym.make("crowrow_env:CropRow-Nominal-Features-v1", **kw)
     obs, _ = env.reset(seed=3)
     robs, _ = raw.reset(seed=3)
     assert env.mirrored and np.array_equal(obs, robs[:, ::-1])
@@ -263,7 +263,7 @@ def test_mirror_episodes_flip_the_image_and_negate_omega():
         robs, *_, rinfo = raw.step(np.array([-w], np.float32))
         assert np.array_equal(obs, robs[:, ::-1])
         assert info["omega"] == rinfo["omega"]
-    half = MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=0.5)
+    half = MirrorEpisodes(gym.make("crowrow_env:CropRow-Nominal-Features-v1", **kw), p=0.5)
     draws = []
     for s in range(40):
         half.reset(seed=s)
@@ -274,10 +274,10 @@ def test_mirror_episodes_flip_the_image_and_negate_omega():
         half.reset(seed=s)
         again.append(half.mirrored)
     assert again == draws  # a function of the reset seed
-    none = MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=0.0)
+    none = MirrorEpisodes(gym.make("crowrow_env:CropRow-Nominal-Features-v1", **kw), p=0.0)
     obs, _ = none.reset(seed=3)
     assert not none.mirrored and np.array_equal(obs, raw.reset(seed=3)[0])
     with pytest.raises(ValueError, match="rgb"):
-        MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", dynamics="kinematic"))
+        MirrorEpisodes(gym.make("crowrow_env:CropRow-Nominal-Features-v1", dynamics="kinematic"))
     with pytest.raises(ValueError, match="p must"):
-        MirrorEpisodes(gym.make("crowrow_env:CropRow-v0", **kw), p=1.5)
+        MirrorEpisodes(gym.make("crowrow_env:CropRow-Nominal-Features-v1", **kw), p=1.5)
