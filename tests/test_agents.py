@@ -28,7 +28,7 @@ def _tiny_config(algo: str, tmp_path: Path) -> Path:
     """The shipped config ``algo`` (``ppo``, ``sac``: on features; ``ppo_pixels``: the CNN
     on rgb), shrunk to a smoke run on the kinematic plant."""
     name = algo if algo == "ppo_pixels" else f"{algo}_features"
-    raw = yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
+    raw = load_config(CONFIG_DIR / f"{name}.yaml").raw  # its extends: resolved
     raw["name"] = f"tiny_{algo}"
     raw["n_envs"] = 2
     raw["vec_env"] = "dummy"
