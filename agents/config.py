@@ -287,8 +287,8 @@ def _check_value(tp: Any, value: Any, key: str) -> None:
 
 
 def _check_hyperparams(algo: str, hyper: Mapping[str, Any]) -> None:
-    params = {k: p for k, p in inspect.signature(algo_class(algo).__init__).parameters.items()
-              if k not in RESERVED and k != "self"}
+    params = {k: p for k, p in inspect.signature(algo_class(algo)).parameters.items()
+              if k not in RESERVED}
     _check_keywords(hyper, params, "hyperparams", algo.upper())
 
 
@@ -298,7 +298,7 @@ def parse_config(raw: Mapping[str, Any], name: str = "agent") -> AgentConfig:
     if not isinstance(raw, Mapping):
         raise AgentConfigError(f"an agent config must be a mapping, got {type(raw).__name__}")
     raw = loader.merge({}, loader.extend(raw, KIND))  # a deep copy
-    cfg: AgentConfig = loader.build(AgentConfig, loader.merge({"name": name}, raw), KIND)
+    cfg = loader.build(AgentConfig, loader.merge({"name": name}, raw), KIND)
     object.__setattr__(cfg, "raw", raw)
     return cfg
 

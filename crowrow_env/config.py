@@ -32,9 +32,11 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
+
+T = TypeVar("T")
 
 #: The largest config file read (bytes): configs are a few kB.
 MAX_FILE_BYTES = 1 << 20
@@ -71,7 +73,7 @@ class Kind:
 
 
 # ------------------------------------------------------------------------- reading YAML
-class _Loader(yaml.SafeLoader):
+class _Loader(yaml.SafeLoader):  # type: ignore[misc]  # where PyYAML has no stubs
     """``yaml.SafeLoader`` reading ``1e9`` and ``-2.5E-3`` as floats (YAML 1.2), refusing
     aliases and duplicate keys, and bounding the nesting depth."""
 
@@ -227,8 +229,8 @@ def extend(data: Mapping[str, Any], kind: Kind, origin: Path | None = None,
     return merge(load_file(parent_path, kind, chain), data)
 
 
-def load_record(cls: type, path: Path, kind: Kind, defaults: Mapping[str, Any] | None = None,
-                overrides: Mapping[str, Any] | None = None) -> Any:
+def load_record(cls: type[T], path: Path, kind: Kind, defaults: Mapping[str, Any] | None = None,
+                overrides: Mapping[str, Any] | None = None) -> T:
     """Record ``cls`` from file ``path`` (``extends:`` resolved), ``defaults`` under it and
     ``overrides`` over it; a ConfigError names the file."""
     data = load_file(path, kind)
@@ -243,18 +245,14 @@ def load_record(cls: type, path: Path, kind: Kind, defaults: Mapping[str, Any] |
 
 
 # ------------------------------------------------------------------------- to records
-def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def build(cls: type, data: Any, kind: Kind, prefix: str = "") -> Any:
+def build(cls: type[T], data: Any, kind: Kind, prefix: str = "") -> T:
     """Record ``cls`` (a dataclass) from mapping ``data``, every key converted by its
     type hint (see the module docstring); unknown keys are rejected by name."""
     if not isinstance(data, dict):
         raise ConfigError(f"{kind.name}{' key ' + repr(prefix) if prefix else ''} must be "
                           f"a mapping, got {type(data).__name__} {data!r:.60}")
-    hints = _hints(cls)
-    fields = [f for f in dataclasses.fields(cls) if f.init]
+    hints = typing.get_type_hints(cls)
+    fields = [f for f in dataclasses.fields(typing.cast(Any, cls)) if f.init]
     names = [f.name for f in fields]
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
@@ -275,16 +273,6 @@ def build(cls: type, data: Any, kind: Kind, prefix: str = "") -> Any:
         raise kind.error(prefix or cls.__name__, str(exc)) from exc
 
 
-def _named_records(tp: Any, value: Any, kind: Kind, key: str) -> tuple[Any, ...]:
-    """A mapping ``name: record`` as a tuple of records with ``name`` set from the key."""
-    out = []
-    for name, item in value.items():
-        if isinstance(item, dict) and "name" not in item:
-            item = {"name": name, **item}
-        out.append(convert(tp, item, kind, f"{key}.{name}"))
-    return tuple(out)
-
-
 def convert(tp: Any, value: Any, kind: Kind, key: str) -> Any:
     """``value`` converted to the annotated type ``tp``, or a ConfigError naming ``key``."""
     origin = typing.get_origin(tp)
@@ -294,12 +282,14 @@ def convert(tp: Any, value: Any, kind: Kind, key: str) -> Any:
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{kind.name} key {key!r} must be a mapping, got {value!r}")
-        return build(tp, value, kind, key)  # type: ignore[arg-type]  # tp is a class here
+        return build(typing.cast(Any, tp), value, kind, key)
     if origin is tuple:
         if len(args) == 2 and args[1] is Ellipsis:
             if (isinstance(value, dict) and dataclasses.is_dataclass(args[0])
                     and "name" in {f.name for f in dataclasses.fields(args[0])}):
-                return _named_records(args[0], value, kind, key)
+                # a mapping ``name: record`` for a tuple of named records
+                return tuple(convert(args[0], {"name": n, **v} if isinstance(v, dict) else v,
+                                     kind, f"{key}.{n}") for n, v in value.items())
             if not isinstance(value, (list, tuple)):
                 raise ConfigError(f"{kind.name} key {key!r} must be a list, got {value!r}")
             return tuple(convert(args[0], v, kind, f"{key}[{i}]") for i, v in enumerate(value))

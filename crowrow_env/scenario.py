@@ -31,7 +31,7 @@ import math
 import typing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 from crowrow_env import config
 from crowrow_env.config import ConfigError
@@ -51,6 +51,8 @@ def _config_dir() -> Path:
         return checkout / "configs"
     return Path(str(importlib.resources.files("crowrow_env") / "configs"))
 
+
+_T = TypeVar("_T")
 
 #: The shipped configuration files: ``scenarios/*.yaml`` and ``agents/*.yaml``.
 CONFIG_DIR = _config_dir()
@@ -277,7 +279,7 @@ def _check(ok: bool, key: str, value: Any, allowed: str) -> None:
         raise ScenarioError(f"scenario key {key!r}: bad value {value!r}; allowed: {allowed}")
 
 
-def build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
+def build(cls: type[_T], data: dict[str, Any], prefix: str = "") -> _T:
     """Instantiate record ``cls`` from ``data`` (:func:`crowrow_env.config.build` with the
     scenario's ranges), rejecting unknown keys by name."""
     return config.build(cls, data, KIND, prefix)

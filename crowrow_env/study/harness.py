@@ -99,7 +99,7 @@ def run_closed_loop(
     seed: int = 0,
     row_point: tuple[float, float] = (0.0, 0.0),
     row_direction: tuple[float, float] = (1.0, 0.0),
-) -> dict[str, NDArray]:
+) -> dict[str, NDArray[Any]]:
     """Run ``policy`` on a straight row seen by the TRUE ``camera``; returns the trace.
 
     The policy's action is ``[omega]``; v = v_d. The trace has the env's ``info`` keys
