@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from crowrow_env.actions import ACTION_TYPES
 from crowrow_env.dynamics import DYNAMICS, Dynamics
 from crowrow_env.episode import (
+    MISCALIBRATE_MODES,
     RANDOM_PARTS,
     SEEDLESS_MAX,
     SPLITS,
@@ -27,6 +28,7 @@ from crowrow_env.episode import (
     draw_appearance,
     draw_episode,
 )
+from crowrow_env.handle import PolicyHandle
 from crowrow_env.observations import OBS_TYPES
 from crowrow_env.rewards import RewardWeights
 from crowrow_env.scenario import Scenario, load_scenario
@@ -44,8 +46,8 @@ MAX_IMAGE_SIDE = 4096
 #: The reset ``options`` keys the env knows; it uses none of them today, and any other
 #: key is a ValueError (a misspelt option is never ignored without a word).
 RESET_OPTIONS: tuple[str, ...] = ()
-__all__ = ["ACTION_TYPES", "DYNAMICS", "FEATURE_SOURCES", "OBS_TYPES", "RANDOM_PARTS",
-           "SEEDLESS_MAX", "SPLITS", "TASKS", "CropRowEnv"]
+__all__ = ["ACTION_TYPES", "DYNAMICS", "FEATURE_SOURCES", "MISCALIBRATE_MODES", "OBS_TYPES",
+           "RANDOM_PARTS", "SEEDLESS_MAX", "SPLITS", "TASKS", "CropRowEnv"]
 
 
 def _choice(name: str, value: Any, allowed: Any) -> Any:
@@ -88,6 +90,7 @@ class CropRowEnv(gym.Env[Any, Any]):
     takes the next seed of a permutation of the block (:class:`~crowrow_env.episode.
     SeedSchedule`). ``camera`` is the episode's true camera, ``nominal_camera`` the one
     controllers believe; the scenario's ``miscalibrate`` says which is drawn.
+    ``odometry`` is the (v m/s, omega rad/s) applied over the last control step.
 
     Args:
         scenario: a name in ``configs/scenarios``, a YAML path, a mapping or a
@@ -170,7 +173,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         self.seeds = SeedSchedule(None if split is None else getattr(sc.seeds, split))
         self._r, self._d = self.robot_spec.wheel_radius, self.robot_spec.track
         self._needs_image = observation.needs_image or self.sensor.needs_image
-        self._odometry = self.sensor.odometry if self.sensor.uses_odometry else None
+        self._feed_odometry = self.sensor.odometry if self.sensor.uses_odometry else None
         self.episode_seed: int | None = None
         self.field: Field | None = None
         self.plant: Dynamics | None = None
@@ -230,7 +233,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         self._trajectory: list[tuple[float, float]] = [pose[:2]]
         self._true, self._meas = INVALID, INVALID
         self._frame(pose)
-        v0, omega0 = wheels_to_unicycle(w0[0], w0[1], self._r, self._d)
+        v0, omega0 = self.odometry = wheels_to_unicycle(w0[0], w0[1], self._r, self._d)
         info = self._info(pose, w0, v0, omega0, damaged, task_info, False, False, w0)
         info["nominal_camera"] = dataclasses.asdict(self.nominal_camera)
         info["true_camera"] = dataclasses.asdict(self.camera)
@@ -242,6 +245,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         from crowrow_env.vision.render import Renderer
 
         W, H = self.image_size
+        assert self.field is not None
         self._renderer = Renderer(self.field, self.camera.with_resolution(W, H),
                                   draw_appearance(self.scenario.appearance, rng),
                                   render_scale=self.render_scale, backend=self.render_backend)
@@ -279,9 +283,9 @@ class CropRowEnv(gym.Env[Any, Any]):
         self._n_steps += 1
         t = self.t = self._n_steps * self.dt  # no drift from summing dt
         wl, wr = wheels
-        v, omega = wheels_to_unicycle(wl, wr, self._r, self._d)
-        if self._odometry is not None:  # the tracker's odometry from the wheel speeds
-            self._odometry(v, omega, self.dt)
+        v, omega = self.odometry = wheels_to_unicycle(wl, wr, self._r, self._d)
+        if self._feed_odometry is not None:  # the tracker's odometry from the wheel speeds
+            self._feed_odometry(v, omega, self.dt)
         self.distance += abs(v) * self.dt
         if self._clock.due(t):
             self._frame(pose)
@@ -328,7 +332,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         roi = getattr(getattr(self.sensor.detector, "debug", None), "roi", None)
         cam_view = draw_overlay(img, self._to_image(self._meas), self._to_image(self._true),
                                 roi=roi)
-        cam_view = cv2.resize(cam_view, (480, int(round(480 * H / W))))
+        cam_view = np.asarray(cv2.resize(cam_view, (480, int(round(480 * H / W)))), np.uint8)
         x, y, _ = self.plant.pose()
         top = top_down(self.field, np.asarray(self._trajectory), 240, 480,
                        window=(x - 4.0, x + 8.0, y - 3.0, y + 3.0), damaged=self.plant.damaged)
@@ -337,6 +341,12 @@ class CropRowEnv(gym.Env[Any, Any]):
         canvas[:cam_view.shape[0], :cam_view.shape[1]] = cam_view
         canvas[:top.shape[0], cam_view.shape[1]:] = top
         return canvas
+
+    def policy_handle(self) -> PolicyHandle:
+        """The fair handle a policy's ``from_env`` is given (:mod:`crowrow_env.handle`):
+        the current episode's nominal camera, dt, v_d, the spaces, the scenario's name,
+        the crops' nominal height and the image size; no path to the truth."""
+        return PolicyHandle.of(self)
 
     def close_world(self, keep_physics: bool = False) -> None:
         """Close the renderer, and the plant unless ``keep_physics`` (``reset`` keeps one

@@ -16,6 +16,7 @@ import yaml
 
 from crowrow_env.scenario import Scenario, ScenarioError, load_scenario
 from crowrow_env.study.cli import main
+from crowrow_env.study.errors import StudySetupError
 from crowrow_env.study.leaderboard import (
     DEFAULT_CONFIG,
     LEADERBOARD_SCHEMA,
@@ -27,7 +28,6 @@ from crowrow_env.study.leaderboard import (
     rank_overall,
     rank_scenario,
 )
-from crowrow_env.study.reproduce import StudySetupError
 from crowrow_env.study.runner import (
     EpisodeJob,
     LocalBackend,

@@ -92,7 +92,7 @@ def _names(values: tuple[str, ...], key: str) -> None:
 def _check(cfg: LeaderboardConfig) -> None:
     """The checks across keys: env keywords, scenario names and policy specs that
     resolve, the reference among the policies, the quick subset within the tracks."""
-    from crowrow_env.study.evaluation import resolve
+    from crowrow_env.study.specs import resolve_policy
 
     if not cfg.tracks:
         raise KIND.error("tracks", "must be a non-empty mapping of track names, got {}")
@@ -110,7 +110,7 @@ def _check(cfg: LeaderboardConfig) -> None:
         _names(track.policies, f"{key}.policies")
         for i, spec in enumerate(track.policies):
             try:
-                resolve(spec)
+                resolve_policy(spec)
             except ValueError as exc:
                 raise KIND.error(f"{key}.policies[{i}]", str(exc)) from exc
         if not track.reference:

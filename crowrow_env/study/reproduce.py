@@ -20,7 +20,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from crowrow_env.env import FEATURE_SOURCES
+from crowrow_env.env import DYNAMICS, FEATURE_SOURCES, MISCALIBRATE_MODES
 from crowrow_env.scenario import load_scenario
 from crowrow_env.study.errors import StudyInterrupted, StudySetupError
 from crowrow_env.study.evaluation import EpisodeResult, aggregate, block_seeds, resolve_policy
@@ -84,9 +84,9 @@ TABLE1_SCHEMA: dict[str, Any] = {
         "schema": {"const": "crowrow.table1/1"},
         "scenario": {"type": "string"},
         "feature_source": {"enum": list(FEATURE_SOURCES)},
-        "dynamics": {"enum": ["pybullet", "kinematic"]},
+        "dynamics": {"enum": list(DYNAMICS)},
         "v_d": {"type": "number"}, "duration": {"type": "number"},
-        "miscalibrate": {"enum": ["belief", "camera"]},
+        "miscalibrate": {"enum": list(MISCALIBRATE_MODES)},
         "seeds": {"type": "array", "items": {"type": "integer"}},
         "elapsed_s": {"type": "number"},
         "controllers": {"type": "object", "additionalProperties": {
@@ -203,7 +203,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     }
     first = {names[s]: r[0].trace for s, r in results.items() if r and r[0].seed == seeds[0]}
     files = write_output_set(out, STUDY_FILES,
-                             lambda outputs: write_outputs(table, first, Path(out), outputs),
+                             lambda outputs: write_outputs(table, first, outputs.out, outputs),
                              written, notes)
     if missing:
         raise StudyInterrupted.after(len(outcomes), len(jobs), missing, files,
