@@ -7,7 +7,7 @@ A config is read by the one config loader (:mod:`crowrow_env.config`) into an
                                 # configs/agents/ or a path relative to this file) and
                                 # give only the keys that differ
     name: ppo_features          # the run's name (default: the file's stem)
-    algo*: ppo                  # ppo | a2c | sac | td3 (Stable-Baselines3)
+    algo*: ppo                  # ppo | a2c | sac | td3 (Stable-Baselines3) | tqc (sb3-contrib)
     policy*: MlpPolicy          # MlpPolicy | CnnPolicy | MultiInputPolicy
     n_timesteps*: 400000        # env steps of the WRAPPED env (decisions)
     n_envs: 1                   # parallel envs of the VecEnv, at most MAX_ENVS
@@ -34,6 +34,12 @@ A config is read by the one config loader (:mod:`crowrow_env.config`) into an
                                 # variant (its own env_variants, else the training ones)
                                 # on the validation seeds; env_kwargs merged over
     checkpoint: {freq: 50000}   # CheckpointCallback every ``freq`` total steps
+    trained_on: [paper, fast]   # optional: the training envs' scenario names, checked
+                                # against env_kwargs/env_variants; written into every
+                                # checkpoint's metadata (the others are held out)
+
+``env_kwargs.reward_weights`` may be a mapping of
+:class:`~crowrow_env.rewards.RewardWeights` fields (the env's reward, reweighted).
 
 Every value is a plain YAML value: nothing is evaluated as Python. A wrong key, type or
 value raises :class:`AgentConfigError` (the loader's :class:`~crowrow_env.config.ConfigError`)
@@ -57,7 +63,7 @@ from crowrow_env import config as loader
 from crowrow_env.config import ConfigError
 from crowrow_env.scenario import CONFIG_DIR as _SHIPPED
 
-Algo = Literal["ppo", "a2c", "sac", "td3"]
+Algo = Literal["ppo", "a2c", "sac", "td3", "tqc"]
 ALGOS: tuple[str, ...] = typing.get_args(Algo)
 POLICIES = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
 VEC_ENVS = ("dummy", "subproc")
@@ -90,6 +96,10 @@ def algo_class(algo: str) -> type:
 
     if algo not in ALGOS:
         raise AgentConfigError(f"algo: {algo!r} is not one of {list(ALGOS)}")
+    if algo == "tqc":
+        from sb3_contrib import TQC
+
+        return TQC
     return {"ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
@@ -160,6 +170,7 @@ class AgentConfig:
     seeds: SeedRanges = field(default_factory=SeedRanges)
     eval: Eval = field(default_factory=Eval)
     checkpoint: Checkpoint = field(default_factory=Checkpoint)
+    trained_on: tuple[str, ...] | None = None
     raw: dict[str, Any] = field(default_factory=dict, init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -226,10 +237,30 @@ def _check(cfg: AgentConfig) -> None:
     if cfg.normalize is not None:
         _check_keywords(cfg.normalize, _vec_normalize_params(), "normalize", "VecNormalize")
     _check_hyperparams(cfg.algo, cfg.hyperparams)
+    rw = cfg.env_kwargs.get("reward_weights")
+    if rw is not None:
+        from crowrow_env.rewards import RewardWeights
+
+        try:
+            RewardWeights(**rw)
+        except (TypeError, ValueError) as exc:
+            raise KIND.error("env_kwargs.reward_weights", str(exc)) from exc
+    if cfg.trained_on is not None:
+        names = sorted({str(cfg.env_kwargs_for(r).get("scenario", _default_scenario()))
+                        for r in range(cfg.n_envs)})
+        if sorted(set(cfg.trained_on)) != names:
+            raise KIND.error("trained_on", f"{list(cfg.trained_on)!r} is not the training "
+                                           f"envs' scenarios {names}")
     act = cfg.policy_kwargs.get("activation_fn")
     if act is not None and act not in ACTIVATIONS:
         raise KIND.error("policy_kwargs.activation_fn",
                          f"{act!r} is not one of {list(ACTIVATIONS)}")
+
+
+def _default_scenario() -> Any:
+    from crowrow_env.env import CropRowEnv
+
+    return inspect.signature(CropRowEnv).parameters["scenario"].default
 
 
 def _vec_normalize_params() -> dict[str, inspect.Parameter]:

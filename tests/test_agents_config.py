@@ -136,3 +136,18 @@ def test_a_config_extends_a_shipped_one(tmp_path: Path) -> None:
         ("longer", 5000, "lin_0.001")
     assert cfg.hyperparams["n_steps"] == base.hyperparams["n_steps"]
     assert cfg.env_kwargs_for(1) == base.env_kwargs_for(1)
+
+
+def test_trained_on_tqc_and_reward_weights_are_checked() -> None:
+    raw = _good()
+    assert parse_config({**raw, "trained_on": ["fast", "paper"]}).trained_on == ("fast", "paper")
+    with pytest.raises(AgentConfigError, match=r"'trained_on': \['paper'\] is not the "
+                                               r"training envs' scenarios \['fast', 'paper'\]"):
+        parse_config({**raw, "trained_on": ["paper"]})
+    tqc = parse_config({**raw, "algo": "tqc", "hyperparams": {"top_quantiles_to_drop_per_net": 2}})
+    assert tqc.algo == "tqc"
+    with pytest.raises(AgentConfigError, match=r"'hyperparams\.n_epochs': not a keyword of TQC"):
+        parse_config({**raw, "algo": "tqc", "hyperparams": {"n_epochs": 2}})
+    env = {**raw["env_kwargs"], "reward_weights": {"bogus": 1.0}}
+    with pytest.raises(AgentConfigError, match=r"'env_kwargs\.reward_weights'"):
+        parse_config({**raw, "env_kwargs": env})

@@ -82,7 +82,7 @@ class LeaderboardConfig:
         return self.quick.scenarios
 
 
-def _names(values: tuple[str, ...], key: str) -> None:
+def _check_names(values: tuple[str, ...], key: str) -> None:
     if not values:
         raise KIND.error(key, "must be a non-empty list of strings, got []")
     if len(set(values)) != len(values):
@@ -101,13 +101,13 @@ def _check(cfg: LeaderboardConfig) -> None:
         loader.check_env_kwargs(track.env, KIND, f"{key}.env", allowed=ENV_KEYS)
         if "image_size" in track.env:
             track.env["image_size"] = tuple(track.env["image_size"])
-        _names(track.scenarios, f"{key}.scenarios")
+        _check_names(track.scenarios, f"{key}.scenarios")
         for i, sc in enumerate(track.scenarios):
             try:
                 load_scenario(sc)
             except ValueError as exc:
                 raise KIND.error(f"{key}.scenarios[{i}]", str(exc)) from exc
-        _names(track.policies, f"{key}.policies")
+        _check_names(track.policies, f"{key}.policies")
         for i, spec in enumerate(track.policies):
             try:
                 resolve_policy(spec)
@@ -123,7 +123,7 @@ def _check(cfg: LeaderboardConfig) -> None:
         if tname not in names:
             raise KIND.error(f"quick.scenarios.{tname}",
                              f"unknown key; allowed: {list(names)}")
-        _names(scenarios, f"quick.scenarios.{tname}")
+        _check_names(scenarios, f"quick.scenarios.{tname}")
         for i, sc in enumerate(scenarios):
             if sc not in names[tname].scenarios:
                 raise KIND.error(f"quick.scenarios.{tname}[{i}]",
