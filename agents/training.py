@@ -32,7 +32,13 @@ from typing import Any
 
 import yaml
 
-from agents.config import AgentConfig, algo_class, load_config
+from agents.config import (
+    AgentConfig,
+    algo_class,
+    load_config,
+    positive_argument,
+    seed_argument,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -217,9 +223,9 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
     per_call = max(1, cfg.n_envs)
     eval_cb = ValidationCallback(
         eval_venv, callback_on_new_best=BestMetadata(),
-        n_eval_episodes=ev["n_episodes"] * n_variants,
-        eval_freq=max(1, ev["freq"] // per_call), log_path=str(out / "best"),
-        best_model_save_path=str(out / "best"), deterministic=bool(ev["deterministic"]),
+        n_eval_episodes=ev.n_episodes * n_variants,
+        eval_freq=max(1, ev.freq // per_call), log_path=str(out / "best"),
+        best_model_save_path=str(out / "best"), deterministic=ev.deterministic,
         verbose=verbose)
     ckpt_cb = MetadataCheckpoint(save_freq=max(1, cfg.checkpoint_freq // per_call),
                                  save_path=str(out / "checkpoints"), name_prefix=cfg.name)
@@ -233,6 +239,8 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         final = out / "final.zip"
         model.save(str(final))
         write_meta(final, model)
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: keep what was learnt
+        raise interrupted(out, model, write_meta, (venv, eval_venv)) from stop
     finally:
         venv.close()
         eval_venv.close()
@@ -241,11 +249,37 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
                        time.perf_counter() - t0, int(model.num_timesteps))
 
 
+def interrupted(out: Path, model: Any, write_meta: Any, venvs: tuple[Any, ...]
+                ) -> KeyboardInterrupt:
+    """A run stopped by Ctrl-C or SIGTERM: ``final.zip`` (and its metadata, marked
+    ``interrupted``) saved from the current model; the error's message names it and the
+    last checkpoint written. The vec envs are closed first, quietly: their worker
+    processes may have died with the same Ctrl-C."""
+    import contextlib
+
+    from crowrow_env.study.errors import StudyInterrupted
+
+    for venv in venvs:
+        with contextlib.suppress(Exception):
+            venv.close()
+    final = out / "final.zip"
+    model.save(str(final))
+    write_meta(final, model)
+    meta = json.loads(final.with_suffix(".json").read_text(encoding="utf-8"))
+    final.with_suffix(".json").write_text(json.dumps({**meta, "interrupted": True}, indent=2),
+                                          encoding="utf-8")
+    done = sorted((int(p.stem.rsplit("_", 2)[-2]), p) for p in
+                  (out / "checkpoints").glob("*_steps.zip") if p.with_suffix(".json").is_file())
+    last = f"the last checkpoint written is {done[-1][1]}" if done else "no checkpoint was written"
+    return StudyInterrupted(f"interrupted at {int(model.num_timesteps)} steps; {last}; "
+                            f"{final} saved from the current model", [final], [])
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``crowrow train`` arguments."""
     p.add_argument("config", help="a YAML config (configs/agents/<name>.yaml) or its name")
-    p.add_argument("--seed", type=int, default=0, help="the training seed (default 0)")
-    p.add_argument("--n-timesteps", type=int, default=None,
+    p.add_argument("--seed", type=seed_argument, default=0, help="the training seed (default 0)")
+    p.add_argument("--n-timesteps", type=positive_argument, default=None,
                    help="override the config's n_timesteps")
     p.add_argument("--out", type=Path, default=None,
                    help="the run folder (default results/agents/<name>/seed<S>)")

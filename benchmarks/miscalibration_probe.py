@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401  (registers the ids)
 from baselines import IBVS  # noqa: E402
 from baselines.controller import Memory  # noqa: E402
-from crowrow_env.study.evaluation import resolve, run_episode, test_seeds  # noqa: E402
+from crowrow_env.study.evaluation import block_seeds, resolve, run_episode  # noqa: E402
 
 NAMES = ("f", "alpha_x", "alpha_y", "t_x", "t_z", "psi")
 
@@ -62,8 +62,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1_000_005)
     ap.add_argument("--policy", default="baselines:RIBVS")
     ap.add_argument("--scenario", default="paper")
-    ap.add_argument("--feature-source", default="geometry", choices=["geometry", "perception"])
-    ap.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"])
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES
+
+    ap.add_argument("--feature-source", default="geometry", choices=list(FEATURE_SOURCES))
+    ap.add_argument("--dynamics", default="pybullet", choices=list(DYNAMICS))
     ap.add_argument("--lag", type=float, default=None, help="fixed actuator lag (s)")
     ap.add_argument("--other-seeds", type=int, default=0)
     args = ap.parse_args()
@@ -98,7 +100,7 @@ def main() -> None:
               f"{m['steady_rmse_x_v']:.1f} | {m['plants_damaged']:.0f} | "
               f"{'yes' if m['is_success'] else 'no'} |")
     lag = float(env.unwrapped.lag)
-    seeds = test_seeds(env.unwrapped.scenario, args.other_seeds) if args.other_seeds else []
+    seeds = block_seeds(env.unwrapped.scenario, args.other_seeds, "dev") if args.other_seeds else []
     env.close()
     if seeds:
         kwargs = {**env_kwargs, "scenario_overrides": {"lag": [lag, lag]}}

@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import crowrow_env  # noqa: E402, F401  (registers the ids)
 from crowrow_env.scenario import load_scenario  # noqa: E402
-from crowrow_env.study.evaluation import run_episode, test_seeds  # noqa: E402
+from crowrow_env.study.evaluation import block_seeds, run_episode  # noqa: E402
 
 
 def main() -> None:
@@ -40,8 +40,10 @@ def main() -> None:
                     default=["baselines:IBVS", "baselines:RIBVS", "baselines:UVC"])
     ap.add_argument("--scenario", default="wide_start")
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--dynamics", default="kinematic", choices=["pybullet", "kinematic"])
-    ap.add_argument("--feature-source", default="geometry", choices=["geometry", "perception"])
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES
+
+    ap.add_argument("--dynamics", default="kinematic", choices=list(DYNAMICS))
+    ap.add_argument("--feature-source", default="geometry", choices=list(FEATURE_SOURCES))
     ap.add_argument("--kwargs", default="{}", help="JSON kwargs for every policy's from_env")
     ap.add_argument("--overrides", default=None, help="JSON scenario overrides")
     ap.add_argument("--only", type=int, nargs="+", default=None,
@@ -49,7 +51,7 @@ def main() -> None:
     args = ap.parse_args()
     overrides = json.loads(args.overrides) if args.overrides else None
     sc = load_scenario(args.scenario, overrides)
-    seeds = test_seeds(sc, args.seeds)
+    seeds = block_seeds(sc, args.seeds, "dev")
     if args.only:
         missing = sorted(set(args.only) - set(seeds))
         if missing:

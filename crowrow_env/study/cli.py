@@ -2,7 +2,7 @@
 
 * ``crowrow reproduce [SPEC ...]``: the paper's study (Table I, Figs. 6-8); writes
   table1.md, table1.json, fig6.png, fig7.png, fig8.png under ``results/paper/``.
-* ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's test seeds;
+* ``crowrow evaluate SPEC [SPEC ...]``: any policy specs on a scenario's dev seeds;
   prints the table and writes the same files under ``results/evaluate/``.
 * ``crowrow sweep``: RMSE of e_x against v_d for each controller; writes sweep.png and
   sweep.json under ``results/paper/`` (geometry features and 3 seeds by default).
@@ -30,15 +30,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import json
 import math
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
@@ -81,7 +78,7 @@ def _positive_float(text: str) -> float:
 
 def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     """The options of every study subcommand (policies, scenario, seeds, ..., --out)."""
-    from crowrow_env.env import FEATURE_SOURCES, MAX_IMAGE_SIDE
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES, MAX_IMAGE_SIDE, MISCALIBRATE_MODES
     from crowrow_env.scenario import available_scenarios
     from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
@@ -96,7 +93,7 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                    help="a named scenario (" + ", ".join(available_scenarios())
                         + ") or the path of a scenario .yaml file")
     p.add_argument("--seeds", type=_at_least(1), default=5,
-                   help="number of test seeds (the first of the scenario's test range)")
+                   help="number of seeds (the first of the scenario's dev block, 1,000,000 on)")
     p.add_argument("--duration", type=_positive_float, default=None,
                    help="simulated seconds per episode (default: the scenario's, "
                         "60 s for paper)")
@@ -107,23 +104,30 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                         "row's ground line predicted by wheel odometry (tracked), or from "
                         "the exact geometry of the followed row plus the scenario's noise "
                         "(geometry)")
-    p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"],
+    p.add_argument("--dynamics", default="pybullet", choices=list(DYNAMICS),
                    help="the robot's simulation: PyBullet rigid bodies on the terrain, or "
                         "the lagged unicycle")
     p.add_argument("--image-size", type=_int_in(8, MAX_IMAGE_SIDE), nargs=2,
                    default=[640, 480], metavar=("W", "H"),
                    help=f"camera image size in pixels (perception input), each side in "
                         f"[8, {MAX_IMAGE_SIDE}]")
-    p.add_argument("--miscalibrate", choices=["belief", "camera"], default="belief",
+    p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default="belief",
                    help="belief: the controllers believe a miscalibrated camera (the "
                         "paper's Table I); camera: the true camera is miscalibrated and "
                         "the controllers believe the nominal one")
     _run_options(p, out)
 
 
-def _run_options(p: argparse.ArgumentParser, out: str) -> None:
+#: The leaderboard's default --episode-timeout (s): 22 times its longest episode's CPU
+#: time measured (26.8 s, docs/leaderboard.md), room for a loaded machine.
+LEADERBOARD_EPISODE_TIMEOUT = 600.0
+
+
+def _run_options(p: argparse.ArgumentParser, out: str,
+                 episode_timeout: float | None = None) -> None:
     """Where the episodes run and where the outputs go: --workers, --backend, --address,
-    --out and --no-progress (reproduce, evaluate, sweep and leaderboard)."""
+    --out, --no-progress, --episode-timeout and --resume (reproduce, evaluate, sweep and
+    leaderboard)."""
     p.add_argument("--workers", type=_at_least(1), default=2,
                    help="parallel worker processes (1: run in this process); with "
                         "--backend ray and no --address, the local Ray's CPUs")
@@ -135,27 +139,41 @@ def _run_options(p: argparse.ArgumentParser, out: str) -> None:
                         "local Ray of --workers CPUs)")
     p.add_argument("--out", type=Path, default=Path(out), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--episode-timeout", type=_positive_float, default=episode_timeout,
+                   metavar="S",
+                   help="an episode, or a policy module's import, that does not return "
+                        "within S seconds is recorded as timed out and the run goes on "
+                        f"(default: {'no bound' if episode_timeout is None else episode_timeout})")
+    p.add_argument("--resume", action="store_true",
+                   help="skip the episodes already in --out's journal "
+                        "(<command>.journal.jsonl) and write the same tables as an "
+                        "uninterrupted run")
 
 
 @contextlib.contextmanager
 def _backend(args: argparse.Namespace) -> Iterator[Any]:
-    """The episodes' backend of ``--backend``/``--address``/``--workers``; a Ray started
-    here is shut down on leaving. Bad options or a missing Ray: StudySetupError (exit 2,
-    before any episode runs)."""
-    from crowrow_env.study.reproduce import StudySetupError
+    """The episodes' backend of ``--backend``/``--address``/``--workers``, bounded by
+    ``--episode-timeout`` and journalling into ``--out`` (``--resume``:
+    :mod:`crowrow_env.study.journal`); a Ray started here is shut down on leaving. Bad
+    options or a missing Ray: StudySetupError (exit 2, before any episode runs)."""
+    from crowrow_env.study.errors import StudySetupError
+    from crowrow_env.study.journal import Journal, JournalBackend, command_config, journal_path
     from crowrow_env.study.runner import LocalBackend
 
+    journal = Journal(journal_path(args.out, args.command), args.command,
+                      command_config(args), resume=args.resume)
     if args.backend == "local":
         if args.address is not None:
             raise StudySetupError("--address needs --backend ray")
-        yield LocalBackend(args.workers)
+        yield JournalBackend(LocalBackend(args.workers, args.episode_timeout), journal)
         return
     from crowrow_env.study.ray_backend import RayBackend
 
     backend = RayBackend(address=args.address,
-                         num_cpus=args.workers if args.address is None else None)
+                         num_cpus=args.workers if args.address is None else None,
+                         episode_timeout=args.episode_timeout)
     try:
-        yield backend
+        yield JournalBackend(backend, journal)
     finally:
         backend.close()
 
@@ -218,84 +236,37 @@ def _sweep_parser(p: argparse.ArgumentParser) -> None:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from crowrow_env.study.outputs import OutputDirError, check_out_dir
-    from crowrow_env.study.reproduce import StudySetupError
+    from crowrow_env.study.sweep import run_sweep
 
+    written: list[Path] = []
+    notes: list[str] = []
     with _backend(args) as backend:
-        try:
-            check_out_dir(args.out)
-        except OutputDirError as exc:
-            raise StudySetupError(str(exc)) from exc
-        return _sweep(args, backend)
-
-
-def _sweep(args: argparse.Namespace, backend: Any) -> int:
-    from crowrow_env.study.figures import speed_sweep
-    from crowrow_env.study.outputs import OutputSet, atomic_write_text
-    from crowrow_env.study.reproduce import StudyInterrupted, run_study
-
-    kw = dict(_study_kwargs(args), backend=backend)
-    rows: dict[str, tuple[list[float], list[float]]] = {}
-    success: dict[str, list[float]] = {}
-    summary = []
-    failed = 0
-    for v in args.speeds:
-        try:
-            table = run_study(out=None, v_d=v, **kw)
-        except StudyInterrupted as stop:  # keep the speeds that finished
-            done = sorted({row["v_d"] for row in summary})
-            outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
-            outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(
-                {"incomplete": True, "speeds_done": done,
-                 "speeds_missing": [s for s in args.speeds if s not in done],
-                 "rows": summary}, indent=2)))
-            outputs.finish()
-            raise StudyInterrupted(f"interrupted at v_d = {v} m/s; the {len(done)} "
-                                   f"finished speed(s) are in {args.out / 'sweep.json'} "
-                                   "(marked incomplete)", outputs.written, stop.missing) \
-                from stop
-        for name, c in table["controllers"].items():
-            none = {"mean": None, "ci95": None, "n": 0}
-            st = c["metrics"].get("rmse_x_v", none)
-            mean, ci = rows.setdefault(name, ([], []))
-            mean.append(np.nan if st["mean"] is None else st["mean"])
-            ci.append(0.0 if st["ci95"] is None else st["ci95"])
-            succ = c["metrics"].get("is_success", none)["mean"]
-            success.setdefault(name, []).append(np.nan if succ is None else succ)
-            summary.append({"v_d": v, "controller": name, "rmse_x_v": st,
-                            "success": c["metrics"].get("is_success", none)})
-        failed += len(table["errors"])
-    args.out.mkdir(parents=True, exist_ok=True)
-    outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
-    speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
-                                          for k, (m, c) in rows.items()},
-                args.out / "sweep.png",
-                success={k: np.asarray(v) for k, v in success.items()})
-    outputs.add(args.out / "sweep.png")
-    outputs.add(atomic_write_text(args.out / "sweep.json", json.dumps(summary, indent=2)))
-    outputs.finish()
-    for row in summary:
+        result = run_sweep(args.speeds, out=args.out, backend=backend, written=written,
+                           notes=notes, **_study_kwargs(args))
+    for row in result["rows"]:
         print(row)
-    print(_wrote(outputs.written))
-    if outputs.summary():
-        print(outputs.summary())
-    if failed:
-        print(f"{failed} episode(s) failed", file=sys.stderr)
-    return 1 if failed else 0
+    print(_wrote(written))
+    for line in notes:
+        print(line)
+    if result["failed"]:
+        print(f"{result['failed']} episode(s) failed", file=sys.stderr)
+    return 1 if result["failed"] else 0
 
 
 # -------------------------------------------------------------------------- leaderboard
 def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
+    from crowrow_env.env import MISCALIBRATE_MODES
+
     p.add_argument("--config", type=Path, default=None,
                    help="leaderboard YAML (default: the packaged configs/leaderboard.yaml)")
     p.add_argument("--quick", action="store_true",
                    help="smoke test: the config's quick subset (2 seeds, short episodes)")
     p.add_argument("--seeds", type=_at_least(1), default=None,
                    help="test seeds per policy and scenario (default: the config's)")
-    p.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
+    p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
-    _run_options(p, "results/leaderboard")
+    _run_options(p, "results/leaderboard", episode_timeout=LEADERBOARD_EPISODE_TIMEOUT)
 
 
 def _run_leaderboard(args: argparse.Namespace) -> int:
@@ -341,7 +312,7 @@ SUBCOMMANDS: list[Subcommand] = [
                "(default results/paper/).",
                _study_parser("results/paper"), _run_study),
     Subcommand("evaluate", "evaluate policy specs; prints the table, writes results/evaluate/",
-               "Evaluate policy specs on the scenario's test seeds, e.g.\n"
+               "Evaluate policy specs on the scenario's dev seeds, e.g.\n"
                "  crowrow evaluate baselines:RIBVS mypkg.agent:make --seeds 3\n"
                "Prints the table and writes table1.md, table1.json, fig6.png, fig7.png and "
                "fig8.png\nunder --out (default results/evaluate/ in the current folder).",
@@ -383,29 +354,45 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: The exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
+#: The exit status after Ctrl-C (128 + SIGINT, as a shell reports it); after SIGTERM it
+#: is 143 (128 + SIGTERM).
 EXIT_INTERRUPTED = 130
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed), 2 (a usage
-    error, before any episode runs) or 130 (Ctrl-C: the finished episodes are written
-    as a table marked incomplete, and one line says where)."""
-    from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError
+    """Run ``crowrow``; returns the exit status: 0, 1 (an episode failed, or the results
+    could not be written: one line, the folder keeps its previous outputs), 2 (a usage
+    error, before any episode runs) or 128 + the signal's number for Ctrl-C (130) and
+    SIGTERM (143): the finished episodes are written as a table marked incomplete, and
+    one line says where."""
+    from crowrow_env.config import ConfigError
+    from crowrow_env.study import signals
+    from crowrow_env.study.errors import StudyInterrupted, StudySetupError
+    from crowrow_env.study.outputs import OutputWriteError
+    from crowrow_env.study.timeouts import set_import_timeout
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    signals.reset()
+    set_import_timeout(getattr(args, "episode_timeout", None))
     try:
-        return int(args._run(args))
-    except StudySetupError as exc:  # raised before any episode runs
+        with signals.stop_signals_raise():
+            return int(args._run(args))
+    except (StudySetupError, ConfigError) as exc:  # raised before any episode runs
         parser.exit(2, f"crowrow {args.command}: error: {exc}\n")
+    except OutputWriteError as exc:
+        print(f"crowrow {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except StudyInterrupted as stop:
         print(f"crowrow {args.command}: {stop.message}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except KeyboardInterrupt:
-        print(f"crowrow {args.command}: interrupted before any result was written",
+        return signals.exit_status()
+    except KeyboardInterrupt as stop:
+        print(f"crowrow {args.command}: "
+              f"{getattr(stop, 'message', 'interrupted before any result was written')}",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return signals.exit_status()
+    finally:
+        set_import_timeout(None)
     return 2  # not reached: parser.exit raises SystemExit
 
 

@@ -23,12 +23,13 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from crowrow_env.scenario import SEED_BLOCKS
 from crowrow_env.study.metrics import episode_metrics
 from crowrow_env.study.specs import make_policy, policy_action, resolve, resolve_policy
 from crowrow_env.study.trace import TraceRecorder
 
 __all__ = ["EpisodeResult", "aggregate", "evaluate", "make_policy", "mean_ci95", "resolve",
-           "resolve_policy", "run_episode", "test_seeds"]
+           "resolve_policy", "run_episode", "block_seeds"]
 
 #: Two-sided 95% Student-t quantiles for 1..30 degrees of freedom.
 _T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
@@ -99,11 +100,16 @@ def evaluate(policy: str | Any, env_id: str = "crowrow_env:CropRow-v0",
         env.close()
 
 
-def test_seeds(scenario: Any, n: int) -> list[int]:
-    """The first ``n`` seeds of the scenario's test range (never used in training)."""
-    lo, hi = scenario.seeds.test
+def block_seeds(scenario: Any, n: int, block: str) -> list[int]:
+    """The first ``n`` seeds of one of the scenario's seed blocks (``"train"``,
+    ``"validation"``, ``"dev"`` or ``"test"``, see
+    :class:`~crowrow_env.scenario.Seeds`): ``crowrow reproduce``, the docs and the tests
+    use ``dev``; the leaderboard's published results use ``test``."""
+    if block not in SEED_BLOCKS:
+        raise ValueError(f"seed block must be one of {list(SEED_BLOCKS)}, got {block!r}")
+    lo, hi = getattr(scenario.seeds, block)
     if n > hi - lo + 1:
-        raise ValueError(f"only {hi - lo + 1} test seeds in {scenario.name!r}, asked {n}")
+        raise ValueError(f"only {hi - lo + 1} {block} seeds in {scenario.name!r}, asked {n}")
     return list(range(lo, lo + n))
 
 

@@ -30,7 +30,6 @@ image size), never the env. :func:`policy_action` checks what ``predict`` return
 from __future__ import annotations
 
 import functools
-import importlib
 import inspect
 from collections.abc import Callable
 from typing import Any
@@ -39,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowrow_env.handle import PolicyHandle
+from crowrow_env.study.timeouts import import_module
 
 #: Resolvers of the prefixed spec forms, ``PREFIX:REST`` -> ``SPEC_PREFIXES[PREFIX](REST)``.
 SPEC_PREFIXES: dict[str, Callable[[str], Any]] = {}
@@ -67,7 +67,8 @@ def resolve_import(spec: str) -> Any:
         raise ValueError(f"policy spec {spec!r} must look like 'package.module:Name', with "
                          f"a module before the ':' and a name after it")
     try:
-        obj: Any = importlib.import_module(module_name)
+        # within --episode-timeout (crowrow_env.study.timeouts.set_import_timeout)
+        obj: Any = import_module(module_name)
     except (ImportError, ValueError, TypeError) as exc:
         raise _fail(spec, f"cannot import {module_name!r}: {exc}") from exc
     except (Exception, SystemExit) as exc:  # the module's own code raised at import
