@@ -32,7 +32,7 @@ KIN = {"scenario": "paper", "dynamics": "kinematic", "feature_source": "geometry
 
 @pytest.fixture
 def env() -> Any:
-    e = gym.make("crowrow_env:CropRow-v0", **KIN)
+    e = gym.make("crowrow_env:CropRow-Paper-Features-v1", **KIN)
     e.reset(seed=5)
     yield e
     e.close()
@@ -102,7 +102,7 @@ def test_the_handle_conforms_to_the_protocol_and_reads_the_env(env: Any) -> None
 
 
 def test_the_nominal_camera_is_live_per_episode() -> None:
-    e = gym.make("crowrow_env:CropRow-v0", **{**KIN, "scenario_overrides": {
+    e = gym.make("crowrow_env:CropRow-Paper-Features-v1", **{**KIN, "scenario_overrides": {
         "duration": 0.5, "miscalibrate": "belief"}})  # the belief drawn per episode
     h = PolicyHandle.of(e)
     e.reset(seed=1)
@@ -158,15 +158,19 @@ class Spy:
 
 
 def _assert_no_truth(root: object, raw: Any) -> None:
-    truth_cam, pose = raw.camera, np.asarray(raw._dyn.pose)
+    truth_cam, pose = raw.camera, np.asarray(raw.plant.pose(), float)
     assert truth_cam != raw.nominal_camera  # the test can tell the two cameras apart
     for obj in reachable(root, stop=(raw,)):
         assert obj is not raw, "the env is reachable"
         assert not isinstance(obj, Field), "the field is reachable"
         assert not (isinstance(obj, CameraModel) and obj == truth_cam), "the true camera"
-        assert obj is not raw._dyn and obj is not raw.field
-        if isinstance(obj, np.ndarray) and obj.shape == pose.shape and obj.dtype == pose.dtype:
-            assert not np.array_equal(obj, pose), "the pose is reachable"
+        assert obj is not raw.plant and obj is not raw.field
+        if isinstance(obj, (np.ndarray, tuple)) and np.shape(obj) == pose.shape:
+            try:
+                same = np.array_equal(np.asarray(obj, float), pose)
+            except (TypeError, ValueError):
+                same = False
+            assert not same, "the pose is reachable"
 
 
 class Slotted:
@@ -205,7 +209,7 @@ def test_the_policies_built_from_an_env_keep_only_its_handle(env: Any) -> None:
     learned = PPOFeatures.from_env(raw.policy_handle())
     action, _ = learned.predict(env.reset(seed=5)[0], None, np.array([True]), True)
     assert action.shape == (1,)
-    rgb = gym.make("crowrow_env:CropRow-v0", **{**KIN, "obs_type": "rgb",
+    rgb = gym.make("crowrow_env:CropRow-Paper-Features-v1", **{**KIN, "obs_type": "rgb",
                                                 "image_size": (96, 72)})
     obs, _ = rgb.reset(seed=5)
     pipe = PerceptionRIBVS.from_env(rgb.unwrapped.policy_handle())

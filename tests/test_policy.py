@@ -91,7 +91,7 @@ def _actions(pol: object, env: gym.Env, n: int = 20) -> np.ndarray:
 def test_a_learned_policy_from_env_pickles_like_the_baselines() -> None:
     """Mid-episode too: the copy goes on from the same per-env state."""
     dumps = cloudpickle.dumps
-    env = gym.make("crowrow_env:CropRow-v0", **KIN)
+    env = gym.make("crowrow_env:CropRow-Paper-Features-v1", **KIN)
     env.reset(seed=7)
     for pol in (PPOFeatures.from_env(env), RIBVS.from_env(env)):
         want = _actions(pol, env)

@@ -64,7 +64,7 @@ def test_the_rule_batches_and_starts_per_index() -> None:
 
 
 def test_a_bound_predictor_serves_one_env_and_syncs_on_starts() -> None:
-    env = gym.make("crowrow_env:CropRow-v0", **KIN)
+    env = gym.make("crowrow_env:CropRow-Paper-Features-v1", **KIN)
     p = Counter()
     p.bind(env.unwrapped.policy_handle())
     p.predict(np.zeros(2))
@@ -87,7 +87,7 @@ def test_every_policy_kind_is_on_the_base() -> None:
 
 
 def _frames(seed: int, n: int) -> list[NDArray[np.uint8]]:
-    env = gym.make("crowrow_env:CropRow-v0", scenario="nominal", dynamics="kinematic",
+    env = gym.make("crowrow_env:CropRow-Nominal-Features-v1", scenario="nominal", dynamics="kinematic",
                    obs_type="rgb", image_size=(96, 72))
     obs, _ = env.reset(seed=seed)
     out = [obs]
@@ -117,7 +117,7 @@ def test_the_pipeline_keeps_one_track_per_env() -> None:
 
 
 def test_a_learned_policy_keeps_one_replay_per_env() -> None:
-    env = gym.make("crowrow_env:CropRow-v0", **KIN)
+    env = gym.make("crowrow_env:CropRow-Paper-Features-v1", **KIN)
     obs0, _ = env.reset(seed=3)
     obs1, _ = env.reset(seed=4)
     handle = PolicyHandle.of(env)

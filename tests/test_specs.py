@@ -82,7 +82,7 @@ def test_policies_and_factories_are_accepted() -> None:
     assert resolve_policy("tests.test_specs:factory") is factory
     assert check_policy(functools.partial(factory, omega_max=0.5), "p") is not None
     assert check_policy(lambda env: None, "lambda") is not None
-    env = gym.make("crowrow_env:CropRow-v0", **KIN)
+    env = gym.make("crowrow_env:CropRow-Paper-Features-v1", **KIN)
     res = run_episode(env, functools.partial(factory, omega_max=0.5), seed=0)
     assert res.steps == 20
     env.close()
@@ -140,7 +140,7 @@ def test_a_registered_prefix_resolves_its_specs(monkeypatch: pytest.MonkeyPatch)
     (ReturnsNoAction, "predict returned no action (None)"),
 ])
 def test_predict_returning_none_names_the_cause(policy: type, message: str) -> None:
-    env = gym.make("crowrow_env:CropRow-v0", **KIN)
+    env = gym.make("crowrow_env:CropRow-Paper-Features-v1", **KIN)
     with pytest.raises(ValueError) as exc:
         run_episode(env, policy, seed=0)
     assert message in str(exc.value) and policy.__name__ in str(exc.value)
