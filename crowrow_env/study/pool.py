@@ -134,7 +134,7 @@ def imap_pool(fn: Callable[[Any], Any], items: Sequence[Any], workers: int,
             started = ctx.Array("q", len(items), lock=False)
             pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_init_worker,
                                        initargs=(os.getpid(), started))
-            running: dict[Future, int] = {}
+            running: dict[Future[Any], int] = {}
             procs: dict[int, Any] = {}
             since: dict[int, float] = {}  # item -> when its start was first seen
             overdue: set[int] = set()  # items whose worker was killed past the bound
@@ -177,7 +177,7 @@ def _broken(pool: ProcessPoolExecutor) -> bool:
     return bool(getattr(pool, "_broken", False))
 
 
-def _kill_overdue(running: dict[Future, int], started: Any, since: dict[int, float],
+def _kill_overdue(running: dict[Future[Any], int], started: Any, since: dict[int, float],
                   overdue: set[int], timeout: float) -> None:
     """SIGKILL the worker of each running item past ``timeout`` + the grace."""
     now = time.monotonic()
@@ -192,7 +192,7 @@ def _kill_overdue(running: dict[Future, int], started: Any, since: dict[int, flo
                 os.kill(pid, signal.SIGKILL)
 
 
-def _after_break(pool: ProcessPoolExecutor, running: dict[Future, int], started: Any,
+def _after_break(pool: ProcessPoolExecutor, running: dict[Future[Any], int], started: Any,
                  procs: dict[int, Any], overdue: set[int], items: Sequence[Any],
                  todo: deque[int], error: Callable[[Any, str], Any]
                  ) -> Iterator[tuple[int, Any]]:

@@ -108,7 +108,7 @@ def _attempt(fn: Callable[[EpisodeJob], EpisodeOutcome], job: EpisodeJob,
     except ValueError:  # not the main thread of the worker: leave the handler alone
         previous = None
     try:
-        outcome = call_bounded(fn, job, timeout)
+        outcome: EpisodeOutcome = call_bounded(fn, job, timeout)
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
