@@ -491,3 +491,19 @@ def test_ctrl_c_during_training_saves_final_zip_and_names_the_last_checkpoint(
     from stable_baselines3 import PPO
 
     assert PPO.load(run / "final.zip", device="cpu").num_timesteps == meta["timesteps"]
+
+
+# ------------------------------------------------------------------ the docs
+def test_docs_reliability_names_existing_tests() -> None:
+    """Every test named in docs/reliability.md's long-runs table exists."""
+    import re
+
+    text = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
+    section = text.split("## Long runs", 1)[1].split("\n## ", 1)[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ")][1:]
+    assert len(rows) >= 9
+    named = re.findall(r"`(?:(tests/\w+\.py)::)?(test_\w+)`", section)
+    assert len(named) >= len(rows)
+    for path, name in named:
+        source = (ROOT / (path or "tests/test_reliability.py")).read_text(encoding="utf-8")
+        assert f"def {name}(" in source, (path, name)
