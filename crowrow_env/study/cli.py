@@ -30,15 +30,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
-import json
 import math
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
@@ -81,7 +78,7 @@ def _positive_float(text: str) -> float:
 
 def _study_options(p: argparse.ArgumentParser, out: str) -> None:
     """The options of every study subcommand (policies, scenario, seeds, ..., --out)."""
-    from crowrow_env.env import FEATURE_SOURCES, MAX_IMAGE_SIDE
+    from crowrow_env.env import DYNAMICS, FEATURE_SOURCES, MAX_IMAGE_SIDE, MISCALIBRATE_MODES
     from crowrow_env.scenario import available_scenarios
     from crowrow_env.study.reproduce import DEFAULT_POLICIES
 
@@ -107,14 +104,14 @@ def _study_options(p: argparse.ArgumentParser, out: str) -> None:
                         "row's ground line predicted by wheel odometry (tracked), or from "
                         "the exact geometry of the followed row plus the scenario's noise "
                         "(geometry)")
-    p.add_argument("--dynamics", default="pybullet", choices=["pybullet", "kinematic"],
+    p.add_argument("--dynamics", default="pybullet", choices=list(DYNAMICS),
                    help="the robot's simulation: PyBullet rigid bodies on the terrain, or "
                         "the lagged unicycle")
     p.add_argument("--image-size", type=_int_in(8, MAX_IMAGE_SIDE), nargs=2,
                    default=[640, 480], metavar=("W", "H"),
                    help=f"camera image size in pixels (perception input), each side in "
                         f"[8, {MAX_IMAGE_SIDE}]")
-    p.add_argument("--miscalibrate", choices=["belief", "camera"], default="belief",
+    p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default="belief",
                    help="belief: the controllers believe a miscalibrated camera (the "
                         "paper's Table I); camera: the true camera is miscalibrated and "
                         "the controllers believe the nominal one")
@@ -159,8 +156,8 @@ def _backend(args: argparse.Namespace) -> Iterator[Any]:
     ``--episode-timeout`` and journalling into ``--out`` (``--resume``:
     :mod:`crowrow_env.study.journal`); a Ray started here is shut down on leaving. Bad
     options or a missing Ray: StudySetupError (exit 2, before any episode runs)."""
+    from crowrow_env.study.errors import StudySetupError
     from crowrow_env.study.journal import Journal, JournalBackend, command_config, journal_path
-    from crowrow_env.study.reproduce import StudySetupError
     from crowrow_env.study.runner import LocalBackend
 
     journal = Journal(journal_path(args.out, args.command), args.command,
@@ -239,83 +236,34 @@ def _sweep_parser(p: argparse.ArgumentParser) -> None:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from crowrow_env.study.outputs import OutputDirError, check_out_dir
-    from crowrow_env.study.reproduce import StudySetupError
+    from crowrow_env.study.sweep import run_sweep
 
-    with _backend(args) as backend:
-        try:
-            check_out_dir(args.out)
-        except OutputDirError as exc:
-            raise StudySetupError(str(exc)) from exc
-        return _sweep(args, backend)
-
-
-def _sweep(args: argparse.Namespace, backend: Any) -> int:
-    from crowrow_env.study.figures import speed_sweep
-    from crowrow_env.study.outputs import atomic_write_text, write_output_set
-    from crowrow_env.study.reproduce import StudyInterrupted, run_study
-
-    kw = dict(_study_kwargs(args), backend=backend)
-    rows: dict[str, tuple[list[float], list[float]]] = {}
-    success: dict[str, list[float]] = {}
-    summary = []
-    failed = 0
-    for v in args.speeds:
-        try:
-            table = run_study(out=None, v_d=v, **kw)
-        except StudyInterrupted as stop:  # keep the speeds that finished
-            done = sorted({row["v_d"] for row in summary})
-            text = json.dumps({"incomplete": True, "speeds_done": done,
-                               "speeds_missing": [s for s in args.speeds if s not in done],
-                               "rows": summary}, indent=2)
-            files = write_output_set(args.out, ("sweep.png", "sweep.json"), lambda o, text=text: [
-                o.add(atomic_write_text(o.out / "sweep.json", text))])
-            raise StudyInterrupted(f"interrupted at v_d = {v} m/s; the {len(done)} "
-                                   f"finished speed(s) are in {args.out / 'sweep.json'} "
-                                   "(marked incomplete)", files, stop.missing) \
-                from stop
-        for name, c in table["controllers"].items():
-            none = {"mean": None, "ci95": None, "n": 0}
-            st = c["metrics"].get("rmse_x_v", none)
-            mean, ci = rows.setdefault(name, ([], []))
-            mean.append(np.nan if st["mean"] is None else st["mean"])
-            ci.append(0.0 if st["ci95"] is None else st["ci95"])
-            succ = c["metrics"].get("is_success", none)["mean"]
-            success.setdefault(name, []).append(np.nan if succ is None else succ)
-            summary.append({"v_d": v, "controller": name, "rmse_x_v": st,
-                            "success": c["metrics"].get("is_success", none)})
-        failed += len(table["errors"])
-    def write(outputs: Any) -> list[Path]:
-        speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
-                                              for k, (m, c) in rows.items()},
-                    outputs.out / "sweep.png",
-                    success={k: np.asarray(v) for k, v in success.items()})
-        outputs.add(outputs.out / "sweep.png")
-        outputs.add(atomic_write_text(outputs.out / "sweep.json",
-                                      json.dumps(summary, indent=2)))
-        return outputs.written
-
+    written: list[Path] = []
     notes: list[str] = []
-    files = write_output_set(args.out, ("sweep.png", "sweep.json"), write, notes=notes)
-    for row in summary:
+    with _backend(args) as backend:
+        result = run_sweep(args.speeds, out=args.out, backend=backend, written=written,
+                           notes=notes, **_study_kwargs(args))
+    for row in result["rows"]:
         print(row)
-    print(_wrote(files))
+    print(_wrote(written))
     for line in notes:
         print(line)
-    if failed:
-        print(f"{failed} episode(s) failed", file=sys.stderr)
-    return 1 if failed else 0
+    if result["failed"]:
+        print(f"{result['failed']} episode(s) failed", file=sys.stderr)
+    return 1 if result["failed"] else 0
 
 
 # -------------------------------------------------------------------------- leaderboard
 def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
+    from crowrow_env.env import MISCALIBRATE_MODES
+
     p.add_argument("--config", type=Path, default=None,
                    help="leaderboard YAML (default: the packaged configs/leaderboard.yaml)")
     p.add_argument("--quick", action="store_true",
                    help="smoke test: the config's quick subset (2 seeds, short episodes)")
     p.add_argument("--seeds", type=_at_least(1), default=None,
                    help="test seeds per policy and scenario (default: the config's)")
-    p.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
+    p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
     _run_options(p, "results/leaderboard", episode_timeout=LEADERBOARD_EPISODE_TIMEOUT)
@@ -417,9 +365,10 @@ def main(argv: list[str] | None = None) -> int:
     error, before any episode runs) or 128 + the signal's number for Ctrl-C (130) and
     SIGTERM (143): the finished episodes are written as a table marked incomplete, and
     one line says where."""
+    from crowrow_env.config import ConfigError
     from crowrow_env.study import signals
+    from crowrow_env.study.errors import StudyInterrupted, StudySetupError
     from crowrow_env.study.outputs import OutputWriteError
-    from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError
     from crowrow_env.study.timeouts import set_import_timeout
 
     parser = build_parser()
@@ -429,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with signals.stop_signals_raise():
             return int(args._run(args))
-    except StudySetupError as exc:  # raised before any episode runs
+    except (StudySetupError, ConfigError) as exc:  # raised before any episode runs
         parser.exit(2, f"crowrow {args.command}: error: {exc}\n")
     except OutputWriteError as exc:
         print(f"crowrow {args.command}: error: {exc}", file=sys.stderr)

@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from crowrow_env.study.errors import StudySetupError
 from crowrow_env.study.evaluation import EpisodeResult
-from crowrow_env.study.reproduce import StudySetupError
 from crowrow_env.study.runner import Backend, EpisodeJob, EpisodeOutcome
 
 SCHEMA = "crowrow.journal/1"

@@ -52,7 +52,7 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from crowrow_env.study.reproduce import StudySetupError
+from crowrow_env.study.errors import StudySetupError
 from crowrow_env.study.runner import EpisodeJob, EpisodeOutcome, one_thread_per_worker
 from crowrow_env.study.signals import stop_signals_as_flag
 from crowrow_env.study.timeouts import call_bounded, check_timeout
