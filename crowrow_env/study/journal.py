@@ -20,7 +20,8 @@ exactly (``{"__ndarray__": dtype, "shape", "data"}``).
 
 **Resume rules.** A journal whose command or config differs from this run's is refused
 (:class:`JournalError`, one line naming the first difference, exit 2, before any
-episode). An episode journalled with an error is run again. A last line cut short (the
+episode). An episode journalled with an error, or with a result record this version of
+the code does not read, is run again. A last line cut short (the
 process was killed while writing it) is dropped. Without ``--resume`` a run starts a new
 journal, replacing the folder's previous one. If the journal cannot be written (a full
 disk), one line says so and the run goes on without it.
@@ -218,8 +219,12 @@ class Journal:
         entry = self.done.get(job_key(job))
         if entry is None:
             return None
-        return EpisodeOutcome(job, EpisodeResult(**entry["result"]), None,
-                              float(entry.get("wall_s") or 0.0), float(entry.get("cpu_s") or 0.0))
+        try:
+            result = EpisodeResult(**entry["result"])
+        except TypeError:  # a result record of another version of the code: run it again
+            return None
+        return EpisodeOutcome(job, result, None, float(entry.get("wall_s") or 0.0),
+                              float(entry.get("cpu_s") or 0.0))
 
 
 class JournalBackend:
