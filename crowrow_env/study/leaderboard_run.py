@@ -1,0 +1,379 @@
+"""Running a leaderboard: the plan of episodes, the run, and ``--add`` (one more policy
+ranked against an earlier leaderboard's episodes).
+
+Every input is checked before any episode runs (:func:`plan_jobs`): each scenario and
+its test-block seeds, each policy entry's runs and each checkpoint's selection seeds,
+which must not touch a test block. The commit-independent inputs of a run
+(:func:`inputs_of`: the config's hash, and per cell its seeds, its scenario file's
+sha256 and its env kwargs) go into the JSON, so that :func:`add_policy` can tell when
+an earlier run's episodes still stand.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from crowrow_env.scenario import load_scenario
+from crowrow_env.study.evaluation import block_seeds, resolve_policy
+from crowrow_env.study.outputs import OutputDirError, check_out_dir, write_output_set
+from crowrow_env.study.provenance import (
+    checkpoint_facts,
+    digest,
+    file_sha256,
+    run_specs,
+    selection_overlap,
+    software,
+)
+from crowrow_env.study.ranking import RANKING_RULE
+from crowrow_env.study.report import LEADERBOARD_FILES, write_outputs
+from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError, _names
+from crowrow_env.study.runner import (
+    Backend,
+    EpisodeJob,
+    EpisodeOutcome,
+    RunInterrupted,
+    miscalibrate_override,
+    run_jobs,
+)
+from crowrow_env.study.schema import SCHEMA_ID
+from crowrow_env.study.standings import METRICS, build_tracks
+from crowrow_env.study.stats import CONFIDENCE, N_RESAMPLES
+
+if TYPE_CHECKING:
+    from crowrow_env.study.leaderboard import LeaderboardConfig
+
+#: The committed leaderboard that ``--add`` ranks against by default.
+DEFAULT_AGAINST = (Path(__file__).resolve().parents[2] / "docs" / "results" / "leaderboard"
+                   / "leaderboard.json")
+
+STATISTICS = {
+    "confidence": CONFIDENCE, "n_resamples": N_RESAMPLES, "bootstrap_seed": 0,
+    "continuous": "IQM (25% trimmed mean) over runs x fields, stratified (by scenario) "
+                  "percentile bootstrap CI, rliable",
+    "rate": "success rate with its Wilson score interval",
+    "paired_rate": "Δ success: Newcombe's paired interval (method 10), exact McNemar p",
+    "paired": "mean per-field difference, stratified bootstrap CI",
+    "improvement": "probability of improvement (rliable, Mann-Whitney form), stratified "
+                   "independent bootstrap CI",
+}
+
+
+def _config_hash(config: Any) -> str:
+    try:
+        return digest(dataclasses.asdict(config))
+    except TypeError:
+        return digest(repr(config))
+
+
+def _scenario_file(name: str) -> str | None:
+    from crowrow_env.scenario import SCENARIO_DIR
+
+    path = Path(name) if name.endswith((".yaml", ".yml")) else SCENARIO_DIR / f"{name}.yaml"
+    return file_sha256(path)
+
+
+def entry_facts(spec: str) -> dict[str, Any]:
+    """A policy entry: its runs' specs and checkpoint facts, and the union of the
+    scenarios its runs were trained on (None for a policy that is not trained)."""
+    try:
+        runs = run_specs(spec)
+    except ValueError as exc:
+        raise StudySetupError(str(exc)) from exc
+    facts = [checkpoint_facts(r) for r in runs]
+    trained = sorted({s for f in facts for s in (f["trained_on"] or [])})
+    return {"spec": spec, "n_runs": len(runs), "runs": facts,
+            "trained_on": trained or None}
+
+
+def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | None = None,
+              miscalibrate: str | None = None, tracks: Sequence[str] | None = None,
+              only: Sequence[str] | None = None
+              ) -> tuple[list[EpisodeJob], dict[tuple[str, str], dict[str, Any]],
+                         dict[str, dict[str, Any]]]:
+    """The episodes of a leaderboard run, per (track, scenario) its seeds, overrides and
+    scenario facts, and per policy entry its runs (:func:`entry_facts`). ``tracks``:
+    only these tracks; ``only``: run only these entries' episodes (the cells and
+    entries still cover every policy). Everything is checked here, before any episode."""
+    mis = miscalibrate if miscalibrate is not None else config.miscalibrate
+    n = n_seeds if n_seeds is not None else (config.quick_seeds if quick else config.seeds)
+    if n < 1:
+        raise StudySetupError(f"seeds must be >= 1, got {n}")
+    try:
+        base = miscalibrate_override(mis)
+    except ValueError as exc:
+        raise StudySetupError(str(exc)) from exc
+    if quick:
+        base = {**base, "duration": config.quick_duration}
+    chosen = [t for t in config.tracks if tracks is None or t.name in tracks]
+    entries = {s: entry_facts(s) for t in chosen for s in t.policies}
+    jobs: list[EpisodeJob] = []
+    cells: dict[tuple[str, str], dict[str, Any]] = {}
+    blocks: dict[str, tuple[int, int]] = {}
+    for track in chosen:
+        scenarios = config.quick_scenarios.get(track.name, track.scenarios[:1]) if quick \
+            else track.scenarios
+        for sc_name in scenarios:
+            try:
+                sc = load_scenario(sc_name, dict(base) or None)
+                seeds = block_seeds(sc, n, "test")
+            except ValueError as exc:
+                raise StudySetupError(f"track {track.name!r}, scenario {sc_name!r}: {exc}") \
+                    from exc
+            blocks[sc_name] = tuple(sc.seeds.test)  # type: ignore[assignment]
+            env_kwargs = {**track.env, "scenario": sc_name,
+                          "scenario_overrides": dict(base) or None}
+            cells[(track.name, sc_name)] = {
+                "seeds": seeds, "v_d": sc.v_d, "duration": sc.duration,
+                "miscalibration": sc.miscalibration, "env_kwargs": env_kwargs,
+                "scenario_sha256": _scenario_file(sc_name)}
+            for spec in track.policies:
+                if only is not None and spec not in only:
+                    continue
+                jobs += [EpisodeJob(run["spec"], env_kwargs, s,
+                                    tag=(track.name, sc_name, spec, str(i)))
+                         for i, run in enumerate(entries[spec]["runs"]) for s in seeds]
+    for e in entries.values():
+        for run in e["runs"]:
+            reason = selection_overlap(run, blocks)
+            if reason is not None:
+                raise StudySetupError(reason)
+    return jobs, cells, entries
+
+
+def inputs_of(config: Any, cells: Mapping[tuple[str, str], Mapping[str, Any]],
+              quick: bool, miscalibrate: str) -> dict[str, Any]:
+    """The commit-independent inputs of a run: the config's hash and, per cell, its
+    seeds, scenario file sha256 and env kwargs (JSON-able)."""
+    return {"config_hash": _config_hash(config), "quick": bool(quick),
+            "miscalibrate": miscalibrate,
+            "cells": {f"{t}/{sc}": {"seeds": list(c["seeds"]),
+                                    "scenario_sha256": c["scenario_sha256"],
+                                    "env_kwargs": json.loads(json.dumps(c["env_kwargs"]))}
+                      for (t, sc), c in cells.items()}}
+
+
+def summarise(config: Any, cells: Mapping[tuple[str, str], Mapping[str, Any]],
+              outcomes: Sequence[Any], entries: Mapping[str, Mapping[str, Any]] | None = None,
+              tracks: Sequence[str] | None = None) -> dict[str, Any]:
+    """The leaderboard's ``tracks``, ``errors`` and ``policies`` from the outcomes
+    (:func:`~crowrow_env.study.standings.build_tracks`)."""
+    chosen = [t for t in config.tracks if tracks is None or t.name in tracks]
+    specs = tuple(dict.fromkeys(s for t in chosen for s in t.policies))
+    entries = entries if entries is not None else {s: entry_facts(s) for s in specs}
+    names = _names(specs)
+    out = build_tracks(chosen, cells, outcomes, entries, names)
+    out["policies"] = {names[s]: dict(entries[s]) for s in specs}
+    return out
+
+
+def _execute(jobs: list[EpisodeJob], workers: int, progress: bool, backend: Backend | None
+             ) -> tuple[list[EpisodeOutcome], list[dict[str, Any]], float]:
+    t0 = time.perf_counter()
+    missing: list[dict[str, Any]] = []
+    try:
+        outcomes = run_jobs(jobs, workers=workers, progress=progress, desc="leaderboard",
+                            backend=backend)
+    except RunInterrupted as stop:
+        outcomes = stop.outcomes
+        missing = [{"track": j.tag[0], "scenario": j.tag[1], "spec": j.spec, "seed": j.seed}
+                   for j in stop.missing]
+    return list(outcomes), missing, time.perf_counter() - t0
+
+
+def _table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quick: bool,
+           mis: str, backend: Backend | None, workers: int, n_jobs: int, elapsed: float,
+           missing: list[dict[str, Any]], tracks: Sequence[str] | None) -> dict[str, Any]:
+    table: dict[str, Any] = {
+        "schema": SCHEMA_ID, "quick": bool(quick), "miscalibrate": mis,
+        "seed_block": "test", "n_seeds": len(next(iter(cells.values()))["seeds"]),
+        "backend": getattr(backend, "name", "local"),
+        "workers": int(getattr(backend, "workers", workers)), "episodes": n_jobs,
+        "elapsed_s": elapsed, "episode_cpu_s": sum(getattr(o, "cpu_s", 0.0) for o in outcomes),
+        "ranking_rule": RANKING_RULE, "statistics": STATISTICS,
+        "metrics": [{"key": k, "label": lab, "unit": u, "better": b}
+                    for k, lab, u, b in METRICS],
+        "provenance": {**software(), "inputs": inputs_of(cfg, cells, quick, mis)}}
+    table["provenance"]["config_hash"] = table["provenance"]["inputs"]["config_hash"]
+    table.update(summarise(cfg, cells, outcomes, entries, tracks))
+    table["incomplete"], table["missing"] = bool(missing), missing
+    return table
+
+
+def _config(config: Any) -> Any:
+    from crowrow_env.study.leaderboard import LeaderboardConfig, load_config
+
+    return config if isinstance(config, LeaderboardConfig) else load_config(config)
+
+
+def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick: bool = False,
+                    n_seeds: int | None = None, miscalibrate: str | None = None,
+                    workers: int = 2, out: Path | None = Path("results/leaderboard"),
+                    progress: bool = True, backend: Backend | None = None,
+                    written: list[Path] | None = None,
+                    notes: list[str] | None = None) -> dict[str, Any]:
+    """Run the leaderboard; write :data:`~crowrow_env.study.report.LEADERBOARD_FILES`
+    under ``out`` (if not None) and return the table. ``written``, if given, receives
+    the paths written, ``notes`` a line naming the earlier outputs replaced. ``out`` is
+    checked before any episode runs; Ctrl-C writes the finished episodes as a table
+    marked ``incomplete`` and raises :class:`~crowrow_env.study.reproduce.StudyInterrupted`."""
+    cfg = _config(config)
+    mis = miscalibrate if miscalibrate is not None else cfg.miscalibrate
+    jobs, cells, entries = plan_jobs(cfg, quick, n_seeds, mis)
+    _check_out(out)
+    outcomes, missing, elapsed = _execute(jobs, workers, progress, backend)
+    table = _table(cfg, cells, entries, outcomes, quick, mis, backend, workers, len(jobs),
+                   elapsed, missing, None)
+    return _write(table, out, written, notes, len(outcomes), len(jobs), missing)
+
+
+def _check_out(out: Path | None) -> None:
+    if out is not None:
+        try:
+            check_out_dir(out)
+        except OutputDirError as exc:
+            raise StudySetupError(str(exc)) from exc
+
+
+def _write(table: dict[str, Any], out: Path | None, written: list[Path] | None,
+           notes: list[str] | None, done: int, total: int,
+           missing: list[dict[str, Any]]) -> dict[str, Any]:
+    files = write_output_set(out, LEADERBOARD_FILES,
+                             lambda outputs: write_outputs(table, Path(out), outputs),
+                             written, notes)
+    if missing:
+        raise StudyInterrupted.after(done, total, missing, files,
+                                     Path(out) / "leaderboard.json" if out is not None else None)
+    return table
+
+
+@dataclass(frozen=True)
+class _Stored:
+    """An episode of an earlier leaderboard JSON, in the shape of an outcome."""
+
+    job: EpisodeJob
+    result: Any
+    cpu_s: float
+
+
+@dataclass(frozen=True)
+class _Metrics:
+    metrics: dict[str, float]
+
+
+def _load_against(path: Path) -> dict[str, Any]:
+    try:
+        table = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise StudySetupError(f"--against {path}: not a readable leaderboard JSON: "
+                              f"{str(exc).splitlines()[0]}") from exc
+    if not isinstance(table, dict) or table.get("schema") != SCHEMA_ID:
+        got = table.get("schema") if isinstance(table, dict) else type(table).__name__
+        raise StudySetupError(f"--against {path}: schema {got!r}, expected {SCHEMA_ID!r}; "
+                              "re-run crowrow leaderboard to make one")
+    return table
+
+
+def _stored_outcomes(table: Mapping[str, Any], tracks: Sequence[str]) -> list[_Stored]:
+    out = []
+    for tname in tracks:
+        for sc, cell in table["tracks"][tname]["scenarios"].items():
+            for pol in cell["policies"].values():
+                runs = table["policies"].get(_short(pol["spec"], table), {}).get("runs", [])
+                for ep in pol["episodes"]:
+                    run_spec = runs[ep["run"]]["spec"] if ep["run"] < len(runs) else pol["spec"]
+                    job = EpisodeJob(run_spec, {}, int(ep["seed"]),
+                                     tag=(tname, sc, pol["spec"], str(ep["run"])))
+                    metrics = {k: float("nan") if v is None else float(v)
+                               for k, v in ep["metrics"].items()}
+                    out.append(_Stored(job, _Metrics(metrics), float(ep.get("cpu_s", 0.0))))
+    return out
+
+
+def _short(spec: str, table: Mapping[str, Any]) -> str:
+    for name, p in table.get("policies", {}).items():
+        if p.get("spec") == spec:
+            return name
+    return spec
+
+
+def add_policy(spec: str, config: LeaderboardConfig | str | Path | None = None,
+               track: str | None = None, against: Path | None = None, quick: bool = False,
+               n_seeds: int | None = None, miscalibrate: str | None = None,
+               workers: int = 2, out: Path | None = Path("results/leaderboard"),
+               progress: bool = True, backend: Backend | None = None,
+               written: list[Path] | None = None,
+               notes: list[str] | None = None) -> dict[str, Any]:
+    """``crowrow leaderboard --add SPEC``: run only ``spec``'s episodes (on ``track``, or
+    every track) and rank them against the episodes of the leaderboard JSON ``against``
+    (default :data:`DEFAULT_AGAINST`) where its commit-independent inputs match this
+    run's; where they do not, its episodes are recomputed and ``notes`` says why. An
+    unknown track, a spec that does not resolve, or a JSON of another config or schema
+    raises :class:`~crowrow_env.study.reproduce.StudySetupError` before any episode."""
+    cfg = _config(config)
+    names = [t.name for t in cfg.tracks]
+    if track is not None and track not in names:
+        raise StudySetupError(f"--track {track!r}: not a track of the config; tracks: {names}")
+    try:
+        resolve_policy(spec)
+    except ValueError as exc:
+        raise StudySetupError(f"--add: {exc}") from exc
+    against = Path(against) if against is not None else DEFAULT_AGAINST
+    earlier = _load_against(against)
+    mis = miscalibrate if miscalibrate is not None else cfg.miscalibrate
+    chosen = [track] if track is not None else names
+    cfg = dataclasses.replace(cfg, tracks=tuple(
+        dataclasses.replace(t, policies=tuple(dict.fromkeys((*t.policies, spec))))
+        for t in cfg.tracks if t.name in chosen))
+    base_cfg = _config(config)
+    jobs_all, cells, entries = plan_jobs(cfg, quick, n_seeds, mis)
+    mine = inputs_of(base_cfg, cells, quick, mis)
+    theirs = (earlier.get("provenance") or {}).get("inputs") or {}
+    if theirs.get("config_hash") != mine["config_hash"]:
+        raise StudySetupError(f"--against {against}: made from another config (config hash "
+                              f"{str(theirs.get('config_hash'))[:12]}, this config's "
+                              f"{mine['config_hash'][:12]}); pass its --config")
+    reasons = _mismatch(theirs, mine)
+    _check_out(out)
+    notes = notes if notes is not None else []
+    if reasons:
+        notes.append(f"recomputing every policy's episodes: {reasons}")
+        jobs = jobs_all
+        stored: list[_Stored] = []
+    else:
+        jobs = [j for j in jobs_all if j.tag[2] == spec]
+        stored = [o for o in _stored_outcomes(earlier, chosen) if o.job.tag[2] != spec]
+        notes.append(f"ranked against the episodes of {against} (same config hash, seeds, "
+                     "scenario files and env kwargs)")
+    outcomes, missing, elapsed = _execute(jobs, workers, progress, backend)
+    table = _table(cfg, cells, entries, [*stored, *outcomes], quick, mis, backend, workers,
+                   len(jobs), elapsed, missing, chosen)
+    table["provenance"]["inputs"]["config_hash"] = mine["config_hash"]
+    table["provenance"]["config_hash"] = mine["config_hash"]
+    table["added"] = {"spec": spec, "against": str(against), "reused": not reasons,
+                      "reason": reasons or None}
+    return _write(table, out, written, notes, len(outcomes), len(jobs), missing)
+
+
+def _mismatch(theirs: Mapping[str, Any], mine: Mapping[str, Any]) -> str:
+    """Why an earlier run's episodes do not stand for this run ('' if they do)."""
+    why = []
+    for key in ("quick", "miscalibrate"):
+        if theirs.get(key) != mine.get(key):
+            why.append(f"{key} {theirs.get(key)!r} there, {mine.get(key)!r} here")
+    cells_t = theirs.get("cells") or {}
+    for name, c in mine["cells"].items():
+        t = cells_t.get(name)
+        if t is None:
+            why.append(f"{name} not in it")
+            continue
+        for key, label in (("seeds", "seeds"), ("scenario_sha256", "scenario file"),
+                           ("env_kwargs", "env kwargs")):
+            if t.get(key) != c[key]:
+                why.append(f"{name}: its {label} differ")
+    return "; ".join(why)

@@ -1,0 +1,221 @@
+"""The leaderboard's files: ``leaderboard.json``, ``leaderboard.md``, ``leaderboard.html``
+(:mod:`crowrow_env.study.html_page`) and ``leaderboard.png``
+(:mod:`crowrow_env.study.leaderboard_plot`), each written atomically.
+
+Every value is shown as ``value [lo, hi]`` (its 95% interval); "½" marks the steady
+second half of the run, beside the whole run; † marks a scenario the policy was trained
+on (in distribution).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from crowrow_env.study.outputs import OutputSet, atomic_write_text
+from crowrow_env.study.standings import IMPROVEMENT_KEYS, METRICS, phase_key
+
+#: The files ``leaderboard`` writes under ``--out``.
+LEADERBOARD_FILES = ("leaderboard.md", "leaderboard.json", "leaderboard.html",
+                     "leaderboard.png")
+IN_MARK = "†"
+
+
+def fmt(x: float | None) -> str:
+    """A number in 3 significant digits (2 decimals from 10 up); ``n/a`` for None."""
+    if x is None:
+        return "n/a"
+    return f"{x:.2f}" if abs(x) >= 10 else f"{x:.3g}" if abs(x) >= 1e-3 or x == 0 else f"{x:.1e}"
+
+
+def cell(stat: Mapping[str, Any] | None, p_value: bool = False) -> str:
+    """``value [lo, hi]`` of a JSON summary (``n/a`` without a value)."""
+    if not stat or stat.get("value") is None:
+        return "n/a"
+    ci = stat.get("ci95")
+    text = fmt(stat["value"]) + ("" if ci is None else f" [{fmt(ci[0])}, {fmt(ci[1])}]")
+    if p_value and stat.get("p_value") is not None:
+        text += f" (p = {stat['p_value']:.2g})"
+    return text
+
+
+def columns() -> list[tuple[str, str, str]]:
+    """(metric, phase, header) of every metric column: the whole run, then the steady
+    second half where the metric has one."""
+    cols = []
+    for key, label, unit, _ in METRICS:
+        for phase in ("whole", "steady"):
+            if phase_key(key, phase) is not None:
+                cols.append((key, phase, f"{label}{' ½' if phase == 'steady' else ''} ({unit})"))
+    return cols
+
+
+def in_out(p: Mapping[str, Any]) -> str:
+    """The in/out-of-distribution mark of a cell's policy."""
+    d = p.get("in_distribution")
+    return f"in {IN_MARK}" if d else "out" if d is False else "—"
+
+
+def _runs_text(table: Mapping[str, Any], name: str) -> str:
+    n = (table.get("policies") or {}).get(name, {}).get("n_runs", 1)
+    return f"{n}"
+
+
+def _track_lines(table: Mapping[str, Any], tname: str, track: Mapping[str, Any]) -> list[str]:
+    ref = track["reference"]
+    lines = [f"## Track `{tname}`", "", track["description"], "",
+             f"Reference: {ref}. {IN_MARK}: trained on that scenario (in distribution).", "",
+             "### Overall: every scenario of the track", "",
+             "| rank | policy | runs | success | RMSE x_v (px) | RMSE x_v ½ (px) | MAD ω (rad/s) "
+             "| MAD ω ½ (rad/s) | P(RMSE x_v better than ref) | P(MAD ω better than ref) "
+             "| mean scenario rank | rank note |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    agg = track.get("aggregate", {})
+    for row in track["overall"]:
+        name = row["policy"]
+        a = (agg.get("all") or {}).get(name) or {}
+        m, imp = a.get("metrics") or {}, a.get("improvement_vs_reference") or {}
+        lines.append(
+            f"| {row['rank']} | {name} | {_runs_text(table, name)} | "
+            f"{cell(m.get('is_success', {}).get('whole'))} | "
+            f"{cell(m.get('rmse_x_v', {}).get('whole'))} | "
+            f"{cell(m.get('rmse_x_v', {}).get('steady'))} | "
+            f"{cell(m.get('mad_omega', {}).get('whole'))} | "
+            f"{cell(m.get('mad_omega', {}).get('steady'))} | "
+            + " | ".join(cell(imp.get(k, {}).get("whole")) if name != ref else "(ref)"
+                         for k in IMPROVEMENT_KEYS)
+            + f" | {row['mean_rank']:.2f} | {row['why'] if row['tied_with'] else ''} |")
+    lines += ["", "### Held-out scenarios only (each policy's scenarios not trained on)", "",
+              "| policy | scenarios | success | RMSE x_v (px) | RMSE x_v ½ (px) | MAD ω (rad/s) "
+              "| MAD ω ½ (rad/s) | P(RMSE x_v better than ref) | P(MAD ω better than ref) |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for row in track["overall"]:
+        name = row["policy"]
+        h = (agg.get("held_out") or {}).get(name)
+        if not h:
+            lines.append(f"| {name} | none held out | | | | | | | |")
+            continue
+        m, imp = h["metrics"], h.get("improvement_vs_reference") or {}
+        lines.append(
+            f"| {name} | {', '.join(h['scenarios'])} | {cell(m['is_success']['whole'])} | "
+            f"{cell(m['rmse_x_v']['whole'])} | {cell(m['rmse_x_v']['steady'])} | "
+            f"{cell(m['mad_omega']['whole'])} | {cell(m['mad_omega']['steady'])} | "
+            + " | ".join(cell(imp.get(k, {}).get("whole")) if name != ref else "(ref)"
+                         for k in IMPROVEMENT_KEYS) + " |")
+    cols = columns()
+    for sc, c in track["scenarios"].items():
+        lines += ["", f"### `{tname}` / `{sc}`", "",
+                  f"v_d = {c['v_d']} m/s, {c['duration']} s; {c['n_fields']} fields (test "
+                  f"seeds {c['seeds'][0]}–{c['seeds'][-1]}); miscalibration "
+                  f"{c['miscalibration']:g} (the true camera drawn within "
+                  f"±{100 * c['miscalibration']:g}% per episode"
+                  + ("; none: the true camera is the nominal one" if not c["miscalibration"]
+                     else "") + ").", "",
+                  "| rank | policy | runs | fields | in/out | "
+                  + " | ".join(h for _, _, h in cols) + " |",
+                  "|---|---|---|---|---|" + "---|" * len(cols)]
+        notes = []
+        for name in c["ranking"]:
+            p = c["policies"][name]
+            mark = f" {IN_MARK}" if p.get("in_distribution") else ""
+            lines.append(f"| {p['rank']} | {name}{mark} | {p['n_runs']} | {p['n_fields']} | "
+                         f"{in_out(p)} | "
+                         + " | ".join(cell(p["metrics"][k][ph]) for k, ph, _ in cols) + " |")
+            if p.get("tied_with"):
+                notes.append(f"- {name} shares rank {p['rank']}: {p['why']}.")
+        lines += ([""] + notes) if notes else []
+        others = [n for n in c["ranking"] if c["policies"][n].get("paired_vs_reference")]
+        if others:
+            lines += ["", f"Paired against {ref} (same fields: same field, true camera, λ), "
+                      "and the probability of improvement:", "",
+                      "| policy | " + " | ".join(f"Δ {h}" for _, _, h in cols)
+                      + " | P(RMSE x_v better) | P(RMSE x_v ½ better) | P(MAD ω better) "
+                        "| P(MAD ω ½ better) |",
+                      "|---|" + "---|" * (len(cols) + 4)]
+            for name in others:
+                p = c["policies"][name]
+                d, imp = p["paired_vs_reference"], p["improvement_vs_reference"]
+                lines.append(f"| {name} | " + " | ".join(
+                    cell(d[k][ph], p_value=k == "is_success") for k, ph, _ in cols) + " | "
+                    + " | ".join(cell(imp[k][ph]) for k in IMPROVEMENT_KEYS
+                                 for ph in ("whole", "steady")) + " |")
+    return lines + [""]
+
+
+def leaderboard_markdown(table: Mapping[str, Any]) -> str:
+    """The leaderboard as Markdown: how it was made, the ranking rule, the policies and
+    their runs, then per track the overall and held-out aggregates and per scenario
+    every metric over both phases with the paired differences against the reference."""
+    prov = table.get("provenance") or {}
+    ver = prov.get("versions") or {}
+    lines = ["# crowrow leaderboard", "",
+             f"{table['n_seeds']} test-block seed{'s' if table['n_seeds'] != 1 else ''} "
+             "(fields) per policy run and scenario"
+             f"{' (--quick: short episodes)' if table['quick'] else ''}; "
+             f"`miscalibrate: {table['miscalibrate']}`; {table['episodes']} episodes run in "
+             f"{table['elapsed_s']:.0f} s on {table['workers']} "
+             f"{'Ray CPU(s)' if table.get('backend') == 'ray' else 'worker process(es)'} "
+             f"({table['episode_cpu_s']:.0f} CPU-seconds of episodes).", "",
+             f"Commit {prov.get('commit') or 'unknown'}"
+             f"{' (with uncommitted changes)' if prov.get('dirty') else ''}; config hash "
+             f"{str(prov.get('config_hash'))[:12]}; "
+             + ", ".join(f"{k} {v}" for k, v in ver.items()) + ".", "",
+             "Each value: `value [95% interval]`. Success: the rate over runs × fields with "
+             "its Wilson interval. Other metrics: the IQM over runs × fields with its "
+             "stratified bootstrap CI (rliable). ½: the steady second half of the run, "
+             "beside the whole run (which includes the reaching transient). P(... better "
+             "than ref): rliable's probability of improvement over the track's reference. "
+             "Δ: paired against the reference on the same fields (success: Newcombe's "
+             "interval, with the exact McNemar p; others: mean difference, bootstrap CI).",
+             "", "Ranking: " + table["ranking_rule"] + ".", ""]
+    if table.get("added"):
+        a = table["added"]
+        lines += [f"Added policy `{a['spec']}`: " + (
+            f"ranked against the stored episodes of `{a['against']}`." if a["reused"]
+            else f"every episode recomputed ({a['reason']})."), ""]
+    if table.get("incomplete"):
+        lines += ["**INCOMPLETE: interrupted before these episodes finished:** "
+                  + ", ".join(f"{m['spec']} on {m['track']}/{m['scenario']} seed {m['seed']}"
+                              for m in table["missing"]), ""]
+    lines += ["## Policies", "", "| policy | spec | runs | trained on | checkpoints (sha256) |",
+              "|---|---|---|---|---|"]
+    for name, p in (table.get("policies") or {}).items():
+        ck = ", ".join(f"`{r['checkpoint']}` {str(r['sha256'])[:12]}" for r in p["runs"]
+                       if r.get("checkpoint")) or "— (analytic)"
+        flag = "" if p["n_runs"] > 1 or not p["runs"][0].get("checkpoint") else \
+            " (one run: n_runs = 1)"
+        lines.append(f"| {name} | `{p['spec']}` | {p['n_runs']}{flag} | "
+                     f"{', '.join(p['trained_on']) if p.get('trained_on') else '—'} | {ck} |")
+    lines.append("")
+    for tname, track in table["tracks"].items():
+        lines += _track_lines(table, tname, track)
+    for e in table.get("errors", []):
+        lines.append(f"- FAILED: {e['track']}/{e['scenario']} {e['spec']} seed {e['seed']}: "
+                     f"{e['error'].splitlines()[0] if e['error'] else ''}")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(table: Mapping[str, Any], out: Path,
+                  outputs: OutputSet | None = None) -> list[Path]:
+    """Write :data:`LEADERBOARD_FILES` under ``out``, each atomically; returns the paths
+    written (``outputs`` records what was replaced)."""
+    from crowrow_env.study.html_page import leaderboard_html
+    from crowrow_env.study.leaderboard_plot import leaderboard_plot
+
+    out.mkdir(parents=True, exist_ok=True)
+    outputs = outputs if outputs is not None else OutputSet(out, LEADERBOARD_FILES)
+    outputs.add(atomic_write_text(out / "leaderboard.md", leaderboard_markdown(table)))
+    outputs.add(atomic_write_text(out / "leaderboard.json", json.dumps(table, indent=1)))
+    pngs = leaderboard_plot(table, out / "leaderboard.png")
+    outputs.add(out / "leaderboard.png")
+    outputs.add(atomic_write_text(out / "leaderboard.html", leaderboard_html(table, pngs)))
+    return outputs.finish()
+
+
+def leaderboard_plot(table: Mapping[str, Any], path: Path) -> dict[str, bytes]:
+    """``leaderboard.png`` (:func:`crowrow_env.study.leaderboard_plot.leaderboard_plot`)."""
+    from crowrow_env.study.leaderboard_plot import leaderboard_plot as plot
+
+    return plot(table, path)
