@@ -2,10 +2,13 @@
 # Validated by crowrow_env.study.leaderboard.load_config (unknown keys, scenarios or
 # policy specs are errors that name the key). See docs/leaderboard.md.
 
-# test seeds per (policy, scenario): the first N of each scenario's test range
+# fields per (policy run, scenario): the first N seeds of each scenario's test block
+# (1,000,500 on; nothing else reads it)
 seeds: 10
-# every track: the TRUE camera is drawn within the scenario's miscalibration per
-# episode while every policy believes the nominal camera (`belief`: the paper's setup)
+# every track: the TRUE camera is drawn per episode within the scenario's
+# `miscalibration` while every policy believes the nominal camera (`belief`: the
+# paper's setup). paper, fast and wide_start have miscalibration 0.2 (±20%); nominal,
+# curved, sparse, rough and weedy have 0: their true camera is the nominal one.
 miscalibrate: camera
 
 tracks:

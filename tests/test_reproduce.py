@@ -34,8 +34,14 @@ def test_table1_json_matches_its_schema_and_content(short_run: Path) -> None:
     jsonschema.validate(table, TABLE1_SCHEMA)
     assert set(table["controllers"]) == {"IBVS", "RIBVS", "UVC"}
     assert table["paper"] == PAPER_TABLE1
-    assert len(table["seeds"]) == 2 and table["seeds"][0] >= 1_000_000  # test range
+    assert table["seeds"] == [1_000_000, 1_000_001]  # the dev block
     for c in table["controllers"].values():
+        for key, st in c["metrics"].items():  # [lo, hi] around the mean, in range
+            if st["ci95"] is not None:
+                lo, hi = st["ci95"]
+                assert lo <= st["mean"] <= hi and lo >= 0.0, key
+                if key in ("is_success", "terminated", "detection_rate"):
+                    assert hi <= 1.0, key
         assert len(c["episodes"]) == 2
         assert c["metrics"]["rmse_x_v"]["n"] == 2
         assert c["metrics"]["rmse_x_v"]["mean"] > 0
@@ -52,6 +58,7 @@ def test_schema_rejects_a_malformed_table(short_run: Path) -> None:
 
 def test_markdown_table_has_ours_beside_the_papers(short_run: Path) -> None:
     md = (short_run / "table1.md").read_text()
+    assert md.startswith("# Table I reproduced: scenario `paper`")
     assert "| RMSE x_v | px |" in md and "76.92" in md and "RIBVS (paper)" in md
     assert "plants damaged" in md
     assert "| reach time (first row primitive) | s |" in md and "MAD ω, second half" in md
@@ -115,3 +122,20 @@ def test_bad_arguments_fail_before_any_episode(args: list[str], message: str, tm
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_evaluate_titles_its_table_for_what_it_is() -> None:
+    """Arbitrary policies get no "Table I reproduced" title and no empty paper column."""
+    from crowrow_env.study.reproduce import table_markdown
+
+    base = {"scenario": "nominal", "feature_source": "geometry", "dynamics": "kinematic",
+            "v_d": 1.5, "duration": 2.0, "seeds": [1_000_000], "paper": PAPER_TABLE1,
+            "elapsed_s": 1.0, "errors": []}
+    st = {"mean": 0.5, "ci95": [0.1, 0.9], "n": 2}
+    ctrl = {"metrics": {"rmse_x_v": st}, "episodes": []}
+    md = table_markdown({**base, "controllers": {"PPOFeatures": ctrl, "RIBVS": ctrl}})
+    assert md.startswith("# Policy evaluation (Table I metrics): scenario `nominal`")
+    assert "PPOFeatures (paper)" not in md and "RIBVS (paper)" in md
+    assert "| RMSE x_v | px | 0.5000 [0.1000, 0.9000] | 0.5000 [0.1000, 0.9000] | 35.06 |" in md
+    paper = table_markdown({**base, "scenario": "paper", "controllers": {"RIBVS": ctrl}})
+    assert paper.startswith("# Table I reproduced")

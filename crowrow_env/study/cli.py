@@ -32,6 +32,7 @@ import contextlib
 import importlib
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -259,7 +260,8 @@ def _sweep(args: argparse.Namespace, backend: Any) -> int:
             st = c["metrics"].get("rmse_x_v", none)
             mean, ci = rows.setdefault(name, ([], []))
             mean.append(np.nan if st["mean"] is None else st["mean"])
-            ci.append(0.0 if st["ci95"] is None else st["ci95"])
+            lo, hi = (st["mean"], st["mean"]) if st["ci95"] is None else st["ci95"]
+            ci.append((0.0, 0.0) if st["mean"] is None else (st["mean"] - lo, hi - st["mean"]))
             succ = c["metrics"].get("is_success", none)["mean"]
             success.setdefault(name, []).append(np.nan if succ is None else succ)
             summary.append({"v_d": v, "controller": name, "rmse_x_v": st,
@@ -267,7 +269,7 @@ def _sweep(args: argparse.Namespace, backend: Any) -> int:
         failed += len(table["errors"])
     args.out.mkdir(parents=True, exist_ok=True)
     outputs = OutputSet(args.out, ("sweep.png", "sweep.json"))
-    speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c))
+    speed_sweep(np.asarray(args.speeds), {k: (np.asarray(m), np.asarray(c).T)
                                           for k, (m, c) in rows.items()},
                 args.out / "sweep.png",
                 success={k: np.asarray(v) for k, v in success.items()})
@@ -295,19 +297,35 @@ def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument("--miscalibrate", choices=["belief", "camera"], default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
+    p.add_argument("--add", default=None, metavar="SPEC",
+                   help="rank one more policy spec (e.g. mypkg.agent:Make, resolved from "
+                        "the current folder too): run only its episodes and rank them "
+                        "against the --against leaderboard's episodes")
+    p.add_argument("--track", default=None, metavar="NAME",
+                   help="with --add: only this track (default: every track)")
+    p.add_argument("--against", type=Path, default=None, metavar="PATH.json",
+                   help="with --add: the leaderboard JSON to rank against (default: the "
+                        "committed docs/results/leaderboard/leaderboard.json)")
     _run_options(p, "results/leaderboard")
 
 
 def _run_leaderboard(args: argparse.Namespace) -> int:
-    from crowrow_env.study.leaderboard import leaderboard_markdown, run_leaderboard
+    from crowrow_env.study.leaderboard import add_policy, leaderboard_markdown, run_leaderboard
+    from crowrow_env.study.reproduce import StudySetupError
 
+    if args.add is None and (args.track is not None or args.against is not None):
+        raise StudySetupError("--track and --against go with --add SPEC")
     written: list[Path] = []
     notes: list[str] = []
+    common = dict(quick=args.quick, n_seeds=args.seeds, miscalibrate=args.miscalibrate,
+                  workers=args.workers, out=args.out, progress=not args.no_progress,
+                  written=written, notes=notes)
     with _backend(args) as backend:
-        table = run_leaderboard(args.config, quick=args.quick, n_seeds=args.seeds,
-                                miscalibrate=args.miscalibrate, workers=args.workers,
-                                out=args.out, progress=not args.no_progress,
-                                backend=backend, written=written, notes=notes)
+        if args.add is not None:
+            table = add_policy(args.add, args.config, track=args.track,
+                               against=args.against, backend=backend, **common)
+        else:
+            table = run_leaderboard(args.config, backend=backend, **common)
     print(leaderboard_markdown(table))
     print(_wrote(written))
     for line in notes:
@@ -393,6 +411,9 @@ def main(argv: list[str] | None = None) -> int:
     as a table marked incomplete, and one line says where)."""
     from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError
 
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        # policy specs resolve from the current folder, as under `python -m crowrow_env`
+        sys.path.insert(0, os.getcwd())
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

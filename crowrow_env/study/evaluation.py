@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from crowrow_env.scenario import SEED_BLOCKS
 from crowrow_env.study.metrics import episode_metrics
+from crowrow_env.study.stats import Summary, summarise_metric
 from crowrow_env.study.trace import TraceRecorder
 
 #: Two-sided 95% Student-t quantiles for 1..30 degrees of freedom.
@@ -166,13 +167,10 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
     return float(a.mean()), float(t * a.std(ddof=1) / math.sqrt(a.size))
 
 
-def aggregate(results: Sequence[EpisodeResult]) -> dict[str, dict[str, float]]:
-    """Per metric: mean, 95% CI half-width and n, over the episodes where it is finite
-    (a phase metric is NaN in an episode that never reached the row)."""
+def aggregate(results: Sequence[EpisodeResult]) -> dict[str, Summary]:
+    """Per metric, its :class:`~crowrow_env.study.stats.Summary` over the episodes where
+    it is finite (a phase metric is NaN in an episode that never reached the row): the
+    mean with its 95% interval inside the metric's range
+    (:func:`~crowrow_env.study.stats.summarise_metric`: Wilson for a rate)."""
     keys = results[0].metrics.keys() if results else []
-    out = {}
-    for k in keys:
-        vals = [r.metrics[k] for r in results]
-        m, ci = mean_ci95(vals)
-        out[k] = {"mean": m, "ci95": ci, "n": sum(math.isfinite(v) for v in vals)}
-    return out
+    return {k: summarise_metric(k, [r.metrics[k] for r in results]) for k in keys}

@@ -201,8 +201,10 @@ def fig8(traces: Traces, path: Path, seed: int | None = None) -> None:
 
 def speed_sweep(speeds: NDArray, rmse: Mapping[str, tuple[NDArray, NDArray]],
                 path: Path, success: Mapping[str, NDArray] | None = None) -> None:
-    """RMSE of e_x (mean and 95% CI over seeds) against v_d, per controller; with
-    ``success``, a second panel of the fraction of successful episodes."""
+    """RMSE of e_x (mean and 95% CI over seeds) against v_d, per controller
+    (``rmse[name] = (means, ci)``, ``ci`` the (2, n) distances of the interval's
+    [lo, hi] below and above each mean, as matplotlib's ``yerr``); with ``success``, a
+    second panel of the fraction of successful episodes."""
     fig, axes = plt.subplots(1, 2 if success else 1, figsize=(11 if success else 6.5, 4.2),
                              squeeze=False)
     ax = axes[0, 0]

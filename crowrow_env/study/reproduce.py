@@ -70,7 +70,10 @@ PHASE_ROWS = (("reach_time", "reach time (first row primitive)", "s"),
 
 _STAT = {"type": "object", "required": ["mean", "ci95", "n"],
          "properties": {"mean": {"type": ["number", "null"]},
-                        "ci95": {"type": ["number", "null"]}, "n": {"type": "integer"}}}
+                        "ci95": {"oneOf": [{"type": "null"}, {
+                            "type": "array", "items": {"type": "number"},
+                            "minItems": 2, "maxItems": 2}]},
+                        "n": {"type": "integer"}}}
 #: JSON Schema of ``table1.json``.
 TABLE1_SCHEMA: dict[str, Any] = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -228,8 +231,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         "controllers": {
             names[spec]: {
                 "spec": spec,
-                "metrics": {k: {"mean": _clean(v["mean"]), "ci95": _clean(v["ci95"]),
-                                "n": int(v["n"])} for k, v in aggregate(res).items()},
+                "metrics": {k: v.as_dict(point="mean") for k, v in aggregate(res).items()},
                 "episodes": [{"seed": r.seed, "metrics": {k: _clean(v) for k, v in
                                                           r.metrics.items()}} for r in res],
             } for spec, res in results.items()},
@@ -245,40 +247,55 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
 
 
 def _fmt(stat: dict[str, Any] | None, n_seeds: int | None = None) -> str:
-    """``mean ± ci``; with ``n_seeds``, ``(n of N)`` where fewer episodes had a value."""
+    """``mean [lo, hi]``; with ``n_seeds``, ``(n of N)`` where fewer episodes had a value."""
     if stat is None:
         return "n/a"
     m, ci = stat["mean"], stat["ci95"]
     if m is None:
         return "n/a"
     digits = 2 if abs(m) >= 10 else 4
-    text = f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
+    text = f"{m:.{digits}f}" + (f" [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
+                                if ci is not None else "")
     if n_seeds is not None and stat["n"] < n_seeds:
         text += f" ({stat['n']} of {n_seeds})"
     return text
 
 
+def is_table1(table: dict[str, Any]) -> bool:
+    """Whether a study is the paper's Table I: the paper's scenario and controllers."""
+    return table["scenario"] == "paper" and bool(table["controllers"]) and all(
+        n in table["paper"] for n in table["controllers"])
+
+
 def table_markdown(table: dict[str, Any]) -> str:
-    """Table I (ours beside the paper's) and the task metrics, as Markdown."""
+    """The study's table as Markdown: titled "Table I reproduced" (ours beside the
+    paper's values) for the paper's controllers on the paper's scenario, else "Policy
+    evaluation" (the paper's column only beside a controller the paper reports); then
+    the task metrics and the two phases. Values: mean [95% interval]."""
     names = list(table["controllers"])
-    lines = [f"# Table I reproduced: scenario `{table['scenario']}`, "
+    paper_names = [n for n in names if n in table["paper"]]
+    title = "Table I reproduced" if is_table1(table) else "Policy evaluation (Table I metrics)"
+    lines = [f"# {title}: scenario `{table['scenario']}`, "
              f"{table['feature_source']} features, {table['dynamics']} dynamics, "
              f"v_d = {table['v_d']} m/s, {table['duration']} s, "
              + ("true camera miscalibrated (`miscalibrate: camera`), "
                 if table.get("miscalibrate") == "camera" else "")
-             + f"{len(table['seeds'])} seeds (mean ± 95% CI)", ""]
+             + f"{len(table['seeds'])} dev seeds (mean [95% interval]: Student t inside "
+               "the metric's range; a rate: Wilson)", ""]
     if table.get("incomplete"):
         lines += ["**INCOMPLETE: interrupted before these episodes finished:** "
                   + ", ".join(f"{m['spec']} seed {m['seed']}" for m in table["missing"]), ""]
-    lines += ["| metric | unit | "
-              + " | ".join(f"{n} (ours) | {n} (paper)" for n in names) + " |",
-              "|---|---|" + "---|---|" * len(names)]
+    heads = [h for n in names for h in ((f"{n} (ours)", f"{n} (paper)")
+                                        if n in paper_names else (n,))]
+    lines += ["| metric | unit | " + " | ".join(heads) + " |",
+              "|---|---|" + "---|" * len(heads)]
     for key, label, unit in TABLE1_ROWS:
         cells = []
         for n in names:
-            paper = table["paper"].get(n, {}).get(key)
-            cells += [_fmt(table["controllers"][n]["metrics"].get(key)),
-                      "" if paper is None else f"{paper:g}"]
+            cells.append(_fmt(table["controllers"][n]["metrics"].get(key)))
+            if n in paper_names:
+                paper = table["paper"][n].get(key)
+                cells.append("n/a" if paper is None else f"{paper:g}")
         lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
     lines += ["", "## Task metrics (against the true row)", "",
               "| metric | unit | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
