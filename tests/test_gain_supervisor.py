@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from baselines import RIBVS, UVC, FieldRIBVS, FieldUVC
+from crowrow_env.scenario import Scenario
 from crowrow_env.study.harness import HarnessConfig, run_closed_loop
 from crowrow_env.vision.camera import CameraModel
 
@@ -20,7 +21,7 @@ W, H = CAM.W, CAM.H
 
 
 def _gain(ctrl: RIBVS) -> float:
-    return ctrl._memories[0].gain
+    return ctrl.state(0).gain
 
 
 def test_oscillating_row_error_lowers_the_gain_to_its_floor_and_scales_omega():
@@ -54,7 +55,7 @@ def test_steady_following_and_the_column_leave_the_gain_at_one():
                         0.01 * rng.standard_normal(), 1.0])
         ctrl.predict(obs, None, start)
         start = np.array([False])
-    assert _gain(ctrl) == 1.0 and ctrl._memories[0].omega_dev < 0.05
+    assert _gain(ctrl) == 1.0 and ctrl.state(0).omega_dev < 0.05
     col = RIBVS(camera=CAM, gain_adapt=True)
     start = np.array([True])
     for k in range(600):  # P on the right column, swinging: the column is never scaled
@@ -76,8 +77,8 @@ def test_gain_supervisor_options_are_checked_and_on_in_the_field_laws():
 
 @functools.cache
 def _limit_cycle(gain_adapt: bool) -> dict:
-    cfg = HarnessConfig(v_d=2.5, start_pose=(0.0, 0.15, 0.05), lag=0.5, duration=30.0,
-                        noise_px=2.0, noise_rad=0.01)
+    cfg = HarnessConfig.from_scenario(Scenario(), start_pose=(0.0, 0.15, 0.05), lag=0.5,
+                                      v_d=2.5, duration=30.0, noise={"px": 2.0, "rad": 0.01})
     tr = run_closed_loop(UVC(camera=CAM, v_d=2.5, gain_adapt=gain_adapt), CAM, cfg)
     t, om = np.asarray(tr["t"]), np.asarray(tr["omega"])
     tail = t > 20.0

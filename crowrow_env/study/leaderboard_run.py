@@ -17,10 +17,13 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from crowrow_env.scenario import load_scenario
+from crowrow_env.study.config import LeaderboardConfig, load_config
+from crowrow_env.study.errors import StudyInterrupted, StudySetupError
 from crowrow_env.study.evaluation import block_seeds, resolve_policy
+from crowrow_env.study.formatting import column_names as _names
 from crowrow_env.study.outputs import OutputDirError, check_out_dir, write_output_set
 from crowrow_env.study.provenance import (
     checkpoint_facts,
@@ -32,7 +35,6 @@ from crowrow_env.study.provenance import (
 )
 from crowrow_env.study.ranking import RANKING_RULE
 from crowrow_env.study.report import LEADERBOARD_FILES, write_outputs
-from crowrow_env.study.reproduce import StudyInterrupted, StudySetupError, _names
 from crowrow_env.study.runner import (
     Backend,
     EpisodeJob,
@@ -44,9 +46,6 @@ from crowrow_env.study.runner import (
 from crowrow_env.study.schema import SCHEMA_ID
 from crowrow_env.study.standings import METRICS, build_tracks
 from crowrow_env.study.stats import CONFIDENCE, N_RESAMPLES
-
-if TYPE_CHECKING:
-    from crowrow_env.study.leaderboard import LeaderboardConfig
 
 #: The committed leaderboard that ``--add`` ranks against by default.
 DEFAULT_AGAINST = (Path(__file__).resolve().parents[2] / "docs" / "results" / "leaderboard"
@@ -125,7 +124,7 @@ def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | Non
             except ValueError as exc:
                 raise StudySetupError(f"track {track.name!r}, scenario {sc_name!r}: {exc}") \
                     from exc
-            blocks[sc_name] = tuple(sc.seeds.test)  # type: ignore[assignment]
+            blocks[sc_name] = (int(sc.seeds.test[0]), int(sc.seeds.test[1]))
             env_kwargs = {**track.env, "scenario": sc_name,
                           "scenario_overrides": dict(base) or None}
             cells[(track.name, sc_name)] = {
@@ -206,8 +205,6 @@ def _table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quick: b
 
 
 def _config(config: Any) -> Any:
-    from crowrow_env.study.leaderboard import LeaderboardConfig, load_config
-
     return config if isinstance(config, LeaderboardConfig) else load_config(config)
 
 
@@ -244,7 +241,7 @@ def _write(table: dict[str, Any], out: Path | None, written: list[Path] | None,
            notes: list[str] | None, done: int, total: int,
            missing: list[dict[str, Any]]) -> dict[str, Any]:
     files = write_output_set(out, LEADERBOARD_FILES,
-                             lambda outputs: write_outputs(table, Path(out), outputs),
+                             lambda outputs: write_outputs(table, outputs.out, outputs),
                              written, notes)
     if missing:
         raise StudyInterrupted.after(done, total, missing, files,

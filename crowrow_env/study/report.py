@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from crowrow_env.study.formatting import short as fmt
 from crowrow_env.study.outputs import OutputSet, atomic_write_text
 from crowrow_env.study.standings import IMPROVEMENT_KEYS, METRICS, phase_key
 
@@ -21,13 +22,6 @@ from crowrow_env.study.standings import IMPROVEMENT_KEYS, METRICS, phase_key
 LEADERBOARD_FILES = ("leaderboard.md", "leaderboard.json", "leaderboard.html",
                      "leaderboard.png")
 IN_MARK = "†"
-
-
-def fmt(x: float | None) -> str:
-    """A number in 3 significant digits (2 decimals from 10 up); ``n/a`` for None."""
-    if x is None:
-        return "n/a"
-    return f"{x:.2f}" if abs(x) >= 10 else f"{x:.3g}" if abs(x) >= 1e-3 or x == 0 else f"{x:.1e}"
 
 
 def cell(stat: Mapping[str, Any] | None, p_value: bool = False) -> str:

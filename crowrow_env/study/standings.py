@@ -17,6 +17,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+from crowrow_env.study.formatting import clean
 from crowrow_env.study.metrics import STEADY_KEYS
 from crowrow_env.study.ranking import (
     honest_ranks,
@@ -54,11 +55,6 @@ def phase_key(key: str, phase: str) -> str | None:
     if phase == "whole":
         return key
     return f"steady_{key}" if key in STEADY_KEYS else None
-
-
-def clean(x: Any) -> float | None:
-    """A finite float, or None (NaN, inf, None)."""
-    return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
 #: One policy's episodes on a set of scenarios: ``{(scenario, seed, run): metrics}``.

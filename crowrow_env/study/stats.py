@@ -68,7 +68,8 @@ class Summary:
 
     def excludes(self, x: float) -> bool:
         """Whether the interval lies wholly above or below ``x``."""
-        return self.ci95 is not None and (self.lo > x or self.hi < x)  # type: ignore[operator]
+        ci = self.ci95
+        return ci is not None and (ci[0] > x or ci[1] < x)
 
     def as_dict(self, point: str = "value") -> dict[str, Any]:
         """The JSON form ``{"statistic", point: value, "ci95": [lo, hi] | None, "n"}``
