@@ -46,7 +46,7 @@ def run_sweep(speeds: Sequence[float], out: Path, backend: Any = None,
     except OutputDirError as exc:
         raise StudySetupError(str(exc)) from exc
     speeds = list(speeds)
-    rows: dict[str, tuple[list[float], list[float]]] = {}
+    rows: dict[str, tuple[list[float], list[tuple[float, float]]]] = {}
     success: dict[str, list[float]] = {}
     summary: list[dict[str, Any]] = []
     failed = 0
@@ -69,7 +69,8 @@ def run_sweep(speeds: Sequence[float], out: Path, backend: Any = None,
             st = c["metrics"].get("rmse_x_v", none)
             mean, ci = rows.setdefault(name, ([], []))
             mean.append(np.nan if st["mean"] is None else st["mean"])
-            ci.append(0.0 if st["ci95"] is None else st["ci95"])
+            lo, hi = (st["mean"], st["mean"]) if st["ci95"] is None else st["ci95"]
+            ci.append((0.0, 0.0) if st["mean"] is None else (st["mean"] - lo, hi - st["mean"]))
             succ = c["metrics"].get("is_success", none)["mean"]
             success.setdefault(name, []).append(np.nan if succ is None else succ)
             summary.append({"v_d": v, "controller": name, "rmse_x_v": st,
@@ -79,13 +80,14 @@ def run_sweep(speeds: Sequence[float], out: Path, backend: Any = None,
     return {"rows": summary, "failed": failed}
 
 
-def _write(out: Path, speeds: list[float], rows: dict[str, tuple[list[float], list[float]]],
+def _write(out: Path, speeds: list[float],
+           rows: dict[str, tuple[list[float], list[tuple[float, float]]]],
            success: dict[str, list[float]], summary: list[dict[str, Any]],
            written: list[Path] | None, notes: list[str] | None) -> None:
     from crowrow_env.study.figures import speed_sweep
 
     def write(outputs: OutputSet) -> list[Path]:
-        speed_sweep(np.asarray(speeds), {k: (np.asarray(m), np.asarray(c))
+        speed_sweep(np.asarray(speeds), {k: (np.asarray(m), np.asarray(c).T)
                                          for k, (m, c) in rows.items()},
                     outputs.out / "sweep.png",
                     success={k: np.asarray(v) for k, v in success.items()})
