@@ -166,3 +166,24 @@ def ship_runs(root: str | Path, name: str, which: str = "best/best_model.zip",
         (folder / f"{name}.json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
         out.append(folder / f"{name}.zip")
     return out
+
+
+def ship(src: str | Path, name: str, dest: str | Path | None = None) -> Path:
+    """Copy checkpoint ``src`` (its ``.zip``, ``.json`` and any ``VecNormalize``
+    statistics) to ``dest/<name>.zip`` (default ``agents/checkpoints/``), the metadata
+    pointing at the renamed statistics. Returns the new ``.zip``."""
+    src = Path(src)
+    dest = Path(dest) if dest is not None else CHECKPOINT_DIR
+    if not src.is_file() or not src.with_suffix(".json").is_file():
+        raise ValueError(f"checkpoint {src}: needs its .zip and .json")
+    dest.mkdir(parents=True, exist_ok=True)
+    meta = json.loads(src.with_suffix(".json").read_text(encoding="utf-8"))
+    out = dest / f"{name}.zip"
+    shutil.copyfile(src, out)
+    if meta.get("vecnormalize"):
+        vn = f"{name}.vecnormalize.pkl"
+        shutil.copyfile(src.parent / meta["vecnormalize"], dest / vn)
+        meta["vecnormalize"] = vn
+    meta["shipped_from"] = f"{src.parent.name}/{src.name}"
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
+    return out

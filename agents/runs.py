@@ -45,8 +45,11 @@ def check_args(args: argparse.Namespace) -> AgentConfig:
     import sys
 
     try:
-        if args.seed is None or args.seed < 0:
-            raise TrainSetupError(f"--seed must be >= 0, got {args.seed}")
+        if args.seed is None or not 0 <= args.seed < 2**32:
+            raise TrainSetupError(f"--seed must be in [0, {2**32 - 1}], got {args.seed}")
+        if args.runs is not None and args.seed + args.runs > 2**32:
+            raise TrainSetupError(f"--seed {args.seed} + --runs {args.runs}: the last seed "
+                                  f"passes {2**32 - 1}")
         if args.runs is not None and args.runs < 1:
             raise TrainSetupError(f"--runs must be >= 1, got {args.runs}")
         if args.workers is not None and args.workers < 1:
@@ -101,16 +104,24 @@ class RunOutcome:
         return self.result is not None
 
 
+def finished(out: Path) -> bool:
+    """Whether the run in ``out`` ended: its ``final.zip`` exists and is not one saved
+    by an interruption (metadata ``interrupted``)."""
+    meta = out / "final.json"
+    if not (out / "final.zip").is_file() or not meta.is_file():
+        return False
+    return not json.loads(meta.read_text(encoding="utf-8")).get("interrupted", False)
+
+
 def run_job(job: RunJob) -> RunOutcome:
     """Train one run (:func:`agents.training.train`); an exception is returned in the
-    outcome, not raised. A run whose ``final.zip`` exists is not retrained under
-    ``resume``."""
+    outcome, not raised. A :func:`finished` run is not retrained under ``resume``."""
     from agents.training import train
 
     t0, c0 = time.perf_counter(), time.process_time()
     try:
         out = Path(job.out)
-        if not (job.resume and (out / "final.zip").is_file()):
+        if not (job.resume and finished(out)):
             train(job.config, seed=job.seed, n_timesteps=job.n_timesteps, out=out,
                   progress_bar=job.progress, resume=job.resume,
                   label=f"run seed {job.seed}: ", tty=False)
@@ -214,7 +225,7 @@ def iqm(values: np.ndarray) -> float:
     return float(metrics.aggregate_iqm(np.asarray(values, float).reshape(-1, 1)))
 
 
-def write_summary(root: Path, finished: list[RunOutcome] | None = None,
+def write_summary(root: Path, outcomes: list[RunOutcome] | None = None,
                   name: str | None = None) -> list[Path]:
     """``summary.png`` (validation return and success against steps: one line per run
     and their IQM at the steps every run reached) and ``summary.json`` under ``root``;
@@ -250,11 +261,11 @@ def write_summary(root: Path, finished: list[RunOutcome] | None = None,
     fig.savefig(png, dpi=110)
     plt.close(fig)
     summary = {"name": name, "runs": [run_summary(root / str(s)) for s in runs
-                                            if (root / str(s) / "final.json").is_file()],
+                                      if finished(root / str(s))],
                "iqm": {"timesteps": [int(t) for t in common],
                        **{k: [round(float(x), 4) for x in v] for k, v in iqms.items()}}}
-    if finished:
-        by_seed = {o.job.seed: o for o in finished}
+    if outcomes:
+        by_seed = {o.job.seed: o for o in outcomes}
         for r in summary["runs"]:
             o = by_seed.get(int(r["seed"]))
             if o is not None:

@@ -38,8 +38,12 @@ from typing import Any
 import yaml
 
 from agents.config import AgentConfig, algo_class, load_config
+from agents.run_set import ship  # re-exported: it was defined here
 
 REPO = Path(__file__).resolve().parent.parent
+
+__all__ = ["TrainResult", "git_commit", "main", "make_env", "run_dir", "ship", "train"]
+
 
 
 def git_commit() -> str:
@@ -159,7 +163,7 @@ def selection_seeds(cfg: AgentConfig) -> list[int]:
     """The validation reset seeds every validation runs (the first ``n_episodes`` of
     ``seeds.validation``, on each validation variant)."""
     lo, hi = cfg.validation_seeds
-    return list(range(lo, min(hi, lo + int(cfg.eval["n_episodes"]))))
+    return list(range(lo, min(hi, lo + int(cfg.eval.n_episodes))))
 
 
 def last_checkpoint(out: Path) -> tuple[Path, int] | None:
@@ -247,7 +251,7 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         venv, eval_venv = VecTransposeImage(venv), VecTransposeImage(eval_venv)
 
     per_call = max(1, cfg.n_envs)
-    eval_freq = scaled_freq(ev["freq"], steps, cfg.n_timesteps, per_call)
+    eval_freq = scaled_freq(ev.freq, steps, cfg.n_timesteps, per_call)
     ckpt_freq = scaled_freq(cfg.checkpoint_freq, steps, cfg.n_timesteps, per_call)
     best_path = out / "best" / "best_model.zip"
     best_score = None
@@ -258,9 +262,9 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
             best_score = (float(v["success"]), float(v["return"]))
     eval_cb = ValidationCallback(
         eval_venv, callback_after_eval=Selection(writer, best_path, best_score),
-        n_eval_episodes=ev["n_episodes"] * n_variants,
+        n_eval_episodes=ev.n_episodes * n_variants,
         eval_freq=max(1, eval_freq // per_call), log_path=str(out),
-        deterministic=bool(ev["deterministic"]), verbose=verbose, final_step=steps)
+        deterministic=ev.deterministic, verbose=verbose, final_step=steps)
     ckpt_cb = MetadataCheckpoint(writer, save_freq=max(1, ckpt_freq // per_call),
                                  save_path=str(out / "checkpoints"), name_prefix=cfg.name)
     callbacks = [ckpt_cb, eval_cb]
@@ -282,6 +286,8 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         final = out / "final.zip"
         model.save(str(final))
         writer.write(final, model, validation=eval_cb.last())
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: keep what was learnt
+        raise interrupted(out, model, writer.write, (venv, eval_venv)) from stop
     finally:
         venv.close()
         eval_venv.close()
@@ -292,6 +298,32 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
             encoding="utf-8")).get("validation")
     return TrainResult(out, final, best_path if best_path.exists() else None, wall,
                        int(model.num_timesteps), cpu, eval_cb.last(), selected)
+
+
+def interrupted(out: Path, model: Any, write_meta: Any, venvs: tuple[Any, ...]
+                ) -> KeyboardInterrupt:
+    """A run stopped by Ctrl-C or SIGTERM: ``final.zip`` (and its metadata, marked
+    ``interrupted``) saved from the current model; the error's message names it and the
+    last checkpoint written. The vec envs are closed first, quietly: their worker
+    processes may have died with the same Ctrl-C."""
+    import contextlib
+
+    from crowrow_env.study.errors import StudyInterrupted
+
+    for venv in venvs:
+        with contextlib.suppress(Exception):
+            venv.close()
+    final = out / "final.zip"
+    model.save(str(final))
+    write_meta(final, model)
+    meta = json.loads(final.with_suffix(".json").read_text(encoding="utf-8"))
+    final.with_suffix(".json").write_text(json.dumps({**meta, "interrupted": True}, indent=2),
+                                          encoding="utf-8")
+    done = sorted((int(p.stem.rsplit("_", 2)[-2]), p) for p in
+                  (out / "checkpoints").glob("*_steps.zip") if p.with_suffix(".json").is_file())
+    last = f"the last checkpoint written is {done[-1][1]}" if done else "no checkpoint was written"
+    return StudyInterrupted(f"interrupted at {int(model.num_timesteps)} steps; {last}; "
+                            f"{final} saved from the current model", [final], [])
 
 
 def run_dir(name: str, seed: int, root: str | Path = "runs") -> Path:
@@ -334,7 +366,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = runs.check_args(args)
     if args.runs is not None:
         return runs.main(cfg, args)
-    if args.resume and (_out(cfg, args) / "final.zip").is_file():
+    if args.resume and runs.finished(_out(cfg, args)):
         print(f"run {_out(cfg, args)} is finished (final.zip); nothing to resume")
         return 0
     res = train(cfg, seed=args.seed, n_timesteps=args.n_timesteps, out=_out(cfg, args),
@@ -347,26 +379,3 @@ def main(args: argparse.Namespace) -> int:
 
 def _out(cfg: AgentConfig, args: argparse.Namespace) -> Path:
     return args.out if args.out is not None else run_dir(cfg.name, args.seed)
-
-
-def ship(src: str | Path, name: str, dest: str | Path | None = None) -> Path:
-    """Copy checkpoint ``src`` (its ``.zip``, ``.json`` and any ``VecNormalize``
-    statistics) to ``dest/<name>.zip`` (default ``agents/checkpoints/``), the metadata
-    pointing at the renamed statistics. Returns the new ``.zip``."""
-    import shutil
-
-    src = Path(src)
-    dest = Path(dest) if dest is not None else REPO / "agents" / "checkpoints"
-    if not src.is_file() or not src.with_suffix(".json").is_file():
-        raise ValueError(f"checkpoint {src}: needs its .zip and .json")
-    dest.mkdir(parents=True, exist_ok=True)
-    meta = json.loads(src.with_suffix(".json").read_text(encoding="utf-8"))
-    out = dest / f"{name}.zip"
-    shutil.copyfile(src, out)
-    if meta.get("vecnormalize"):
-        vn = f"{name}.vecnormalize.pkl"
-        shutil.copyfile(src.parent / meta["vecnormalize"], dest / vn)
-        meta["vecnormalize"] = vn
-    meta["shipped_from"] = f"{src.parent.name}/{src.name}"
-    out.with_suffix(".json").write_text(json.dumps(meta, indent=2), encoding="utf-8")
-    return out

@@ -28,7 +28,7 @@ def _tiny_config(algo: str, tmp_path: Path) -> Path:
     """The shipped config ``algo`` (``ppo``, ``sac``: on features; ``ppo_pixels``: the CNN
     on rgb), shrunk to a smoke run on the kinematic plant."""
     name = algo if algo == "ppo_pixels" else f"{algo}_features"
-    raw = yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
+    raw = load_config(CONFIG_DIR / f"{name}.yaml").raw  # its extends: resolved
     raw["name"] = f"tiny_{algo}"
     raw["n_envs"] = 2
     raw["vec_env"] = "dummy"
@@ -115,7 +115,7 @@ def test_config_validation_names_the_key(tmp_path):
         ({"algo": "dqn"}, "algo"),
         ({"policy": "LstmPolicy"}, "policy"),
         ({"n_timesteps": "many"}, "n_timesteps"),
-        ({"nonsense": 1}, "unknown key"),
+        ({"nonsense": 1}, "unknown agent config key"),
         ({"hyperparams": {"n_stepz": 64}}, "hyperparams.n_stepz"),
         ({"policy_kwargs": {"activation_fn": "torch.nn.Tanh"}}, "activation_fn"),
         ({"seeds": {"train": [0, 100], "validation": [50, 60]}}, "overlap"),
@@ -127,7 +127,7 @@ def test_config_validation_names_the_key(tmp_path):
     for change, msg in cases:
         with pytest.raises(AgentConfigError, match=msg):
             parse_config({**good, **change})
-    with pytest.raises(AgentConfigError, match="no such file"):
+    with pytest.raises(AgentConfigError, match="not found"):
         load_config(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("algo: [ppo\n")

@@ -17,7 +17,8 @@ from agents.config import CONFIG_DIR, AgentConfigError, load_config, parse_confi
 from agents.run_set import RunSet, check_fits, run_paths, ship_runs
 from agents.training import scaled_freq, train, trained_on
 from crowrow_env.study.cli import main as cli_main
-from crowrow_env.study.evaluation import expand_runs, resolve
+from crowrow_env.study.run_specs import expand_runs
+from crowrow_env.study.specs import resolve
 
 
 def _tiny(tmp_path: Path, name: str = "tiny_gen") -> Path:
@@ -130,9 +131,10 @@ def test_resume_continues_from_the_last_checkpoint(tmp_path):
 
 @pytest.mark.parametrize("argv,match", [
     (["ppo_generalist", "--runs", "0"], "--runs must be >= 1"),
-    (["ppo_generalist", "--seed", "-1"], "--seed must be >= 0"),
+    (["ppo_generalist", "--seed", "-1"], "--seed must be in [0, 4294967295]"),
+    (["ppo_generalist", "--seed", "4294967295", "--runs", "2"], "the last seed passes"),
     (["ppo_generalist", "--runs", "2", "--workers", "0"], "--workers must be >= 1"),
-    (["no_such_config", "--runs", "2"], "no such file"),
+    (["no_such_config", "--runs", "2"], "unknown agent config"),
     (["ppo_generalist", "--address", "127.0.0.1:1"], "--address needs --backend ray"),
 ])
 def test_bad_train_input_is_one_line_and_exit_2(argv, match, capsys, monkeypatch):
@@ -293,7 +295,8 @@ def test_rl_zoo3_config_is_ppo_features_problem():
 
 def test_ctrl_c_keeps_the_finished_runs(tmp_path):
     """Ctrl-C during the second of two runs: exit 130, the first run and the summary
-    of the finished runs kept, the second left without final.zip (for --resume)."""
+    of the finished runs kept, the second's model saved as an interrupted final.zip
+    (which --resume does not count as finished)."""
     import os
     import signal
     import subprocess
@@ -322,6 +325,8 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path):
             proc.kill()
     assert proc.returncode == 130, err
     assert "1 finished run(s) kept" in err
-    assert (root / "0" / "final.zip").is_file() and not (root / "1" / "final.zip").exists()
+    assert (root / "0" / "final.zip").is_file()
+    # the second run's final.zip is the interrupted model, marked so: not a finished run
+    assert json.loads((root / "1" / "final.json").read_text())["interrupted"] is True
     summary = json.loads((root / "summary.json").read_text())
     assert [r["seed"] for r in summary["runs"]] == [0]

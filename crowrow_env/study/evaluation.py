@@ -1,23 +1,20 @@
 """The evaluation harness: any ``PolicyPredictor``, analytic or learned, on the same
 scenarios, seeds and metrics.
 
-Policies are named by import-style spec strings ``"package.module:Name"`` resolved at
-run time, so the harness knows no policy by name. The resolved object is either
-
-* a class or object with ``from_env(env, **kwargs)`` (e.g. the baselines, which build
-  themselves with the env's NOMINAL camera, control period and v_d), or
-* a callable ``factory(env, **kwargs)``,
-
-returning an object with SB3's ``predict(obs, state, episode_start, deterministic)``.
-The policy is built anew after every reset, because each episode draws its own
-miscalibrated nominal camera.
+Policies are named by spec strings resolved at run time (:mod:`crowrow_env.study.specs`:
+``"package.module:Name"`` and the registered prefixed forms), so the harness knows no
+policy by name. The spec names a class with ``from_env(handle, **kwargs)`` or a
+``factory(handle, **kwargs)``; either gets the env's fair handle
+(:class:`~crowrow_env.handle.PolicyHandle`: the NOMINAL camera, control period, v_d,
+spaces, scenario name, nominal crop height and image size; never the env) and returns an
+object with SB3's ``predict(obs, state, episode_start, deterministic)``. The policy is
+built anew after every reset, because each episode draws its own miscalibrated nominal
+camera; what ``predict`` returns is checked (:func:`~crowrow_env.study.specs.policy_action`).
 """
 
 from __future__ import annotations
 
-import importlib
 import math
-import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,126 +25,17 @@ from numpy.typing import NDArray
 
 from crowrow_env.scenario import SEED_BLOCKS
 from crowrow_env.study.metrics import episode_metrics
+from crowrow_env.study.specs import make_policy, policy_action, resolve, resolve_policy
+from crowrow_env.study.stats import Summary, summarise_metric
 from crowrow_env.study.trace import TraceRecorder
+
+__all__ = ["EpisodeResult", "aggregate", "evaluate", "make_policy", "mean_ci95", "resolve",
+           "resolve_policy", "run_episode", "block_seeds"]
 
 #: Two-sided 95% Student-t quantiles for 1..30 degrees of freedom.
 _T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
         2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074,
         2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
-
-
-#: ``Name[k]``: run k of a run set.
-_RUN_SUFFIX = re.compile(r"^(?P<base>.+)\[(?P<k>[^\[\]]*)\]$")
-#: The prefix of a checkpoint path spec, ``ckpt:PATH/TO/final.zip``.
-CKPT_PREFIX = "ckpt:"
-
-
-def resolve_run_spec(spec: str) -> tuple[str, Any] | None:
-    """Learned-policy specs: ``ckpt:PATH`` (a ``crowrow train`` checkpoint, through
-    ``agents.run_set:checkpoint_policy``) and ``package.module:Name[k]`` (run ``k`` of
-    the run set ``Name``, through its ``run(k)``), as ``(spec, policy)``; None for any
-    other spec. ValueError naming the spec for a bad path or run index. ``agents`` is
-    imported here by name, at run time (the study never imports it statically)."""
-    if spec.startswith(CKPT_PREFIX):
-        path = spec[len(CKPT_PREFIX):].strip()
-        if not path:
-            raise ValueError(f"policy spec {spec!r}: ckpt: needs a path, e.g. "
-                             f"ckpt:runs/ppo_features/0/final.zip")
-        return spec, resolve("agents.run_set:checkpoint_policy")(path)
-    m = _RUN_SUFFIX.match(spec)
-    if m is None:
-        return None
-    base, k = m.group("base"), m.group("k")
-    if not k.isdigit():
-        raise ValueError(f"policy spec {spec!r}: a run index is an integer >= 0, got {k!r}")
-    obj = resolve(base)
-    if not hasattr(obj, "run"):
-        raise ValueError(f"policy spec {spec!r}: {base!r} is not a run set (no run(k))")
-    return spec, obj.run(int(k))
-
-
-def expand_runs(spec: str) -> list[str]:
-    """The specs of every run of ``spec``: a run set's ``run_specs()``; the spec itself
-    for anything else (one run)."""
-    if spec.startswith(CKPT_PREFIX) or _RUN_SUFFIX.match(spec):
-        return [spec]
-    obj = resolve(spec)
-    specs = getattr(obj, "run_specs", None)
-    return list(specs()) if callable(specs) else [spec]
-
-
-def expand_specs(specs: Sequence[str]) -> list[str]:
-    """The command line's specs as run: a path ending in ``.zip`` is ``ckpt:PATH``, a
-    run set is every one of its runs (:func:`expand_runs`). A spec that does not resolve
-    is kept as given, for the study's own check to report before any episode."""
-    out = []
-    for s in specs:
-        s = CKPT_PREFIX + s if s.endswith(".zip") and ":" not in s else s
-        try:
-            out.extend(expand_runs(s))
-        except ValueError:
-            out.append(s)
-    return out
-
-
-def check_fits(spec: str, env_kwargs: dict[str, Any]) -> None:
-    """ValueError if the policy of ``spec`` says it cannot run on ``CropRow-v0``
-    with ``env_kwargs`` (its ``check_fits(env_kwargs)``, e.g. a checkpoint trained on
-    another observation type); nothing for a policy without that check. No env is
-    built."""
-    obj = resolve(spec)
-    check = getattr(obj, "check_fits", None)
-    if callable(check):
-        check(env_kwargs)
-
-
-def resolve(spec: str) -> Any:
-    """The object named by ``"package.module:Name"`` (``Name`` may be dotted), by
-    ``"package.module:Name[k]"`` (run k of a run set) or by ``"ckpt:PATH"`` (a
-    checkpoint; :func:`resolve_run_spec`)."""
-    if isinstance(spec, str):
-        learned = resolve_run_spec(spec)
-        if learned is not None:
-            return learned[1]
-    if not isinstance(spec, str) or ":" not in spec:
-        raise ValueError(f"policy spec must look like 'package.module:Name', got {spec!r}")
-    module_name, _, attr = spec.partition(":")
-    if not module_name.strip() or not attr.strip() or any(not p for p in attr.split(".")):
-        raise ValueError(f"policy spec {spec!r} must look like 'package.module:Name', with "
-                         f"a module before the ':' and a name after it")
-    try:
-        obj: Any = importlib.import_module(module_name)
-    except (ImportError, ValueError, TypeError) as exc:
-        raise ValueError(f"policy spec {spec!r}: cannot import {module_name!r}: {exc}") from exc
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"policy spec {spec!r}: {module_name!r} has no {attr!r}")
-        obj = getattr(obj, part)
-    return obj
-
-
-def resolve_policy(spec: str) -> Any:
-    """:func:`resolve` ``spec`` and check that it names a policy: a class or object with
-    ``from_env``, a built policy (with ``predict``) or a callable factory; ValueError
-    naming the spec otherwise (``"numpy:pi"`` is a float, not a policy)."""
-    obj = resolve(spec)
-    if hasattr(obj, "from_env") or hasattr(obj, "predict") or callable(obj):
-        return obj
-    raise ValueError(f"policy spec {spec!r} names a {type(obj).__name__}, not a policy "
-                     f"(a class with from_env(env), or a factory(env) returning an object "
-                     f"with predict)")
-
-
-def make_policy(policy: str | Any, env: gym.Env, **kwargs: Any) -> Any:
-    """Build the policy for ``env`` (after its reset) from a spec, class or factory."""
-    obj = resolve(policy) if isinstance(policy, str) else policy
-    if hasattr(obj, "from_env"):
-        return obj.from_env(env.unwrapped, **kwargs)
-    if hasattr(obj, "predict") and not isinstance(obj, type):
-        return obj  # an already built policy
-    if callable(obj):
-        return obj(env.unwrapped, **kwargs)
-    raise ValueError(f"{policy!r} is neither a policy class with from_env nor a factory")
 
 
 @dataclass
@@ -170,15 +58,16 @@ def run_episode(env: gym.Env, policy: str | Any, seed: int,
     """Reset ``env`` with ``seed``, build the policy, run to the end; metrics of the run."""
     obs, info = env.reset(seed=int(seed))
     pol = make_policy(policy, env, **(policy_kwargs or {}))
+    name = policy if isinstance(policy, str) else type(pol).__name__
     recorder = TraceRecorder()
+    shape = tuple(env.action_space.shape or ())
     start = np.array([True])
     terminated = truncated = False
     steps = 0
     total = 0.0
     while not (terminated or truncated):
-        action, _ = pol.predict(obs, None, start, True)
+        action = policy_action(pol.predict(obs, None, start, True), shape, name)
         start = np.array([False])
-        action = np.asarray(action, dtype=np.float32).reshape(env.action_space.shape)
         obs, reward, terminated, truncated, info = env.step(action)
         total += float(reward)
         recorder.add(info["t"], info["pose"], info)
@@ -238,13 +127,10 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
     return float(a.mean()), float(t * a.std(ddof=1) / math.sqrt(a.size))
 
 
-def aggregate(results: Sequence[EpisodeResult]) -> dict[str, dict[str, float]]:
-    """Per metric: mean, 95% CI half-width and n, over the episodes where it is finite
-    (a phase metric is NaN in an episode that never reached the row)."""
+def aggregate(results: Sequence[EpisodeResult]) -> dict[str, Summary]:
+    """Per metric, its :class:`~crowrow_env.study.stats.Summary` over the episodes where
+    it is finite (a phase metric is NaN in an episode that never reached the row): the
+    mean with its 95% interval inside the metric's range
+    (:func:`~crowrow_env.study.stats.summarise_metric`: Wilson for a rate)."""
     keys = results[0].metrics.keys() if results else []
-    out = {}
-    for k in keys:
-        vals = [r.metrics[k] for r in results]
-        m, ci = mean_ci95(vals)
-        out[k] = {"mean": m, "ci95": ci, "n": sum(math.isfinite(v) for v in vals)}
-    return out
+    return {k: summarise_metric(k, [r.metrics[k] for r in results]) for k in keys}

@@ -39,7 +39,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures, rescale_features
 
 #: The feature-noise models (see the module docstring).
 NOISE_MODES = ("along_border", "isotropic")
@@ -74,6 +74,14 @@ def noisy_features(
     return LineFeatures(x_v, y_v, th, f.border, True)
 
 
+def apply_noise(f: LineFeatures, camera: CameraModel, noise: Any,
+                rng: np.random.Generator) -> LineFeatures:
+    """``f`` with the scenario's feature noise: ``noise`` is its ``Noise`` record (``px``,
+    ``rad``, ``mode``; :func:`noisy_features`). Every reader of the record goes through
+    here, so a new noise parameter is read in one place."""
+    return noisy_features(f, camera, noise.px, noise.rad, rng, noise.mode)
+
+
 class SampleAndHold:
     """Decides when a camera frame is taken: at t = k / rate_hz, with the control loop
     running at ``control_dt``; the latest frame is held until the next one."""
@@ -96,14 +104,6 @@ class SampleAndHold:
                 self._next_t += self.period
             return True
         return False
-
-
-def rescale_features(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
-    """``f`` in an image scaled by (sx, sy): P scales, theta_v follows the pixel aspect."""
-    if not f.valid:
-        return f
-    th = math.atan2(math.sin(f.theta_v) * sx, math.cos(f.theta_v) * sy)
-    return LineFeatures(f.x_v * sx, f.y_v * sy, th, f.border, True)
 
 
 class FeatureSource:
@@ -157,8 +157,7 @@ class GeometryFeatures(FeatureSource):
 
     def measure(self, true: LineFeatures, image: NDArray[np.uint8] | None,
                 first: bool) -> LineFeatures:
-        n = self.scenario.noise
-        return noisy_features(true, self.camera, n.px, n.rad, self.noise, n.mode)
+        return apply_noise(true, self.camera, self.scenario.noise, self.noise)
 
 
 class PerceptionFeatures(FeatureSource):
