@@ -227,15 +227,15 @@ def iqm(values: np.ndarray) -> float:
 
 def write_summary(root: Path, outcomes: list[RunOutcome] | None = None,
                   name: str | None = None) -> list[Path]:
-    """``summary.png`` (validation return and success against steps: one line per run
-    and their IQM at the steps every run reached) and ``summary.json`` under ``root``;
-    the files written (none without a validation log)."""
+    """``summary.png`` (validation return and success against steps: one line per
+    finished run and their IQM at the steps every one reached) and ``summary.json``
+    under ``root``; the files written (none without a finished run)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = curves(root)
+    runs = {s: c for s, c in curves(root).items() if finished(root / str(s))}
     if not runs:
         return []
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
@@ -260,8 +260,7 @@ def write_summary(root: Path, outcomes: list[RunOutcome] | None = None,
     png = root / "summary.png"
     fig.savefig(png, dpi=110)
     plt.close(fig)
-    summary = {"name": name, "runs": [run_summary(root / str(s)) for s in runs
-                                      if finished(root / str(s))],
+    summary = {"name": name, "runs": [run_summary(root / str(s)) for s in runs],
                "iqm": {"timesteps": [int(t) for t in common],
                        **{k: [round(float(x), 4) for x in v] for k, v in iqms.items()}}}
     if outcomes:
