@@ -28,7 +28,7 @@ Why here: ``baselines`` is the lowest layer holding a policy (it may import only
 and crowrow_env, so the base all three kinds share lives in ``baselines``, with the
 :class:`EnvHandle` protocol beside it. The task layer's concrete handle,
 :class:`crowrow_env.handle.PolicyHandle`, conforms to the protocol structurally (a
-Protocol needs no import, so the layers stay one-way); ``tests/test_handle.py`` checks it.
+Protocol needs no import, so the layers stay one-way); ``tests/task/test_handle.py`` checks it.
 """
 
 from __future__ import annotations

@@ -35,7 +35,7 @@ from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 
 #: Metres of travel along the heading that the physics ground window covers ahead of
 #: the robot's contact footprint (``World(terrain_window=...)``): at 1.5 m/s the window
-#: is rebuilt about every 2.2 s (``benchmarks/bench_reset.py`` times one).
+#: is rebuilt about every 2.2 s (``benchmarks/perf/bench_reset.py`` times one).
 TERRAIN_WINDOW = 3.0
 
 #: (pose (x, y, theta), wheel speeds (omega_L, omega_R) rad/s, tipped over)
@@ -106,7 +106,7 @@ class PyBulletDynamics:
                     terrain_corridor: float | None = None) -> None:
         """Build the world on the first episode and reuse it after (``World.set_field``):
         the episode is the one a new world gives, bit for bit
-        (``tests/test_reset_reuse.py``)."""
+        (``tests/task/test_reset_reuse.py``)."""
         if self.world is None:
             from crowrow_env.sim.world import World  # PyBullet is loaded only when used
 

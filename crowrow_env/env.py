@@ -274,7 +274,7 @@ class CropRowEnv(gym.Env[Any, Any]):
     # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         # The hot path (~10k calls/s): plain floats and one dict per step, no numpy
-        # except the feature copies (see benchmarks/bench_env.py).
+        # except the feature copies (see benchmarks/perf/bench_env.py).
         plant = self.plant
         if plant is None or self.field is None:
             raise RuntimeError("call reset() before step()")

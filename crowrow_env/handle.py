@@ -21,7 +21,7 @@ table of weak references, keyed by the handle; every property returns a copy.
 Pickling a handle gives a snapshot of the current values, detached from the env. (Python
 has no sandbox, so a policy could still search the interpreter's objects for the env;
 the handle makes the fair inputs the only ones a policy is given, and
-``tests/test_handle.py`` checks that nothing else is reachable from it.)
+``tests/task/test_handle.py`` checks that nothing else is reachable from it.)
 
 The handle conforms to :class:`baselines.predictor.EnvHandle`, the ``Protocol`` the
 policies are typed against (a Protocol is structural: the task layer does not import

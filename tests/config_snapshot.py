@@ -3,7 +3,7 @@ canonical form (plain values; tuples kept), and the snapshot taken of them.
 
 ``python tests/config_snapshot.py`` rewrites ``tests/data/config_records.txt``; the
 snapshot in the repository was written before the configs were moved onto
-:mod:`crowrow_env.config`, and ``tests/test_config.py`` asserts that every record still
+:mod:`crowrow_env.config`, and ``tests/task/test_config.py`` asserts that every record still
 equals it, bit for bit (floats compared by ``repr``).
 """
 

@@ -1,4 +1,4 @@
-"""A policy module whose import never returns (tests/test_reliability.py,
+"""A policy module whose import never returns (tests/study/test_reliability.py,
 ``--episode-timeout``); not a test module."""
 
 import time

@@ -1,4 +1,4 @@
-"""Test policies of tests/test_reliability.py, named by spec
+"""Test policies of tests/study/test_reliability.py, named by spec
 (``tests.reliability_policies:NAME``): policies that hang, exit, interrupt, kill their
 worker or ignore alarms. Imports nothing heavy, so that a worker imports it at once."""
 

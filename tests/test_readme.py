@@ -113,7 +113,8 @@ def test_docs_and_code_stand_alone() -> None:
     """No doc, module, benchmark or config points outside the repository: the conventions
     and the Jacobians are in docs/math.md."""
     offenders = _pointers_outside(
-        ("crowrow_env", "baselines", "agents", "benchmarks", "configs", "docs", ".ci"),
+        ("crowrow_env", "baselines", "agents", "benchmarks", "experiments", "configs", "docs",
+         ".ci"),
         ("README.md", "pyproject.toml", "setup.py"))
     assert not offenders, offenders
 

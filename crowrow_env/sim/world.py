@@ -96,7 +96,7 @@ class World(BulletClient):
             can touch in the next ``terrain_window`` metres along its heading, inside
             the corridor (or the whole terrain), and follows the robot (see the module
             docstring and :meth:`follow`). A ``paper`` reset then builds ~1,900 cells
-            instead of the corridor's ~86,000 (``benchmarks/bench_reset.py``).
+            instead of the corridor's ~86,000 (``benchmarks/perf/bench_reset.py``).
 
     One world serves many episodes: :meth:`set_field` swaps in a new field, and
     :meth:`reset` puts the robot at its start.

@@ -109,7 +109,7 @@ class RowDetector:
             as a fraction of the image height). The confidence is scanline coverage x
             inlier fraction, and a sparse row's gaps lower its coverage: 0.18 keeps
             the ``paper`` and ``sparse`` rows (0.35 lost the ``sparse`` row in closed loop
-            and 5% of the ``paper`` frames; ``benchmarks/perception_accuracy.py``).
+            and 5% of the ``paper`` frames; ``experiments/perception_accuracy.py``).
         max_lost: consecutive misses before the RoI widens back to a search.
         cut_centre_m, plant_radius: a run cut by the image's left/right border (a row
             at the image edge) has its visible midpoint biased inward; its plant's centre
@@ -129,7 +129,7 @@ class RowDetector:
         min_inlier_fraction: the line's inliers must hold at least this fraction of the
             RoI points' weight: a row is the majority of what lies in its band (0.64 or
             more on ``sparse`` and 0.77 on ``paper`` frames, at 64x48 to 640x480), while
-            the best line through noise holds about 0.3 (``benchmarks/noise_rows.py``).
+            the best line through noise holds about 0.3 (``experiments/noise_rows.py``).
     """
 
     camera: CameraModel = field(default_factory=CameraModel)

@@ -22,7 +22,7 @@ texture are built by :mod:`crowrow_env.sim.meshes`; :func:`top_down` lives in
 The view and projection matrices are built from :class:`~crowrow_env.vision.camera.CameraModel`
 so that a 3-D point lands where ``CameraModel.project`` puts it (non-square pixels and
 the principal point included). ``rasterize_ground=True`` instead adds the ground as
-textured mesh tiles, for the cost comparison in ``benchmarks/bench_world.py``.
+textured mesh tiles, for the cost comparison in ``benchmarks/perf/bench_world.py``.
 
 Ground-plane caveat: the composite uses z = 0, so on rough terrain the soil texture is
 drawn on the mean plane while plants stand on the true terrain height (a few cm).

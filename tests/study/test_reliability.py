@@ -1,0 +1,509 @@
+"""Long runs meet the outside world: stop signals, a dead parent, a dead worker, policies
+that exit, hang or never finish importing, a full disk, file modes, Ctrl-C during
+training, and ``--resume`` (docs/reliability.md, "Long runs").
+
+Signals go only to processes these tests started (their pids, never a group or a name).
+The test policies are named by spec (``tests.reliability_policies:NAME``, a module that
+imports nothing heavy, so that a worker imports it well within a bound); the subprocess
+tests put the repository on ``PYTHONPATH`` so that spawned workers find it.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import pytest
+import yaml
+
+from crowrow_env.study import pool
+from crowrow_env.study.cli import build_parser, main
+from crowrow_env.study.journal import Journal, JournalBackend, journal_path
+from crowrow_env.study.outputs import atomic_savefig, atomic_write_text
+from crowrow_env.study.reproduce import TABLE1_SCHEMA, run_study
+from crowrow_env.study.runner import EpisodeJob, LocalBackend, run_jobs
+from tests.reliability_policies import HANG_ENV
+
+ROOT = Path(__file__).resolve().parents[2]
+LINUX = sys.platform.startswith("linux")
+#: The cheapest real episodes: exact geometry, the lagged unicycle, 1 s.
+CHEAP = ["--duration", "1", "--feature-source", "geometry", "--dynamics", "kinematic",
+         "--no-progress"]
+CHEAP_KW = {"scenario": "nominal", "scenario_overrides": {"duration": 0.5},
+            "dynamics": "kinematic", "feature_source": "geometry"}
+ME = "tests.reliability_policies"
+
+
+# ------------------------------------------------------------------ helpers
+def _descendants(pid: int) -> set[int]:
+    """Every live descendant of ``pid`` (Linux /proc)."""
+    found: set[int] = set()
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = (task / "children").read_text().split()
+            except OSError:
+                continue
+            for k in map(int, kids):
+                if k not in found:
+                    found.add(k)
+                    todo.append(k)
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    out = set()
+    for p in pids:
+        try:
+            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":  # a zombie has exited
+            out.add(p)
+    return out
+
+
+def _journal_results(path: Path) -> int:
+    if not path.exists():
+        return 0
+    n = 0
+    for line in path.read_text().splitlines()[1:]:
+        try:
+            n += json.loads(line).get("result") is not None
+        except ValueError:
+            pass
+    return n
+
+
+def _start(argv: list[str], hang: bool) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop(HANG_ENV, None)
+    if hang:
+        env[HANG_ENV] = "1"
+    return subprocess.Popen([sys.executable, "-m", "crowrow_env", *argv], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _wait_for(proc: subprocess.Popen, journal: Path, n: int, limit: float = 240) -> None:
+    """Until ``journal`` holds ``n`` episodes with a result (the process still running)."""
+    t0 = time.monotonic()
+    while _journal_results(journal) < n:
+        if proc.poll() is not None:
+            raise AssertionError(proc.stderr.read().decode(errors="replace"))
+        assert time.monotonic() - t0 < limit, "no episode finished"
+        time.sleep(0.1)
+
+
+def _gone_within(pids: set[int], seconds: float) -> set[int]:
+    t0 = time.monotonic()
+    while _alive(pids) and time.monotonic() - t0 < seconds:
+        time.sleep(0.1)
+    return _alive(pids)
+
+
+#: The keys that hold measured times (wall and CPU seconds), which a rerun changes.
+TIMINGS = {"elapsed_s", "episode_cpu_s", "cpu_s", "wall_s"}
+
+
+def _no_timings(table: object) -> object:
+    """``table`` without its measured times, at any depth."""
+    if isinstance(table, dict):
+        return {k: _no_timings(v) for k, v in table.items() if k not in TIMINGS}
+    if isinstance(table, list):
+        return [_no_timings(v) for v in table]
+    return table
+
+
+# ------------------------------------------------------------------ 1. SIGTERM
+@pytest.mark.skipif(not LINUX, reason="reads /proc")
+def test_sigterm_stops_the_workers_and_writes_an_incomplete_table(tmp_path: Path) -> None:
+    """SIGTERM to the parent of a --workers 2 run once two episodes have finished (the
+    other two hang): a table of the finished episodes marked incomplete, exit 143, one
+    line, and the workers and the resource tracker stopped."""
+    out = tmp_path / "out"
+    proc = _start(["reproduce", "baselines:IBVS", f"{ME}:hangs_if_told", "--seeds", "2",
+                   "--workers", "2", "--out", str(out), *CHEAP], hang=True)
+    try:
+        _wait_for(proc, journal_path(out, "reproduce"), 2)
+        time.sleep(0.5)  # both workers inside the hanging episodes
+        kids = _descendants(proc.pid)
+        assert len(kids) >= 2, kids
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = err.decode(errors="replace")
+    assert proc.returncode == 128 + signal.SIGTERM, text
+    assert "Traceback" not in text, text
+    assert "interrupted: 2 of 4 episode(s) finished" in text.strip().splitlines()[-1]
+    assert not _gone_within(kids, 10), "processes left running after SIGTERM"
+    table = json.loads((out / "table1.json").read_text())
+    jsonschema.validate(table, TABLE1_SCHEMA)
+    assert table["incomplete"] is True
+    assert len(table["controllers"]["IBVS"]["episodes"]) == 2
+    assert {(m["spec"], m["seed"]) for m in table["missing"]} == {
+        (f"{ME}:hangs_if_told", s) for s in table["seeds"]}
+
+
+# ------------------------------------------------------------------ 2. SIGKILL, resume
+@pytest.mark.skipif(not LINUX, reason="reads /proc")
+def test_sigkill_of_the_parent_stops_the_workers_and_resume_gives_the_same_table(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """SIGKILL of the parent of a --workers 2 run: its workers (and the resource tracker)
+    exit. ``--resume`` then runs only the episodes the journal lacks and writes the same
+    table1.json (all but the wall time) and figures as an uninterrupted run."""
+    out, fresh = tmp_path / "out", tmp_path / "fresh"
+    argv = ["reproduce", "baselines:IBVS", f"{ME}:hangs_if_told", "--seeds", "2", *CHEAP]
+    journal = journal_path(out, "reproduce")
+    proc = _start([*argv, "--workers", "2", "--out", str(out)], hang=True)
+    try:
+        _wait_for(proc, journal, 2)
+        time.sleep(0.5)
+        kids = _descendants(proc.pid)
+        assert len(kids) >= 2, kids
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate()
+    assert not _gone_within(kids, 10), "workers outlived their SIGKILLed parent"
+    assert not (out / "table1.json").exists()
+
+    monkeypatch.delenv(HANG_ENV, raising=False)
+    assert main([*argv, "--workers", "1", "--out", str(out), "--resume"]) == 0
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 1 + 2 + 2  # header, the 2 journalled, the 2 run on resume
+    assert main([*argv, "--workers", "1", "--out", str(fresh)]) == 0
+    resumed = json.loads((out / "table1.json").read_text())
+    assert _no_timings(resumed) == _no_timings(json.loads((fresh / "table1.json").read_text()))
+    assert resumed["incomplete"] is False and not resumed["errors"]
+    for fig in ("fig6.png", "fig7.png", "fig8.png"):  # the traces come back exactly
+        assert (out / fig).read_bytes() == (fresh / fig).read_bytes(), fig
+
+
+def test_resume_refuses_a_journal_of_another_config(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["evaluate", "baselines:IBVS", *CHEAP, "--workers", "1", "--out", str(tmp_path)]
+    assert main([*argv, "--seeds", "1"]) == 0
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--seeds", "2", "--resume"])
+    assert exc.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "--seeds is 1 there, 2 here" in line and "evaluate.journal.jsonl" in line
+    # a line broken in the middle of the journal (not the last one, cut by a kill)
+    path = journal_path(tmp_path, "evaluate")
+    path.write_text(path.read_text() + "{not json\n" + "{}\n")
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--seeds", "1", "--resume"])
+    assert exc.value.code == 2 and "line 3 is not a journal entry" in capsys.readouterr().err
+
+
+def test_a_last_line_cut_short_is_dropped_and_rerun(tmp_path: Path) -> None:
+    argv = ["evaluate", "baselines:IBVS", *CHEAP, "--workers", "1", "--seeds", "2",
+            "--out", str(tmp_path)]
+    assert main(argv) == 0
+    path = journal_path(tmp_path, "evaluate")
+    full = json.loads((tmp_path / "table1.json").read_text())
+    head, first, second = path.read_text().splitlines()
+    path.write_text(f"{head}\n{first}\n{second[: len(second) // 2]}")  # killed mid-write
+    assert main([*argv, "--resume"]) == 0
+    assert len(path.read_text().splitlines()) == 3
+    assert _no_timings(json.loads((tmp_path / "table1.json").read_text())) == \
+        _no_timings(full)
+
+
+def _tiny_leaderboard(tmp_path: Path) -> Path:
+    cfg = {"seeds": 2, "miscalibrate": "belief",
+           "tracks": {"features": {"env": {"feature_source": "geometry",
+                                           "dynamics": "kinematic"},
+                                   "scenarios": ["nominal"],
+                                   "policies": ["baselines:IBVS", "baselines:UVC"]}},
+           "quick": {"seeds": 2, "duration": 1.0}}
+    path = tmp_path / "lb.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_a_resumed_leaderboard_writes_the_same_table(tmp_path: Path) -> None:
+    """A leaderboard resumed from a journal that lacks two of its four episodes gives
+    the same leaderboard.json as the uninterrupted run, apart from the wall time."""
+    cfg = _tiny_leaderboard(tmp_path)
+    argv = ["leaderboard", "--config", str(cfg), "--quick", "--workers", "1",
+            "--no-progress", "--out", str(tmp_path / "lb")]
+    assert main(argv) == 0
+    full = json.loads((tmp_path / "lb" / "leaderboard.json").read_text())
+    path = journal_path(tmp_path / "lb", "leaderboard")
+    lines = path.read_text().splitlines()
+    assert len(lines) == 5
+    path.write_text("\n".join(lines[:1] + lines[2:4]) + "\n")
+    assert main([*argv, "--resume"]) == 0
+    again = json.loads((tmp_path / "lb" / "leaderboard.json").read_text())
+    assert _no_timings(again) == _no_timings(full)
+    assert len(path.read_text().splitlines()) == 5
+
+
+# ------------------------------------------------------------------ 3. a dead worker
+def test_a_killed_worker_is_an_error_the_pool_is_rebuilt_and_the_others_kept(
+        tmp_path: Path) -> None:
+    table = run_study((f"{ME}:kills_its_worker", "baselines:IBVS"), scenario="nominal",
+                      n_seeds=2, duration=0.5, feature_source="geometry",
+                      dynamics="kinematic", out=tmp_path, progress=False,
+                      backend=LocalBackend(2))
+    assert {(e["spec"], e["seed"]) for e in table["errors"]} == {
+        (f"{ME}:kills_its_worker", s) for s in table["seeds"]}
+    assert all(e["error"].startswith("WorkerDied") and "SIGKILL" in e["error"]
+               for e in table["errors"])
+    assert [e["seed"] for e in table["controllers"]["IBVS"]["episodes"]] == table["seeds"]
+    assert (tmp_path / "table1.json").is_file()
+
+
+# ------------------------------------------------------------------ 4. SystemExit
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_policy_raising_systemexit_or_keyboardinterrupt_is_an_episode_error(
+        workers: str, tmp_path: Path) -> None:
+    rc = main(["evaluate", f"{ME}:exits", f"{ME}:interrupts", "baselines:IBVS", *CHEAP,
+               "--seeds", "1", "--workers", workers, "--out", str(tmp_path)])
+    assert rc == 1
+    table = json.loads((tmp_path / "table1.json").read_text())
+    errors = {e["spec"]: e["error"].splitlines()[0] for e in table["errors"]}
+    assert errors == {f"{ME}:exits": "SystemExit: 3", f"{ME}:interrupts": "KeyboardInterrupt: "}
+    assert len(table["controllers"]["IBVS"]["episodes"]) == 1
+
+
+# ------------------------------------------------------------------ 5. --episode-timeout
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_hung_predict_times_out_and_the_run_goes_on(workers: str, tmp_path: Path) -> None:
+    rc = main(["evaluate", f"{ME}:sleeps_in_predict", "baselines:IBVS", *CHEAP,
+               "--seeds", "1", "--workers", workers, "--episode-timeout", "3",
+               "--out", str(tmp_path)])
+    assert rc == 1
+    table = json.loads((tmp_path / "table1.json").read_text())
+    (err,) = table["errors"]
+    assert err["error"].startswith(f"EpisodeTimeout: episode {ME}:sleeps_in_predict seed")
+    assert "did not return within 3 s" in err["error"]
+    assert len(table["controllers"]["IBVS"]["episodes"]) == 1
+
+
+def test_a_worker_deaf_to_the_alarm_is_killed_past_the_bound(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(pool, "KILL_GRACE_S", 1.0)
+    jobs = [EpisodeJob(f"{ME}:sleeps_deaf_to_alarms", CHEAP_KW, 1_000_000),
+            EpisodeJob("baselines:IBVS", CHEAP_KW, 1_000_000),
+            EpisodeJob("baselines:IBVS", CHEAP_KW, 1_000_001)]
+    deaf, *others = run_jobs(jobs, backend=LocalBackend(2, episode_timeout=3.0),
+                             progress=False, on_error=lambda o: None)
+    assert deaf.error.startswith("EpisodeTimeout") and "worker was killed" in deaf.error
+    assert all(o.ok for o in others)
+
+
+@pytest.mark.parametrize("command", ["evaluate", "leaderboard"])
+def test_a_module_whose_import_never_returns_is_a_usage_error(
+        command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    spec = "tests.hang_on_import:policy"
+    if command == "leaderboard":
+        cfg = yaml.safe_load(_tiny_leaderboard(tmp_path).read_text())
+        cfg["tracks"]["features"]["policies"].append(spec)
+        (tmp_path / "lb.yaml").write_text(yaml.safe_dump(cfg))
+        argv = ["leaderboard", "--config", str(tmp_path / "lb.yaml"), "--quick"]
+    else:
+        argv = ["evaluate", "baselines:IBVS", spec, *CHEAP]
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--episode-timeout", "1", "--no-progress", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "the import of 'tests.hang_on_import' did not return within 1 s" in line
+    assert "tests.hang_on_import" not in sys.modules
+
+
+def test_the_leaderboard_has_a_default_bound_and_the_others_none() -> None:
+    parser = build_parser()
+    assert parser.parse_args(["leaderboard"]).episode_timeout == 600.0
+    for command in ("reproduce", "evaluate", "sweep"):
+        assert parser.parse_args([command]).episode_timeout is None
+    with pytest.raises(SystemExit):
+        parser.parse_args(["evaluate", "--episode-timeout", "0"])
+
+
+# ------------------------------------------------------------------ 6. a full disk
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())
+            if p.is_file() and not p.name.endswith(".jsonl")}
+
+
+def test_a_write_failing_mid_set_keeps_the_previous_set(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """ENOSPC on fig8.png, after table1.* and fig6-7 were written: one line, exit 1, and
+    the folder holds the previous run's files, byte for byte, and nothing else."""
+    from crowrow_env.study import figures
+
+    argv = ["evaluate", "baselines:IBVS", *CHEAP, "--workers", "1", "--out", str(tmp_path)]
+    assert main([*argv, "--seeds", "1"]) == 0
+    before = _snapshot(tmp_path)
+    assert set(before) == {"table1.md", "table1.json", "fig6.png", "fig7.png", "fig8.png"}
+    capsys.readouterr()
+
+    def full_disk(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(figures, "fig8", full_disk)
+    assert main([*argv, "--seeds", "2"]) == 1
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "No space left on device" in line and str(tmp_path) in line
+    assert _snapshot(tmp_path) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [*before, "evaluate.journal.jsonl"])
+
+
+def _mount_tmpfs(where: Path, size: str) -> bool:
+    if os.geteuid() != 0 or not LINUX:
+        return False
+    where.mkdir()
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
+                          capture_output=True).returncode == 0
+
+
+def test_a_full_disk_keeps_the_previous_set(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """A real ENOSPC: a 1 MB tmpfs filled to 16 KB free after a first run."""
+    disk = tmp_path / "disk"
+    if not _mount_tmpfs(disk, "1m"):
+        pytest.skip("needs root to mount a small tmpfs")
+    try:
+        out = disk / "out"
+        argv = ["evaluate", "baselines:IBVS", *CHEAP, "--workers", "1", "--out", str(out)]
+        assert main([*argv, "--seeds", "1"]) == 0
+        before = _snapshot(out)
+        free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+        (disk / "filler").write_bytes(b"\0" * max(0, free - 16 * 1024))
+        capsys.readouterr()
+        assert main([*argv, "--seeds", "2"]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert "No space left on device" in err[-1] and "Traceback" not in "".join(err)
+        assert _snapshot(out) == before
+        assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+
+
+# ------------------------------------------------------------------ 9. file modes
+@pytest.mark.parametrize(("umask", "mode"), [(0o022, 0o644), (0o077, 0o600)])
+def test_result_files_get_the_umask_mode(umask: int, mode: int, tmp_path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    old = os.umask(umask)
+    try:
+        fig = plt.figure()
+        atomic_savefig(fig, tmp_path / "f.png", dpi=20)
+        plt.close(fig)
+        atomic_write_text(tmp_path / "t.md", "x")
+        assert main(["evaluate", "baselines:IBVS", *CHEAP, "--seeds", "1", "--workers", "1",
+                     "--out", str(tmp_path / "ev")]) == 0
+    finally:
+        os.umask(old)
+    files = [tmp_path / "f.png", tmp_path / "t.md", *(tmp_path / "ev").iterdir()]
+    assert len(files) == 8
+    assert {p.name: oct(p.stat().st_mode & 0o777) for p in files} == {
+        p.name: oct(mode) for p in files}
+
+
+# ------------------------------------------------------------------ the journal itself
+def test_journal_backend_yields_the_journalled_and_records_the_rest(tmp_path: Path) -> None:
+    jobs = [EpisodeJob("baselines:IBVS", CHEAP_KW, 1_000_000 + k, keep_trace=k == 0)
+            for k in range(3)]
+    path = tmp_path / "j.jsonl"
+    first = run_jobs(jobs[:2], progress=False,
+                     backend=JournalBackend(LocalBackend(1), Journal(path, "t", {"a": 1})))
+    ran: list[EpisodeJob] = []
+
+    def counting(job: EpisodeJob) -> object:
+        ran.append(job)
+        from crowrow_env.study.runner import run_job
+
+        return run_job(job)
+
+    class Counting(LocalBackend):
+        def imap_unordered(self, fn, items):  # noqa: ANN001, ANN202
+            return super().imap_unordered(counting, items)
+
+    again = run_jobs(jobs, progress=False, backend=JournalBackend(
+        Counting(1), Journal(path, "t", {"a": 1}, resume=True)))
+    assert ran == jobs[2:]
+    for a, b in zip(first, again[:2]):
+        assert a.result.metrics == b.result.metrics and a.cpu_s == b.cpu_s
+        assert a.result.trace.keys() == b.result.trace.keys()
+        for key, arr in a.result.trace.items():
+            assert arr.dtype == b.result.trace[key].dtype
+            assert (arr.tobytes() == b.result.trace[key].tobytes()), key
+    assert again[0].result.trace and not again[1].result.trace
+
+
+# ------------------------------------------------------------------ 12. Ctrl-C in training
+@pytest.mark.skipif(not LINUX, reason="reads /proc")
+def test_ctrl_c_during_training_saves_final_zip_and_names_the_last_checkpoint(
+        tmp_path: Path) -> None:
+    from agents.config import CONFIG_DIR
+
+    raw = yaml.safe_load((CONFIG_DIR / "ppo_features.yaml").read_text())
+    raw.update(name="tiny", n_envs=1, vec_env="dummy", checkpoint={"freq": 64},
+               eval={"freq": 10**6, "n_episodes": 1})
+    raw["env_kwargs"]["dynamics"] = "kinematic"
+    raw["hyperparams"].update(n_steps=32, batch_size=32, n_epochs=1)
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    run = tmp_path / "run"
+    proc = _start(["train", str(cfg), "--n-timesteps", "1000000", "--out", str(run),
+                   "--no-progress"], hang=False)
+    try:
+        t0 = time.monotonic()
+        while not list((run / "checkpoints").glob("*_steps.json")):
+            assert proc.poll() is None, proc.stderr.read().decode(errors="replace")
+            assert time.monotonic() - t0 < 240, "no checkpoint written"
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = err.decode(errors="replace")
+    assert proc.returncode == 130, text
+    assert "Traceback" not in text, text
+    ckpts = sorted((run / "checkpoints").glob("*_steps.json"),
+                   key=lambda p: int(p.stem.rsplit("_", 2)[-2]))
+    line = text.strip().splitlines()[-1]
+    assert f"the last checkpoint written is {ckpts[-1].with_suffix('.zip')}" in line, line
+    assert f"{run / 'final.zip'} saved from the current model" in line
+    meta = json.loads((run / "final.json").read_text())
+    assert meta["interrupted"] is True
+    assert meta["timesteps"] >= json.loads(ckpts[-1].read_text())["timesteps"]
+    from stable_baselines3 import PPO
+
+    assert PPO.load(run / "final.zip", device="cpu").num_timesteps == meta["timesteps"]
+
+
+# ------------------------------------------------------------------ the docs
+def test_docs_reliability_names_existing_tests() -> None:
+    """Every test named in docs/reliability.md's long-runs table exists."""
+    import re
+
+    text = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
+    section = text.split("## Long runs", 1)[1].split("\n## ", 1)[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ")][1:]
+    assert len(rows) >= 9
+    named = re.findall(r"`(?:(tests/\w+\.py)::)?(test_\w+)`", section)
+    assert len(named) >= len(rows)
+    for path, name in named:
+        source = (ROOT / (path or "tests/study/test_reliability.py")).read_text(encoding="utf-8")
+        assert f"def {name}(" in source, (path, name)
