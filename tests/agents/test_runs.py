@@ -305,7 +305,7 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path):
 
     cfg = _tiny(tmp_path, "tiny_int")
     root = tmp_path / "set"
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     proc = subprocess.Popen(
         [sys.executable, "-m", "crowrow_env", "train", str(cfg), "--runs", "2", "--workers",
          "1", "--n-timesteps", "2000", "--out", str(root)],
