@@ -117,8 +117,10 @@ def test_bad_train_options_are_usage_errors(capsys: pytest.CaptureFixture[str], 
 
 def test_ppo_and_sac_features_share_one_base() -> None:
     ppo, sac = load_config("ppo_features"), load_config("sac_features")
-    for key in ("env_kwargs", "env_variants", "wrappers", "seeds", "n_envs", "policy"):
+    for key in ("env_kwargs", "env_variants", "wrappers", "seeds", "policy", "train_wrappers",
+                "trained_on"):
         assert getattr(ppo, key) == getattr(sac, key), key
+    assert (ppo.n_envs, sac.n_envs) == (4, 2)  # SAC: rl-zoo's 2 envs, one per scenario
     for name in ("ppo_features", "sac_features"):
         text = (CONFIG_DIR / f"{name}.yaml").read_text()
         assert "extends: base/features.yaml" in text and "env_kwargs" not in text
