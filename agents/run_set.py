@@ -34,9 +34,9 @@ def run_paths(folder: Path) -> list[Path]:
     if folder.is_dir():
         for d in folder.iterdir():
             m = _RUN_DIR.match(d.name)
-            zips = sorted(d.glob("*.zip")) if m and d.is_dir() else []
-            if zips:
-                found[int(m.group(1))] = zips[0]  # type: ignore[union-attr]  # m is set
+            zips = sorted(d.glob("*.zip")) if m is not None and d.is_dir() else []
+            if m is not None and zips:
+                found[int(m.group(1))] = zips[0]
     if sorted(found) != list(range(len(found))):
         raise ValueError(f"run set {folder}: runs {sorted(found)} are not 0..{len(found) - 1}")
     return [found[k] for k in range(len(found))]
@@ -99,16 +99,16 @@ class RunSet(LearnedPolicy):
 
 
 #: The keywords of the env that decide a checkpoint's spaces, with CropRow-v0's defaults.
-SPACE_KEYS = {"obs_type": "features", "action_type": "omega", "image_size": None}
+SPACE_KEYS: dict[str, Any] = {"obs_type": "features", "action_type": "omega",
+                              "image_size": None}
 
 
 def _space_kwargs(kw: dict[str, Any]) -> dict[str, Any]:
     out = {k: kw.get(k, d) for k, d in SPACE_KEYS.items()}
-    if out["image_size"] is None:
-        out["image_size"] = [640, 480] if out["obs_type"] == "features" else [160, 120]
-    out["image_size"] = [int(v) for v in out["image_size"]]
-    if out["obs_type"] == "features":
-        out.pop("image_size")  # the features are in the true camera's pixels anyway
+    size = out.pop("image_size")
+    if out["obs_type"] != "features":  # features are in the true camera's pixels anyway
+        size = size if size is not None else (160, 120)
+        out["image_size"] = [int(v) for v in size]
     return out
 
 
