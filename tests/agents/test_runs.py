@@ -256,7 +256,9 @@ def test_shipped_metadata_says_how_it_was_selected_and_from_what(path):
                 "timesteps", "n_timesteps"):
         assert key in meta, key
     assert meta["config_hash"] == config_hash(meta["config"])
-    assert meta["timesteps"] <= meta["n_timesteps"]
+    # PPO collects whole rollouts, so it may pass n_timesteps by less than one
+    rollout = meta["config"].get("hyperparams", {}).get("n_steps", 1) * meta["config"]["n_envs"]
+    assert 0 < meta["timesteps"] < meta["n_timesteps"] + rollout
     assert len(meta["commit"].removesuffix("+dirty")) == 40
     if meta["commit"].endswith("+dirty"):
         assert meta.get("commit_note")  # says what was uncommitted
