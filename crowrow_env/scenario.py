@@ -34,7 +34,9 @@ from typing import Any, Literal
 
 import yaml
 
+from crowrow_env.coverage import Coverage, coverage_problem
 from crowrow_env.sim.field import FOLLOWED, MAX_CURVATURE, FieldConfig
+from crowrow_env.sim.layout import FieldLayout
 
 
 def _config_dir() -> Path:
@@ -110,6 +112,13 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "field.terrain_roughness": (0.0, 1.0, "m"),
     "field.terrain_wavelength": (0.2, 100.0, "m"),
     "field.margin": (0.0, 50.0, "m"),
+    "layout.headland": (0.5, 50.0, "m"),
+    "layout.gap_length": (0.0, 10.0, "m"),
+    "layout.gap_spacing": (0.5, 1000.0, "m"),
+    "coverage.rows": (1, 101, "rows"),
+    "coverage.damage_per_entry": (0, 10_000, "plants"),
+    "coverage.entry_length": (0.0, 50.0, "m"),
+    "coverage.turn_omega": (0.05, 10.0, "rad/s"),
 }
 #: The most plants (rows x row length / plant spacing) and weeds (density x field area)
 #: a field may hold: each is a mesh instance and a collision body.
@@ -229,6 +238,10 @@ class Scenario:
     seeds: Seeds = dataclasses.field(default_factory=Seeds)
     end_margin: float = 6.0
     success: Success = dataclasses.field(default_factory=Success)
+    #: a whole field (:mod:`crowrow_env.coverage`): headlands and gaps, and the rows to
+    #: cover; both None for a row-following scenario
+    layout: FieldLayout | None = None
+    coverage: Coverage | None = None
 
     def __post_init__(self) -> None:
         _check(self.v_d > 0, "v_d", self.v_d, "> 0 (m/s)")
@@ -257,6 +270,9 @@ class Scenario:
         for key in ("rms_cross_track", "mad_omega", "damage_per_100m"):
             bound = getattr(ok, key)
             _check(bound is None or bound > 0, f"success.{key}", bound, "> 0, or null (off)")
+        problem = coverage_problem(self)
+        if problem is not None:
+            raise ScenarioError(f"scenario key {problem[0]!r}: {problem[1]}")
 
     @property
     def control_dt(self) -> float:
