@@ -54,6 +54,8 @@ class Coverage:
             the row; then the phase is ``in_row``.
         turn_omega: the yaw rate (rad/s) the turning needs are computed with: the
             headland check uses R = v_d / turn_omega.
+        boundary_margin: the episode fails once the axle is this far (m) beyond the
+            headland's outer edge (or the outer rows' flanks, grown by the headland).
     """
 
     rows: int | None = None
@@ -61,6 +63,7 @@ class Coverage:
     damage_per_entry: int = 5
     entry_length: float = 3.0
     turn_omega: float = 1.0
+    boundary_margin: float = 2.0
 
 
 def row_order(n_rows: int, k: int, pattern: str) -> list[int]:
@@ -133,6 +136,10 @@ def coverage_problem(scenario: Any) -> tuple[str, str] | None:
     if cov is None or layout is None:
         missing = "coverage" if cov is None else "layout"
         return missing, "a field with a layout needs a coverage block and vice versa"
+    if fc.margin < layout.headland + cov.boundary_margin:
+        return "field.margin", (f"{fc.margin} m must cover the headland and the boundary "
+                                f"margin ({layout.headland + cov.boundary_margin} m): the "
+                                f"terrain ends there")
     from crowrow_env.sim.layout import check_layout
 
     try:

@@ -119,6 +119,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "coverage.damage_per_entry": (0, 10_000, "plants"),
     "coverage.entry_length": (0.0, 50.0, "m"),
     "coverage.turn_omega": (0.05, 10.0, "rad/s"),
+    "coverage.boundary_margin": (0.0, 20.0, "m"),
 }
 #: The most plants (rows x row length / plant spacing) and weeds (density x field area)
 #: a field may hold: each is a mesh instance and a collision body.
