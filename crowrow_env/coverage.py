@@ -15,18 +15,22 @@ rows in serpentine order, the direction alternating from one row to the next:
 
 Turning needs. With the omega action the robot drives at v_d, so its tightest turn has
 the radius R = v_d / ``turn_omega``. A switch to a row w metres to the side is a U-turn
-(half circles joined by a straight) when w >= 2 R, reaching R beyond where it starts;
-closer rows need an omega (bulb) turn, which first turns away, then through a large arc
-and back: it reaches R + sqrt(4 R^2 - (R + w / 2)^2) beyond its start. The turn starts
-once the castors (``|castor_x| + castor_radius`` behind the axle) have cleared the row's
-last plant, and the body reaches ``front_overhang`` ahead of the axle, so the headland
-must be at least
+(quarter circles joined by a straight) when w >= 2 R; closer rows need an omega (bulb)
+turn, which first turns away, then through a large arc and back, its large arc centred
+x2 = sqrt(4 R^2 - (R + w / 2)^2) beyond where the turn starts (0 for a U-turn). The
+axle reaches x2 + R beyond the start (:func:`turn_reach`); a corner of the body, a
+metres ahead of the axle and ``width / 2`` outside the axle's arc, reaches x2 +
+hypot(R + width / 2, a) (:func:`body_reach`): on this long robot the rear corners
+(``length - front_overhang`` = 1.55 m behind the axle) swing out the farthest as it
+comes about. The turn starts once the castors (``|castor_x| + castor_radius`` behind
+the axle) have cleared the row's last plant, so the headland must be at least
 
-    |castor_x| + castor_radius + reach(w, R) + front_overhang
+    |castor_x| + castor_radius + x2 + hypot(R + width / 2, length - front_overhang)
 
 for every switch of the first K rows (:func:`headland_needed`; with the default robot,
-v_d = 1.5 m/s and turn_omega = 1.0 rad/s a next-row switch needs 5.69 m). The duration
-must fit the K rows and the K - 1 switches at v_d (:func:`time_needed`).
+v_d = 1.5 m/s and turn_omega = 1.5 rad/s, a next-row switch needs 5.18 m). The duration
+must fit the K rows and the K - 1 switches at v_d (:func:`time_needed`). The actuator
+lag widens a real turn (the arcs start late): the headland should keep a margin.
 """
 
 from __future__ import annotations
@@ -62,7 +66,7 @@ class Coverage:
     pattern: Pattern = "next_row"
     damage_per_entry: int = 5
     entry_length: float = 3.0
-    turn_omega: float = 1.0
+    turn_omega: float = 1.5
     boundary_margin: float = 2.0
 
 
@@ -76,12 +80,25 @@ def row_order(n_rows: int, k: int, pattern: str) -> list[int]:
     return order[:k]
 
 
+def _arc_centre(w: float, R: float) -> float:
+    """x2: how far beyond the turn's start its large arc (or half circle) is centred."""
+    return 0.0 if w >= 2 * R else math.sqrt(4 * R * R - (R + w / 2) ** 2)
+
+
 def turn_reach(w: float, R: float) -> float:
-    """How far (m) beyond its start a switch to a row ``w`` m to the side reaches with
-    turning radius ``R`` (module docstring)."""
-    if w >= 2 * R:
-        return R
-    return R + math.sqrt(4 * R * R - (R + w / 2) ** 2)
+    """How far (m) beyond its start the axle reaches in a switch to a row ``w`` m to the
+    side with turning radius ``R`` (module docstring)."""
+    return _arc_centre(w, R) + R
+
+
+def body_reach(w: float, R: float, robot: RobotSpec) -> float:
+    """How far (m) beyond the turn's start the body's outer corners reach: a corner a
+    metres ahead of the axle and ``width / 2`` outside its arc reaches x2 + hypot(R +
+    width / 2, a) (at a heading the turn passes through), the rear ones (a = the body's
+    length behind the front) the farthest."""
+    rear = robot.length - robot.front_overhang
+    return _arc_centre(w, R) + math.hypot(R + 0.5 * robot.width,
+                                          max(robot.front_overhang, rear))
 
 
 def turn_path(w: float, R: float) -> float:
@@ -89,7 +106,7 @@ def turn_path(w: float, R: float) -> float:
     for an omega turn that first turns away by a = pi / 2 - atan2(R + w / 2, x2)."""
     if w >= 2 * R:
         return math.pi * R + (w - 2 * R)
-    x2 = math.sqrt(4 * R * R - (R + w / 2) ** 2)
+    x2 = _arc_centre(w, R)
     a = math.pi / 2 - math.atan2(R + w / 2, x2)
     return R * (math.pi + 4 * a)
 
@@ -112,7 +129,7 @@ def headland_needed(n_rows: int, k: int, pattern: str, spacing: float, v_d: floa
     widths = _switch_widths(n_rows, k, pattern, spacing)
     if not widths:
         return 0.0
-    return clearance(robot) + max(turn_reach(w, R) for w in widths) + robot.front_overhang
+    return clearance(robot) + max(body_reach(w, R, robot) for w in widths)
 
 
 def time_needed(n_rows: int, k: int, pattern: str, spacing: float, row_length: float,

@@ -215,7 +215,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         # the ground under every place the robot can reach before it is terminated
         # (|cross-track| beyond |ct0| + half the spacing), with a margin
         corridor = abs(self.field.track(pose)[0]) + 0.5 * sc.field.row_spacing \
-            + spec.length + 1.0
+            + spec.length + 1.0 if sc.layout is None else None  # a whole field: all of it
         if self.plant is None:
             self.plant = DYNAMICS[self.dynamics](spec, sc.rates.physics_hz, sc.rates.control_hz)
         self.plant.new_episode(self.field, self.lag, pose, w0, terrain_corridor=corridor)

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from crowrow_env.scenario import AppearanceRandomization, Scenario, Seeds
 from crowrow_env.sim.field import Field, generate_field
+from crowrow_env.sim.layout import generate_layout_field
 from crowrow_env.vision.camera import CameraModel
 
 #: The random parts of an episode, each drawn from its own stream, in this order.
@@ -71,7 +72,10 @@ def draw_episode(scenario: Scenario, rng: np.random.Generator,
     streams = rng.integers(2**63, size=len(RANDOM_PARTS))
     r = dict(zip(RANDOM_PARTS, (np.random.default_rng(int(k)) for k in streams)))
     sc = scenario
-    field = generate_field(sc.field, r["field"])
+    if sc.layout is None:
+        field = generate_field(sc.field, r["field"])
+    else:  # a whole field: headlands and gaps (crowrow_env.sim.layout)
+        field = generate_layout_field(sc.field, sc.layout, r["field"])[0]
     lo, hi = sc.lag
     lag = float(r["lag"].uniform(lo, hi)) if hi > lo else float(lo)
     base = base_camera or CameraModel()

@@ -149,8 +149,8 @@ class FieldTask:
         pts = np.stack([np.append(xs, end), np.full(len(xs) + 1, off),
                         np.zeros(len(xs) + 1)], axis=1)
         uv = cam.project(pts, pose)
-        inside = ((uv[:, 0] >= 0) & (uv[:, 0] <= cam.W) & (uv[:, 1] >= 0)
-                  & (uv[:, 1] <= cam.H))
+        with np.errstate(invalid="ignore"):  # F_v px, centred; NaN behind the camera
+            inside = (np.abs(uv[:, 0]) <= cam.W / 2) & (np.abs(uv[:, 1]) <= cam.H / 2)
         return bool(inside[:-1].any()), bool(inside[-1] and lo <= end <= hi)
 
     # ------------------------------------------------------------ the Task protocol

@@ -97,3 +97,7 @@ class DictObservation(ObservationType):
 #: The observation types by the env's ``obs_type`` keyword.
 OBS_TYPES: dict[str, type[ObservationType]] = {
     c.name: c for c in (FeaturesObservation, RGBObservation, DictObservation)}
+
+from crowrow_env.field_observations import FIELD_OBS_TYPES  # noqa: E402 (the base first)
+
+OBS_TYPES.update(FIELD_OBS_TYPES)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from typing import Any, Protocol, runtime_checkable
 
+from crowrow_env.field_task import FieldTask
 from crowrow_env.rewards import RewardWeights
 from crowrow_env.row_task import RowTask
 from crowrow_env.scenario import Scenario
@@ -92,7 +93,7 @@ class Task(Protocol):
 
 
 #: The tasks by the env's ``task`` keyword.
-TASKS: dict[str, type[Task]] = {"row": RowTask}
+TASKS: dict[str, type[Task]] = {"row": RowTask, "field": FieldTask}
 
 
 def make_task(name: str, scenario: Scenario, dt: float, weights: RewardWeights,
@@ -104,4 +105,4 @@ def make_task(name: str, scenario: Scenario, dt: float, weights: RewardWeights,
     return TASKS[name](scenario, dt, weights, omega_max)
 
 
-__all__ = ["Line", "Pose", "RowTask", "TASKS", "Task", "make_task"]
+__all__ = ["FieldTask", "Line", "Pose", "RowTask", "TASKS", "Task", "make_task"]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from crowrow_env.coverage import (
+    body_reach,
     headland_needed,
     row_order,
     time_needed,
@@ -18,6 +19,7 @@ from crowrow_env.coverage import (
 from crowrow_env.scenario import ScenarioError, load_scenario
 from crowrow_env.sim.field import FieldConfig, generate_field
 from crowrow_env.sim.layout import FieldLayout, boundary, generate_layout_field
+from crowrow_env.sim.robot import RobotSpec
 
 CFG = FieldConfig(n_rows=6, followed="right", row_length=30.0, weed_density=0.5)
 
@@ -110,9 +112,13 @@ def test_the_robot_drives_on_the_headland_ground() -> None:
         w.close()
 
 
-def _simulate_turn(w: float, R: float, dt: float = 1e-4) -> tuple[float, float]:
-    """Max forward reach and path length of the omega (or U) turn of the module docstring,
-    integrated as a unicycle at speed 1 (left switch: turn right, left, right)."""
+def _simulate_turn(w: float, R: float, dt: float = 1e-4) -> tuple[float, float, float]:
+    """Max forward reach of the axle, path length and max reach of the body's corners
+    (the default robot) of the omega (or U) turn of the module docstring, integrated as
+    a unicycle at speed 1 (left switch: turn right, left, right)."""
+    spec = RobotSpec()
+    corners = [(a, b) for a in (spec.front_overhang, spec.front_overhang - spec.length)
+               for b in (-spec.width / 2, spec.width / 2)]
     if w >= 2 * R:
         arcs = [(1, math.pi / 2), (0, w - 2 * R), (1, math.pi / 2)]
     else:
@@ -120,7 +126,7 @@ def _simulate_turn(w: float, R: float, dt: float = 1e-4) -> tuple[float, float]:
         a = math.pi / 2 - math.atan2(R + w / 2, x2)
         arcs = [(-1, a), (1, math.pi + 2 * a), (-1, a)]
     x = y = th = 0.0
-    reach = path = 0.0
+    reach = path = body = 0.0
     for sign, amount in arcs:
         length = amount * R if sign != 0 else amount
         n = int(round(length / dt))
@@ -129,17 +135,20 @@ def _simulate_turn(w: float, R: float, dt: float = 1e-4) -> tuple[float, float]:
             y += math.sin(th) * dt
             th += sign * dt / R
             reach = max(reach, x)
+            c, s_ = math.cos(th), math.sin(th)
+            body = max(body, max(x + c * a - s_ * b for a, b in corners))
         path += length
     assert abs(y - w) < 1e-3 and abs(x) < 1e-3  # back at the start's x, on the next row
     assert abs(math.cos(th) + 1) < 1e-6  # heading back
-    return reach, path
+    return reach, path, body
 
 
-@pytest.mark.parametrize("w", [0.75, 1.5, 3.5])
-def test_turn_reach_and_path_are_those_of_the_turn(w: float) -> None:
-    reach, path = _simulate_turn(w, 1.5)
-    assert turn_reach(w, 1.5) == pytest.approx(reach, abs=2e-3)
-    assert turn_path(w, 1.5) == pytest.approx(path, abs=2e-3)
+@pytest.mark.parametrize(("w", "R"), [(0.75, 1.5), (1.5, 1.0), (0.75, 1.0), (3.5, 1.5)])
+def test_turn_reach_and_path_are_those_of_the_turn(w: float, R: float) -> None:
+    reach, path, body = _simulate_turn(w, R)
+    assert turn_reach(w, R) == pytest.approx(reach, abs=2e-3)
+    assert turn_path(w, R) == pytest.approx(path, abs=2e-3)
+    assert body_reach(w, R, RobotSpec()) == pytest.approx(body, abs=2e-3)
 
 
 def test_row_orders() -> None:
@@ -158,14 +167,14 @@ def test_the_shipped_field_scenarios() -> None:
     assert f.layout is not None and f.layout.headland == 6.0 and f.layout.gap_length == 0.0
     assert g.layout is not None and g.layout.gap_length == 1.0
     assert f.coverage is not None and f.coverage.rows is None
-    need = headland_needed(6, 6, "next_row", 0.75, 1.5, 1.0)
-    assert 5.0 < need < 6.0
-    assert time_needed(6, 6, "next_row", 0.75, 30.0, 1.5, 1.0) < f.duration
+    need = headland_needed(6, 6, "next_row", 0.75, 1.5, 1.5)
+    assert 5.0 < need < 6.0 and f.coverage.turn_omega == 1.5
+    assert time_needed(6, 6, "next_row", 0.75, 30.0, 1.5, 1.5) < f.duration
     assert load_scenario("paper").layout is None and load_scenario("paper").coverage is None
 
 
 @pytest.mark.parametrize(("overrides", "key"), [
-    ({"layout": {"headland": 5.0}}, "layout.headland"),
+    ({"layout": {"headland": 4.5}}, "layout.headland"),
     ({"v_d": 2.5}, "layout.headland"),  # a wider turn at the same yaw rate
     ({"coverage": {"rows": 7}}, "coverage.rows"),
     ({"field": {"row_length": 300.0}}, "field.row_length"),
@@ -184,8 +193,10 @@ def test_bad_field_input_names_the_key(overrides: dict, key: str) -> None:
 
 def test_a_narrower_headland_fits_a_skip_one_pattern_of_three_rows() -> None:
     # K = 3 rows skipping one: every switch crosses 1.5 m, which needs less headland
-    need = headland_needed(6, 3, "skip_one", 0.75, 1.5, 1.0)
-    assert need < headland_needed(6, 6, "next_row", 0.75, 1.5, 1.0)
-    sc = load_scenario("field", {"layout": {"headland": 5.4},
+    need = headland_needed(6, 3, "skip_one", 0.75, 1.5, 1.5)
+    assert need < 4.9 < headland_needed(6, 6, "next_row", 0.75, 1.5, 1.5)
+    sc = load_scenario("field", {"layout": {"headland": 4.9},
                                  "coverage": {"rows": 3, "pattern": "skip_one"}})
-    assert sc.layout is not None and sc.layout.headland == 5.4 > need
+    assert sc.layout is not None and sc.layout.headland == 4.9 > need
+    with pytest.raises(ScenarioError, match="layout.headland"):
+        load_scenario("field", {"layout": {"headland": 4.9}})

@@ -13,7 +13,7 @@ field:
   terrain_wavelength: 2.0
   margin: 8.0
 layout: {headland: 6.0}
-coverage: {rows: null, pattern: next_row, damage_per_entry: 5, entry_length: 3.0, turn_omega: 1.0, boundary_margin: 2.0}
+coverage: {rows: null, pattern: next_row, damage_per_entry: 5, entry_length: 3.0, turn_omega: 1.5, boundary_margin: 2.0}
 v_d: 1.5
 duration: 240.0
 miscalibration: 0.2

@@ -1,0 +1,255 @@
+"""The analytic row switcher: rIBVS in the rows, a state machine in the headland.
+
+Spec ``baselines:RowSwitcher``, for the whole-field task (``task="field"``,
+``obs_type="field_features"``): its observation is (x_v, y_v, theta_v, valid,
+odo_distance, odo_heading, row_end), the line features, the wheel odometry of the last
+control step (m, rad) and the row-end flag of the env's perception (the plants stop in
+the far part of the RoI, with hysteresis; geometric for the ``geometry`` source). It
+runs on the geometry, perception and tracked feature sources alike. docs/field.md
+documents each state and its gains.
+
+States (``Switch.state``), in order, for every switch:
+
+* ``follow``: :class:`~baselines.field.FieldRIBVS` on the features (its column
+  primitive brings P to the bottom row, its row primitive follows). The row-end flag is
+  ignored for the first ``ignore_end`` metres of a row (the entry); once it has been
+  seen, the loss of the features (the last plants leave the bottom of the image) starts
+  the drive out. Features lost for ``lost_end`` metres without the flag also count as
+  the row's end (a perception that drops the row's last metres).
+* ``drive_out``: straight on by odometry, holding the heading (omega = -k_hold theta,
+  theta the odometry heading since the state began), until the axle has driven past the
+  row end by the castors' clearance plus ``margin``: ``out_distance`` = the nominal
+  camera's nearest ground distance (where the plants left the image) + clearance +
+  margin, less what was driven while the features were lost.
+* ``turn``: arcs at the bounded yaw rate ``turn_omega`` (R = v_d / turn_omega), each
+  ended by the odometry heading: to a row w = |rows apart| x spacing to the side, a
+  U-turn (quarter arc, straight w - 2R, quarter arc) when w >= 2R, else an omega turn
+  (away by a, toward by pi + 2a, away by a; ``crowrow_env.coverage`` gives a).
+* ``approach``: back toward the next row by odometry, along the planned line (the row
+  w to the side, heading reversed), omega = -k_e e - k_psi psi (e the cross-track to
+  the planned line, + left; psi the heading error), until the features are valid for
+  ``handover`` frames in a row with |psi| < ``psi_handover``.
+* then ``follow`` again with fresh rIBVS memory: the column primitive, then the row
+  primitive, enter the row.
+
+The plan (the side and width of each switch) comes from the scenario the controller is
+bound to: ``field.n_rows``, ``field.followed``, ``field.row_spacing`` and
+``coverage.pattern`` (``from_env``), as a robot knows its field's layout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.approach import ground_point
+from baselines.controller import Memory, _unwrap
+from baselines.field import FieldRIBVS
+from crowrow_env.vision.camera import CameraModel
+
+#: (side, width) of one switch: side +1 to the left of the travel direction, -1 right.
+Plan = list[tuple[float, float]]
+
+
+def serpentine(n_rows: int, pattern: str) -> list[int]:
+    """The rows in coverage order, counted from the first (``crowrow_env.coverage``)."""
+    if pattern == "skip_one":
+        evens = list(range(0, n_rows, 2))
+        return evens + [r for r in range(n_rows - 1, -1, -1) if r % 2]
+    return list(range(n_rows))
+
+
+def plan_switches(n_rows: int, pattern: str, spacing: float, followed: str) -> Plan:
+    """The (side, width) of each switch: the k-th row is driven along +x for even k."""
+    order = serpentine(n_rows, pattern)
+    up = 1.0 if followed == "right" else -1.0  # +y per row index
+    plan = []
+    for k, (a, b) in enumerate(zip(order, order[1:])):
+        direction = 1.0 if k % 2 == 0 else -1.0
+        plan.append((math.copysign(1.0, (b - a) * up * direction), abs(b - a) * spacing))
+    return plan
+
+
+@dataclass
+class Switch:
+    """One env's state machine (module docstring)."""
+
+    state: str = "follow"
+    ctrl: Memory = field(default_factory=Memory)
+    k: int = 0  # switches begun
+    row_dist: float = 0.0  # odometry distance since the row was (re)entered
+    seen_end: bool = False
+    lost_dist: float = 0.0  # distance driven with the features lost
+    x: float = 0.0  # odometry pose in the frame where the drive out began
+    y: float = 0.0
+    th: float = 0.0
+    out_distance: float = 0.0
+    arc: int = 0
+    arc_done: float = 0.0  # heading turned (or distance driven) in the current arc
+    valid_frames: int = 0
+    last_obs: tuple[float, ...] = ()
+
+
+class RowSwitcher:
+    """Follow, detect the row end, drive out, turn, approach, enter (module docstring).
+
+    Args:
+        camera: the nominal camera; dt: the control period (s); v_d: speed (m/s).
+        plan: the (side, width) of each switch (:func:`plan_switches`).
+        clearance: how far (m) the axle drives past the row end before turning (the
+            castors' distance behind the axle plus their radius: 1.5 m on the SoyBot).
+        turn_omega: the yaw rate of the turn (rad/s). omega_max: the rIBVS bound.
+        margin: extra drive out (m). ignore_end: the entry length (m) without row-end
+            detection. lost_end: metres without features that count as the row end.
+        k_hold, k_e, k_psi: the heading-hold and approach gains (rad/s per rad, per m).
+        handover, psi_handover: valid frames in a row, and |psi| (rad), for the handover.
+    """
+
+    def __init__(self, camera: CameraModel | None = None, dt: float = 0.01, v_d: float = 1.5,
+                 plan: Plan | None = None, clearance: float = 1.5, turn_omega: float = 1.0,
+                 omega_max: float = 1.0, margin: float = 0.3, ignore_end: float = 4.0,
+                 lost_end: float = 2.5, k_hold: float = 1.5, k_e: float = 1.0,
+                 k_psi: float = 2.0, handover: int = 3, psi_handover: float = 0.2) -> None:
+        for name, value in (("dt", dt), ("v_d", v_d), ("turn_omega", turn_omega),
+                            ("omega_max", omega_max)):
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        self.camera = camera or CameraModel()
+        self.dt, self.v_d = float(dt), float(v_d)
+        self.plan = list(plan or [])
+        self.clearance, self.turn_omega = float(clearance), float(turn_omega)
+        self.omega_max, self.margin = float(omega_max), float(margin)
+        self.ignore_end, self.lost_end = float(ignore_end), float(lost_end)
+        self.k_hold, self.k_e, self.k_psi = float(k_hold), float(k_e), float(k_psi)
+        self.handover, self.psi_handover = int(handover), float(psi_handover)
+        self.follower = FieldRIBVS(camera=self.camera, dt=self.dt, v_d=self.v_d,
+                                   omega_max=self.omega_max)
+        self._memories: list[Switch] = []
+        self._env: object | None = None
+
+    @classmethod
+    def from_env(cls, env: object, **kwargs: object) -> RowSwitcher:
+        """A switcher bound to a whole-field env: its nominal camera, dt, v_d, the
+        plan from its scenario's field and coverage, and the robot's clearance; re-read
+        at each episode start (the nominal camera is drawn per episode)."""
+        target = _unwrap(env)
+        ctrl = cls(**{**_settings(target), **kwargs})  # type: ignore[arg-type]
+        ctrl._env = target
+        return ctrl
+
+    def reset(self) -> None:
+        self._memories = []
+
+    # ------------------------------------------------------------------ protocol
+    def predict(self, observation: NDArray[np.floating],
+                state: tuple[NDArray[np.floating], ...] | None = None,
+                episode_start: NDArray[np.bool_] | None = None,
+                deterministic: bool = False
+                ) -> tuple[NDArray[np.float32], tuple[NDArray[np.floating], ...] | None]:
+        """SB3 ``PolicyPredictor.predict``: one observation (7,) or a batch (n, 7)."""
+        obs = np.asarray(observation, dtype=float)
+        single = obs.ndim == 1
+        batch = obs.reshape(1, -1) if single else obs
+        if batch.ndim != 2 or batch.shape[1] != 7:
+            raise ValueError(f"observation must have shape (7,) or (n, 7) = (x_v, y_v, "
+                             f"theta_v, valid, odo_distance, odo_heading, row_end), got "
+                             f"{obs.shape}")
+        n = batch.shape[0]
+        starts = np.zeros(n, bool) if episode_start is None else np.broadcast_to(
+            np.asarray(episode_start, bool).reshape(-1), (n,))
+        if self._env is not None and (starts.any() or not self._memories):
+            for k, v in _settings(self._env).items():
+                setattr(self, k, v)
+            self.follower.camera, self.follower.dt = self.camera, self.dt
+            self.follower.v_d = self.v_d
+        while len(self._memories) < n:
+            self._memories.append(Switch())
+        out = np.zeros((n, 1), np.float32)
+        for i in range(n):
+            if starts[i]:
+                self._memories[i] = Switch()
+            out[i, 0] = self.step(batch[i], self._memories[i])
+        return (out[0] if single else out), None
+
+    # ------------------------------------------------------------------ one step
+    def step(self, obs: NDArray[np.float64], m: Switch) -> float:
+        """One control period for one env: the state machine (module docstring)."""
+        feats = obs[:4]
+        d, dth = float(obs[4]), float(obs[5])
+        row_end = float(obs[6]) >= 0.5
+        valid = float(obs[3]) >= 0.5 and bool(np.all(np.isfinite(feats)))
+        mid = m.th + 0.5 * dth
+        m.x += d * math.cos(mid)
+        m.y += d * math.sin(mid)
+        m.th += dth
+        new_frame = tuple(obs[:4].tolist()) != m.last_obs
+        m.last_obs = tuple(obs[:4].tolist())
+        if m.state == "follow":
+            m.row_dist += d
+            m.lost_dist = 0.0 if valid else m.lost_dist + d
+            if m.row_dist > self.ignore_end and row_end:
+                m.seen_end = True
+            ended = m.row_dist > self.ignore_end and not valid and (
+                m.seen_end or m.lost_dist > self.lost_end)
+            if ended and m.k < len(self.plan):
+                near = ground_point(0.0, self.camera.H / 2.0, self.camera)
+                m.out_distance = max(0.0, (near[0] if near else 0.0) + self.clearance
+                                     + self.margin - m.lost_dist)
+                m.state, m.x, m.y, m.th = "drive_out", 0.0, 0.0, 0.0
+            else:
+                return self.follower.step(feats, m.ctrl)
+        if m.state == "drive_out":
+            if m.x < m.out_distance:
+                return self._clip(-self.k_hold * m.th)
+            m.state, m.arc, m.arc_done = "turn", 0, 0.0
+        side, w = self.plan[m.k]
+        if m.state == "turn":
+            arcs = self._arcs(side, w)
+            while m.arc < len(arcs):
+                omega, amount = arcs[m.arc]
+                m.arc_done += abs(dth) if omega != 0.0 else d
+                if m.arc_done < amount:
+                    return omega
+                m.arc, m.arc_done = m.arc + 1, 0.0
+            m.state, m.valid_frames = "approach", 0
+        # approach: along the planned line y = side w, heading pi, by odometry
+        e = -(m.y - side * w)  # + when the robot is left of the line (travel -x)
+        psi = math.atan2(math.sin(m.th - math.pi), math.cos(m.th - math.pi))
+        if new_frame:
+            m.valid_frames = m.valid_frames + 1 if valid else 0
+        if m.valid_frames >= self.handover and abs(psi) < self.psi_handover:
+            m.state, m.ctrl, m.k = "follow", Memory(), m.k + 1
+            m.row_dist, m.seen_end, m.lost_dist = 0.0, False, 0.0
+            return self.follower.step(feats, m.ctrl)
+        return self._clip(-self.k_e * e - self.k_psi * psi)
+
+    def _arcs(self, side: float, w: float) -> list[tuple[float, float]]:
+        """(omega rad/s, heading to turn rad; or omega 0 and metres) of each arc."""
+        R = self.v_d / self.turn_omega
+        om = self.turn_omega
+        if w >= 2 * R:
+            return [(side * om, math.pi / 2), (0.0, w - 2 * R), (side * om, math.pi / 2)]
+        x2 = math.sqrt(4 * R * R - (R + w / 2) ** 2)
+        a = math.pi / 2 - math.atan2(R + w / 2, x2)
+        return [(-side * om, a), (side * om, math.pi + 2 * a), (-side * om, a)]
+
+    def _clip(self, omega: float) -> float:
+        return min(max(omega, -self.omega_max), self.omega_max)
+
+
+def _settings(env: object) -> dict[str, object]:
+    """What a whole-field env fixes: nominal camera, dt, v_d, the plan, the clearance
+    and the turn rate."""
+    sc = env.scenario  # type: ignore[attr-defined]
+    if getattr(sc, "coverage", None) is None:
+        raise ValueError(f"RowSwitcher needs a whole-field scenario (with a coverage "
+                         f"block, e.g. 'field'), got {sc.name!r}")
+    fc, spec = sc.field, env.robot_spec  # type: ignore[attr-defined]
+    return {"camera": env.nominal_camera, "dt": env.dt,  # type: ignore[attr-defined]
+            "v_d": sc.v_d, "turn_omega": sc.coverage.turn_omega,
+            "plan": plan_switches(fc.n_rows, sc.coverage.pattern, fc.row_spacing,
+                                  fc.followed),
+            "clearance": abs(spec.castor_x) + spec.castor_radius}
