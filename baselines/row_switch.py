@@ -25,10 +25,12 @@ States (``Switch.state``), in order, for every switch:
   ended by the odometry heading: to a row w = |rows apart| x spacing to the side, a
   U-turn (quarter arc, straight w - 2R, quarter arc) when w >= 2R, else an omega turn
   (away by a, toward by pi + 2a, away by a; ``crowrow_env.coverage`` gives a).
-* ``approach``: back toward the next row by odometry, along the planned line (the row
-  w to the side, heading reversed), omega = -k_e e - k_psi psi (e the cross-track to
-  the planned line, + left; psi the heading error), until the features are valid for
-  ``handover`` frames in a row with |psi| < ``psi_handover``.
+* ``approach``: back toward the next row along the planned line (the row w to the
+  side, heading reversed), omega = -k_e e - k_psi psi (e the cross-track to the line,
+  + left; psi the heading error): by odometry, or, once the camera sees a row where the
+  odometry puts the planned one (within ``consistent``), from that row's ground line on
+  the nominal camera (:func:`~baselines.approach.ground_line`), until it has been seen
+  for ``handover`` frames in a row with |psi| < ``psi_handover``.
 * then ``follow`` again with fresh rIBVS memory: the column primitive, then the row
   primitive, enter the row.
 
@@ -45,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.approach import ground_point
+from baselines.approach import ground_line, ground_point
 from baselines.controller import Memory, _unwrap
 from baselines.field import FieldRIBVS
 from crowrow_env.vision.camera import CameraModel
@@ -105,14 +107,24 @@ class RowSwitcher:
         margin: extra drive out (m). ignore_end: the entry length (m) without row-end
             detection. lost_end: metres without features that count as the row end.
         k_hold, k_e, k_psi: the heading-hold and approach gains (rad/s per rad, per m).
-        handover, psi_handover: valid frames in a row, and |psi| (rad), for the handover.
+        handover, psi_handover: frames in a row that see the planned row, and |psi|
+            (rad), for the handover to rIBVS.
+        consistent: a row seen in the approach is the planned one when its lateral
+            offset (the nominal camera's ground line) is within this (m) of the
+            odometry's.
+        yaw_scale: the odometry's heading calibration: the heading change is this times
+            the wheels' (v_R - v_L) h / d (the PyBullet SoyBot turns about 1.07-1.13
+            times what its wheel speeds say in the headland turn, measured on
+            validation seeds 99,001-99,003: the tyres' contact patches lie inside the
+            wheel track).
     """
 
     def __init__(self, camera: CameraModel | None = None, dt: float = 0.01, v_d: float = 1.5,
                  plan: Plan | None = None, clearance: float = 1.5, turn_omega: float = 1.0,
                  omega_max: float = 1.0, margin: float = 0.3, ignore_end: float = 4.0,
                  lost_end: float = 2.5, k_hold: float = 1.5, k_e: float = 1.0,
-                 k_psi: float = 2.0, handover: int = 3, psi_handover: float = 0.2) -> None:
+                 k_psi: float = 2.0, handover: int = 3, psi_handover: float = 0.2,
+                 consistent: float = 0.5, yaw_scale: float = 1.1) -> None:
         for name, value in (("dt", dt), ("v_d", v_d), ("turn_omega", turn_omega),
                             ("omega_max", omega_max)):
             if not (value > 0 and math.isfinite(value)):
@@ -125,6 +137,7 @@ class RowSwitcher:
         self.ignore_end, self.lost_end = float(ignore_end), float(lost_end)
         self.k_hold, self.k_e, self.k_psi = float(k_hold), float(k_e), float(k_psi)
         self.handover, self.psi_handover = int(handover), float(psi_handover)
+        self.consistent, self.yaw_scale = float(consistent), float(yaw_scale)
         self.follower = FieldRIBVS(camera=self.camera, dt=self.dt, v_d=self.v_d,
                                    omega_max=self.omega_max)
         self._memories: list[Switch] = []
@@ -178,7 +191,7 @@ class RowSwitcher:
     def step(self, obs: NDArray[np.float64], m: Switch) -> float:
         """One control period for one env: the state machine (module docstring)."""
         feats = obs[:4]
-        d, dth = float(obs[4]), float(obs[5])
+        d, dth = float(obs[4]), self.yaw_scale * float(obs[5])
         row_end = float(obs[6]) >= 0.5
         valid = float(obs[3]) >= 0.5 and bool(np.all(np.isfinite(feats)))
         mid = m.th + 0.5 * dth
@@ -215,11 +228,18 @@ class RowSwitcher:
                     return omega
                 m.arc, m.arc_done = m.arc + 1, 0.0
             m.state, m.valid_frames = "approach", 0
-        # approach: along the planned line y = side w, heading pi, by odometry
+        # approach: along the planned line y = side w, heading pi, by odometry, or by
+        # the row's ground line where the camera sees a row where the plan puts it
         e = -(m.y - side * w)  # + when the robot is left of the line (travel -x)
         psi = math.atan2(math.sin(m.th - math.pi), math.cos(m.th - math.pi))
+        g = ground_line(float(obs[0]), float(obs[1]), float(obs[2]), self.camera) \
+            if valid else None
+        seen = g is not None and abs(-g[1] - e) < self.consistent
+        if seen:
+            assert g is not None
+            e, psi = -g[1], -g[0]
         if new_frame:
-            m.valid_frames = m.valid_frames + 1 if valid else 0
+            m.valid_frames = m.valid_frames + 1 if seen else 0
         if m.valid_frames >= self.handover and abs(psi) < self.psi_handover:
             m.state, m.ctrl, m.k = "follow", Memory(), m.k + 1
             m.row_dist, m.seen_end, m.lost_dist = 0.0, False, 0.0
