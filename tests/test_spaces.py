@@ -22,7 +22,7 @@ SPEC = RobotSpec()
 
 def test_registries_are_keyed_by_the_keyword_values() -> None:
     assert list(ACTION_TYPES) == ["omega", "unicycle", "wheels"]
-    assert list(OBS_TYPES) == ["features", "rgb", "dict"]
+    assert list(OBS_TYPES) == ["features", "rgb", "dict", "field_features", "field_rgb"]
     assert list(FEATURE_SOURCES) == ["geometry", "perception", "tracked"]
     assert list(DYNAMICS) == ["pybullet", "kinematic"]
     for registry in (ACTION_TYPES, OBS_TYPES, FEATURE_SOURCES):
@@ -30,7 +30,8 @@ def test_registries_are_keyed_by_the_keyword_values() -> None:
     assert {k: c.needs_image for k, c in FEATURE_SOURCES.items()} == {
         "geometry": False, "perception": True, "tracked": True}
     assert {k: c.needs_image for k, c in OBS_TYPES.items()} == {
-        "features": False, "rgb": True, "dict": True}
+        "features": False, "rgb": True, "dict": True, "field_features": False,
+        "field_rgb": True}
     assert [k for k, c in FEATURE_SOURCES.items() if c.uses_odometry] == ["tracked"]
     members = [m for m in dir(Dynamics) if not m.startswith("_")]
     assert {"new_episode", "step", "state", "camera_pose", "plants_damaged", "close"} <= set(
@@ -144,6 +145,7 @@ def test_observation_types_match_their_spaces(obs_type: str) -> None:
     obs, _ = env.reset(seed=1)
     assert env.observation_space.contains(obs)
     first = obs["features"] if obs_type == "dict" else obs
+    first = first["rgb"] if isinstance(first, dict) else first
     first[...] = 0  # the env hands out copies
     obs2, *_ = env.step(np.zeros(1, np.float32))
     assert env.observation_space.contains(obs2)

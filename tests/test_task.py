@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from crowrow_env.env import CropRowEnv
+from crowrow_env.field_task import FieldTask
 from crowrow_env.rewards import RewardWeights, zero_terms
 from crowrow_env.row_task import PROGRESS, RowTask
 from crowrow_env.scenario import load_scenario
@@ -18,14 +19,16 @@ CENTRED = {"start": {"y": 0.0, "theta": 0.0, "jitter_y": 0.0, "jitter_theta": 0.
 
 
 def test_the_row_task_is_the_registered_task() -> None:
-    assert TASKS == {"row": RowTask}
+    assert TASKS == {"row": RowTask, "field": FieldTask}
     sc = load_scenario("paper")
     task = make_task("row", sc, sc.control_dt, RewardWeights(), 1.5)
     assert isinstance(task, Task) and isinstance(task, RowTask)
-    with pytest.raises(ValueError, match=r"task='field' is not one of \['row'\]"):
-        make_task("field", sc, sc.control_dt, RewardWeights(), 1.5)
-    with pytest.raises(ValueError, match=r"task='nope' is not one of \['row'\]"):
+    with pytest.raises(ValueError, match=r"task='patrol' is not one of \['row', 'field'\]"):
+        make_task("patrol", sc, sc.control_dt, RewardWeights(), 1.5)
+    with pytest.raises(ValueError, match=r"task='nope' is not one of \['row', 'field'\]"):
         CropRowEnv(task="nope")
+    with pytest.raises(ValueError, match="task='field' needs a scenario with layout"):
+        make_task("field", sc, sc.control_dt, RewardWeights(), 1.5)
 
 
 def _drive(task: RowTask, speed: float, seconds: float) -> None:
