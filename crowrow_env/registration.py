@@ -40,6 +40,17 @@ OBSERVATIONS: dict[str, dict[str, str]] = {
     "RGB": {"obs_type": "rgb"},
     "Dict": {"obs_type": "dict"},
 }
+#: The whole-field scenarios (docs/field.md): their ids run ``task="field"``, and their
+#: ``{Obs}`` parts add the wheel odometry and the row-end flag
+#: (:mod:`crowrow_env.field_observations`): ``Features``, ``Perception`` and ``Tracked``
+#: observe ``field_features`` from their source, ``RGB`` observes ``field_rgb``.
+FIELD_SCENARIOS = ("field", "field_gaps")
+FIELD_OBSERVATIONS: dict[str, dict[str, str]] = {
+    "Features": {"obs_type": "field_features", "feature_source": "geometry"},
+    "Perception": {"obs_type": "field_features", "feature_source": "perception"},
+    "Tracked": {"obs_type": "field_features", "feature_source": "tracked"},
+    "RGB": {"obs_type": "field_rgb"},
+}
 #: The ``[-{Dynamics}]`` part of an id -> the ``dynamics`` keyword ("" for PyBullet).
 DYNAMICS_PARTS: dict[str, str] = {"": "pybullet", "Kinematic": "kinematic"}
 
@@ -58,6 +69,9 @@ def env_id(scenario: str, obs: str, dynamics: str = "pybullet") -> str:
 
 def v1_kwargs(scenario: str, obs: str, dynamics: str = "pybullet") -> dict[str, Any]:
     """The default keywords of :func:`env_id` ``(scenario, obs, dynamics)``."""
+    if scenario in FIELD_SCENARIOS:
+        return {"scenario": scenario, "task": "field", **FIELD_OBSERVATIONS[obs],
+                **({} if dynamics == "pybullet" else {"dynamics": dynamics})}
     return {"scenario": scenario, **OBSERVATIONS[obs],
             **({} if dynamics == "pybullet" else {"dynamics": dynamics})}
 
@@ -70,6 +84,11 @@ V1: tuple[tuple[str, str, str], ...] = (
     ("curved", "Features", "pybullet"),
     ("nominal", "Features", "kinematic"),
     ("nominal", "RGB", "pybullet"),
+    ("field", "Features", "pybullet"),
+    ("field", "Perception", "pybullet"),
+    ("field", "RGB", "pybullet"),
+    ("field_gaps", "Features", "pybullet"),
+    ("field_gaps", "Perception", "pybullet"),
 )
 #: Each deprecated v0 id -> (its v1 id, its own default keywords, kept as they were).
 V0_IDS: dict[str, tuple[str, dict[str, Any]]] = {

@@ -32,16 +32,23 @@ def env(request: pytest.FixtureRequest) -> Iterator[gym.Env]:
     e.close()
 
 
+def _flat(obs: Any) -> np.ndarray:
+    """An observation as one array (a Dict observation's entries, by key, raveled)."""
+    if isinstance(obs, dict):
+        return np.concatenate([np.asarray(obs[k], float).ravel() for k in sorted(obs)])
+    return np.asarray(obs).copy()
+
+
 def _rollout(env: gym.Env, seed: int) -> list[Any]:
     obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)
-    out = [np.asarray(obs).copy(), info["pose"]]
+    out = [_flat(obs), info["pose"]]
     assert env.observation_space.contains(obs)
     for _ in range(STEPS):
         obs, reward, term, trunc, info = env.step(env.action_space.sample())
         assert env.observation_space.contains(obs)
         assert np.isfinite(reward)
-        out += [np.asarray(obs).copy(), reward, info["pose"]]
+        out += [_flat(obs), reward, info["pose"]]
         if term or trunc:
             break
     return out
@@ -79,7 +86,7 @@ def test_the_grammar_rejects_unknown_parts() -> None:
 
 def test_v1_ids_follow_the_grammar_and_cover_the_v0_configurations() -> None:
     v1 = [i for i in ENV_IDS if i.endswith("-v1")]
-    assert len(v1) == len(V0_IDS) == 6
+    assert len([i for i in v1 if "-Field" not in i]) == len(V0_IDS) == 6
     for name in v1:
         scenario, obs, *dyn = name.split("-")[1:-1]
         assert obs in OBSERVATIONS
