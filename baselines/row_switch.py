@@ -54,6 +54,11 @@ from crowrow_env.vision.camera import CameraModel
 
 #: (side, width) of one switch: side +1 to the left of the travel direction, -1 right.
 Plan = list[tuple[float, float]]
+#: The odometry's yaw calibration per plant (the env's ``dynamics``): the PyBullet SoyBot
+#: turns 1.07-1.13 times what its wheel speeds say in the headland turn (validation
+#: seeds 99,001-99,003: its tyres' contact patches lie inside the wheel track); the
+#: kinematic model turns exactly as they say.
+YAW_SCALE = {"pybullet": 1.1, "kinematic": 1.0}
 
 
 def serpentine(n_rows: int, pattern: str) -> list[int]:
@@ -113,10 +118,8 @@ class RowSwitcher:
             offset (the nominal camera's ground line) is within this (m) of the
             odometry's.
         yaw_scale: the odometry's heading calibration: the heading change is this times
-            the wheels' (v_R - v_L) h / d (the PyBullet SoyBot turns about 1.07-1.13
-            times what its wheel speeds say in the headland turn, measured on
-            validation seeds 99,001-99,003: the tyres' contact patches lie inside the
-            wheel track).
+            the wheels' (v_R - v_L) h / d (:data:`YAW_SCALE`; ``from_env`` takes the
+            env's plant's).
     """
 
     def __init__(self, camera: CameraModel | None = None, dt: float = 0.01, v_d: float = 1.5,
@@ -261,8 +264,8 @@ class RowSwitcher:
 
 
 def _settings(env: object) -> dict[str, object]:
-    """What a whole-field env fixes: nominal camera, dt, v_d, the plan, the clearance
-    and the turn rate."""
+    """What a whole-field env fixes: nominal camera, dt, v_d, the plan, the clearance,
+    the turn rate and the odometry's calibration for its robot."""
     sc = env.scenario  # type: ignore[attr-defined]
     if getattr(sc, "coverage", None) is None:
         raise ValueError(f"RowSwitcher needs a whole-field scenario (with a coverage "
@@ -272,4 +275,5 @@ def _settings(env: object) -> dict[str, object]:
             "v_d": sc.v_d, "turn_omega": sc.coverage.turn_omega,
             "plan": plan_switches(fc.n_rows, sc.coverage.pattern, fc.row_spacing,
                                   fc.followed),
-            "clearance": abs(spec.castor_x) + spec.castor_radius}
+            "clearance": abs(spec.castor_x) + spec.castor_radius,
+            "yaw_scale": YAW_SCALE.get(getattr(env, "dynamics", "pybullet"), 1.0)}
