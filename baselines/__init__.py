@@ -4,7 +4,9 @@
 implements Stable-Baselines3's ``PolicyPredictor`` protocol on the env's feature
 observation (x_v, y_v, theta_v, valid). ``FieldRIBVS`` and ``FieldUVC`` turn on the
 approach bound and the lost-row search; ``SpeedAwareRIBVS`` adds a speed-scheduled
-look-ahead to the row primitive (see ``docs/baselines.md``).
+look-ahead to the row primitive (see ``docs/baselines.md``). ``RowSwitcher`` covers a
+whole field (``task="field"``): rIBVS in the rows, a state machine in the headland
+(``docs/field.md``).
 
 ``RIBVS.from_env(env)`` (``env`` from ``gymnasium.make``, its unwrapped env, or a
 one-env ``DummyVecEnv``) gives a controller bound to that env: it re-reads the env's
@@ -27,7 +29,8 @@ in a plain loop and in SB3's ``evaluate_policy`` alike::
 from baselines.field import FieldRIBVS, FieldUVC
 from baselines.ibvs import IBVS
 from baselines.ribvs import RIBVS
+from baselines.row_switch import RowSwitcher
 from baselines.speed import SpeedAwareRIBVS
 from baselines.uvc import UVC
 
-__all__ = ["IBVS", "RIBVS", "UVC", "FieldRIBVS", "FieldUVC", "SpeedAwareRIBVS"]
+__all__ = ["IBVS", "RIBVS", "UVC", "FieldRIBVS", "FieldUVC", "RowSwitcher", "SpeedAwareRIBVS"]

@@ -11,6 +11,7 @@ is the class docstring (``help(CropRowEnv)``); docs/env.md has the details.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -42,9 +43,11 @@ from crowrow_env.vision.sensing import FEATURE_SOURCES, SampleAndHold
 RGB_IMAGE_SIZE = (160, 120)
 #: The largest image side (pixels) of ``image_size``: a 4096 x 4096 RGB frame is 48 MiB.
 MAX_IMAGE_SIDE = 4096
-#: The reset ``options`` keys the env knows; it uses none of them today, and any other
-#: key is a ValueError (a misspelt option is never ignored without a word).
-RESET_OPTIONS: tuple[str, ...] = ()
+#: The reset ``options`` keys the env knows; any other key is a ValueError (a misspelt
+#: option is never ignored without a word). ``start_pose``: (x m, y m, theta rad), the
+#: robot's start instead of the drawn one (everything else is drawn as without it): the
+#: whole-field task's intervention reset (docs/field.md).
+RESET_OPTIONS: tuple[str, ...] = ("start_pose",)
 __all__ = ["ACTION_TYPES", "DYNAMICS", "FEATURE_SOURCES", "MISCALIBRATE_MODES", "OBS_TYPES",
            "RANDOM_PARTS", "SEEDLESS_MAX", "SPLITS", "TASKS", "CropRowEnv"]
 
@@ -53,6 +56,18 @@ def _choice(name: str, value: Any, allowed: Any) -> Any:
     if value not in allowed:
         raise ValueError(f"{name}={value!r} is not one of {list(allowed)}")
     return value
+
+
+def _start_pose(value: Any) -> tuple[float, float, float]:
+    """The ``start_pose`` reset option as (x, y, theta) floats, or ValueError."""
+    try:
+        x, y, th = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"reset option start_pose must be (x, y, theta), got "
+                         f"{value!r:.60}") from None
+    if not all(map(math.isfinite, (x, y, th))):
+        raise ValueError(f"reset option start_pose must be finite, got {value!r:.60}")
+    return x, y, th
 
 
 class CropRowEnv(gym.Env[Any, Any]):
@@ -212,6 +227,8 @@ class CropRowEnv(gym.Env[Any, Any]):
         self.close_world(keep_physics=True)
         draw = draw_episode(sc, self.np_random, self.base_camera)
         self.field, self.lag, pose = draw.field, draw.lag, draw.start
+        if options is not None and "start_pose" in options:
+            pose = _start_pose(options["start_pose"])
         self.camera, self.nominal_camera = draw.camera, draw.nominal_camera
         w0 = unicycle_to_wheels(sc.v_d, 0.0, spec.wheel_radius, spec.track)
         # the ground under every place the robot can reach before it is terminated

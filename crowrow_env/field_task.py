@@ -162,9 +162,11 @@ class FieldTask:
         m = self.cov.boundary_margin
         e = self._edge
         self._outer = Boundary(e.x0 - m, e.x1 + m, e.y0 - m, e.y1 + m)
-        self.k, self._dir = 0, 1.0
-        self.phase = "entering"
+        self.k = self._start_index(field, pose)
+        self._dir = 1.0 if self.k % 2 == 0 else -1.0
+        self.phase = "entering" if self._along(pose[0]) < self.cov.entry_length else "in_row"
         self.rows_completed = 0
+        self.covered = False  # the order's last row completed
         self.failure: str | None = None
         self.terminated = self.truncated = False
         self._damage_prev = self._entry_start = int(damaged)
@@ -185,6 +187,18 @@ class FieldTask:
         ct, he = self._errors(pose)
         return self._info(ct, he, zero_terms())
 
+    def _start_index(self, field: Field, pose: tuple[float, float, float]) -> int:
+        """The position in the row order of the row the robot starts on: the nearest
+        row, driven the way the robot heads (the first row from the scenario's start; an
+        intervention's start pose puts it back on the row it was in)."""
+        row = int(np.argmin(np.abs(field.row_offsets - pose[1])))
+        way = 0 if math.cos(pose[2]) >= 0 else 1
+        for k, r in enumerate(self.order):
+            if r == row and k % 2 == way:
+                return k
+        raise ValueError(f"start pose {pose} is not on a row of the coverage order "
+                         f"{self.order} heading the way that row is driven")
+
     def _info(self, ct: float, he: float, terms: dict[str, float]) -> dict[str, Any]:
         return {"row": self.order[self.k], "phase": self.phase,
                 "rows_completed": self.rows_completed, "headland_overrun": self.overrun,
@@ -195,7 +209,8 @@ class FieldTask:
     def _next_row(self, t: float) -> None:
         """The target row was completed at time ``t``: on to the next, or done."""
         self.rows_completed += 1
-        if self.rows_completed >= self.k_rows:
+        if self.k == len(self.order) - 1:
+            self.covered = True
             return
         self.k += 1
         self._dir = -self._dir
@@ -258,8 +273,7 @@ class FieldTask:
         if failure is None and not self._outer.contains(x, y):
             failure = "boundary"
         self.failure = failure
-        done = self.rows_completed >= self.k_rows
-        terminated = failure is not None or done
+        terminated = failure is not None or self.covered
         truncated = not terminated and t >= self.scenario.duration - 1e-9
         self.terminated, self.truncated = terminated, truncated
         in_rows = self.phase != "headland"
@@ -289,8 +303,9 @@ class FieldTask:
         return self.visible_row(pose, t_x)[1]
 
     def is_success(self) -> bool:
-        """All K rows covered without a failure."""
-        return self.failure is None and self.rows_completed >= self.k_rows
+        """All K rows covered without a failure (in this episode: from the scenario's
+        start, all K)."""
+        return self.failure is None and self.covered
 
     def success_metrics(self) -> dict[str, Any]:
         """The episode's field metrics: rows completed, whether the field was covered,

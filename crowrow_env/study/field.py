@@ -1,0 +1,217 @@
+"""The whole-field study: run a policy over fields with interventions, the field
+metrics, and the top-down figure (docs/field.md).
+
+**Interventions.** An intervention is what a person does when the episode would have
+terminated (``info["failure"]``: the boundary, entry damage, a missed row, tipping): the
+robot is placed back on the row it was in, and the field goes on. Here the env is reset
+with the same seed (the same field, cameras, lag and noise streams) and the reset
+option ``start_pose`` (:data:`crowrow_env.env.RESET_OPTIONS`): on the target row's
+centre line, heading the way it is driven, 1 m before its start for a failure in the
+headland or an entry, at the failure's position along the row (at most 1 m before its
+end) in a row. At most ``max_interventions`` per field; a field ends when its last row
+is completed, or at a segment's duration limit.
+
+**Metrics** (:func:`field_summary`), over the fields of a run:
+
+* ``rows_completed``: rows completed before the first intervention (mean per field);
+* ``covered``: the fraction of fields covered without an intervention, with its
+  Clopper-Pearson 95% interval (``statsmodels``);
+* ``switch_time``: the mean time per switch (s), a row's end to the next row's
+  ``in_row``;
+* ``headland_overrun``: the largest and the mean overrun of the switches that
+  succeeded (m beyond the headland's outer edge);
+* ``damage_per_entry``: plants damaged per row entry (mean);
+* ``rmse_in_row``: RMS cross-track error in the rows (m), pooled over the fields;
+* ``distance``: metres driven in all, ``interventions``, and
+  ``distance_between_interventions`` (m; the total distance when there was none,
+  flagged by ``interventions == 0``).
+
+``python -m crowrow_env.study.field --policy baselines:RowSwitcher --scenario field
+--seeds validation:3 --out results/field`` writes ``field.json`` and ``field.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from crowrow_env.study.evaluation import block_seeds, make_policy
+
+#: Colours (RGB 0..1) of the phases in the figure.
+PHASE_COLOURS = {"entering": (0.9, 0.5, 0.0), "in_row": (0.1, 0.45, 0.85),
+                 "headland": (0.75, 0.1, 0.6)}
+
+
+@dataclass
+class FieldRun:
+    """One field driven with interventions: per segment metrics and the path."""
+
+    seed: int
+    segments: list[dict[str, Any]] = field(default_factory=list)
+    interventions: int = 0
+    distance: float = 0.0
+    rows_first_pass: int = 0
+    covered: bool = False
+    path: list[tuple[float, float, str]] = field(default_factory=list, repr=False)
+    failures: list[tuple[float, float, str]] = field(default_factory=list)
+
+
+def _resume_pose(env: Any, info: dict[str, Any]) -> tuple[float, float, float]:
+    """Where an intervention puts the robot back (module docstring)."""
+    task = env.task
+    off, d = task._target()
+    u = -1.0 if info["phase"] != "in_row" else min(task._along(info["pose"][0]),
+                                                    task.L - 1.0)
+    x = u if d > 0 else task.L - u
+    return x, off, 0.0 if d > 0 else math.pi
+
+
+def run_field(env: gym.Env, policy: Any, seed: int, max_interventions: int = 20,
+              path_every: int = 10) -> FieldRun:
+    """Drive the field of ``seed`` with ``policy`` (a spec, class or factory), with
+    interventions (module docstring); the path is sampled every ``path_every`` steps."""
+    base = env.unwrapped
+    run = FieldRun(int(seed))
+    options: dict[str, Any] | None = None
+    while True:
+        obs, info = env.reset(seed=int(seed), options=options)
+        pol = make_policy(policy, env)
+        start, n = True, 0
+        while True:
+            action, _ = pol.predict(obs, None, np.array([start]), True)
+            start = False
+            obs, _, term, trunc, info = env.step(
+                np.asarray(action, np.float32).reshape(env.action_space.shape))
+            n += 1
+            if n % path_every == 0:
+                run.path.append((info["pose"][0], info["pose"][1], info["phase"]))
+            if term or trunc:
+                break
+        m = dict(info["success_metrics"])
+        run.segments.append(m)
+        run.distance += info["distance"]
+        if run.interventions == 0:
+            run.rows_first_pass = m["rows_completed"]
+            run.covered = bool(info["is_success"])
+        if info["failure"] is None or run.interventions >= max_interventions:
+            return run
+        run.interventions += 1
+        run.failures.append((info["pose"][0], info["pose"][1], info["failure"]))
+        options = {"start_pose": _resume_pose(base, info)}
+
+
+def _mean(values: list[float]) -> float:
+    return float(np.mean(values)) if values else float("nan")
+
+
+def field_summary(runs: list[FieldRun]) -> dict[str, Any]:
+    """The field metrics of ``runs`` (module docstring)."""
+    from statsmodels.stats.proportion import proportion_confint
+
+    segs = [s for r in runs for s in r.segments]
+    switches = [t for s in segs for t in s["switch_times"]]
+    overruns = [o for s in segs for o in s["headland_overruns"]]
+    entries = [e for s in segs for e in s["entry_damages"]]
+    n_in = [(s["rms_cross_track"], s["in_row_distance"]) for s in segs
+            if math.isfinite(s["rms_cross_track"]) and s["in_row_distance"] > 0]
+    w = sum(d for _, d in n_in)
+    rmse = math.sqrt(sum(r * r * d for r, d in n_in) / w) if w > 0 else float("nan")
+    covered = sum(r.covered for r in runs)
+    lo, hi = proportion_confint(covered, len(runs), alpha=0.05, method="beta") if runs \
+        else (float("nan"), float("nan"))
+    interventions = sum(r.interventions for r in runs)
+    distance = sum(r.distance for r in runs)
+    return {
+        "fields": len(runs), "rows_completed": _mean([r.rows_first_pass for r in runs]),
+        "covered": covered / len(runs) if runs else float("nan"),
+        "covered_ci95": [float(lo), float(hi)],
+        "switch_time": _mean(switches), "switches": len(switches),
+        "headland_overrun_max": max(overruns) if overruns else float("nan"),
+        "headland_overrun_mean": _mean(overruns),
+        "damage_per_entry": _mean(entries), "entries": len(entries),
+        "rmse_in_row": rmse, "distance": distance, "interventions": interventions,
+        "distance_between_interventions": distance / max(1, interventions),
+        "failures": [f for r in runs for f in r.failures],
+    }
+
+
+def field_figure(env: gym.Env, run: FieldRun, path: Path) -> None:
+    """The top-down path over the whole field, one colour per phase, the row ends and
+    entries marked (dots where the phase changes), interventions as crosses."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    base = env.unwrapped
+    fld = base.field
+    fig, ax = plt.subplots(figsize=(4.2, 7.0))
+    pl = fld.plants
+    ax.scatter(pl.y, pl.x, s=2.5, c="#6fbf5f", linewidths=0)
+    b = base.task._edge
+    ax.add_patch(matplotlib.patches.Rectangle((b.y0, b.x0), b.y1 - b.y0, b.x1 - b.x0,
+                                              fill=False, ls="--", lw=0.8, ec="0.4"))
+    pts = run.path
+    for k in range(1, len(pts)):
+        (x0, y0, _), (x1, y1, ph) = pts[k - 1], pts[k]
+        if math.hypot(x1 - x0, y1 - y0) < 1.0:  # not across an intervention's jump
+            ax.plot([y0, y1], [x0, x1], color=PHASE_COLOURS[ph], lw=1.4)
+        if pts[k - 1][2] != ph:
+            ax.plot(y1, x1, "o", ms=3.5, color=PHASE_COLOURS[ph], mec="k", mew=0.4)
+    for x, y, _ in run.failures:
+        ax.plot(y, x, "x", ms=7, color="red")
+    for ph, c in PHASE_COLOURS.items():
+        ax.plot([], [], color=c, lw=2, label=ph)
+    ax.legend(loc="upper center", fontsize=7, ncol=3, bbox_to_anchor=(0.5, 1.07))
+    ax.set_xlabel("y (m)")
+    ax.set_ylabel("x (m, along the rows)")
+    ax.set_aspect("equal")
+    ax.invert_xaxis()  # +y (left) on the left, as seen from above heading +x
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The study's command line (module docstring)."""
+    p = argparse.ArgumentParser(prog="python -m crowrow_env.study.field",
+                                description="Drive whole fields with interventions.")
+    p.add_argument("--policy", default="baselines:RowSwitcher")
+    p.add_argument("--scenario", default="field")
+    p.add_argument("--seeds", default="validation:3", help="BLOCK:N, e.g. validation:3")
+    p.add_argument("--feature-source", default="geometry")
+    p.add_argument("--dynamics", default="pybullet")
+    p.add_argument("--miscalibrate", default="camera", choices=["belief", "camera"])
+    p.add_argument("--out", type=Path, default=Path("results/field"))
+    a = p.parse_args(argv)
+    block, _, n = a.seeds.partition(":")
+    env = gym.make("crowrow_env:CropRow-Field-Features-v1", scenario=a.scenario,
+                   feature_source=a.feature_source, dynamics=a.dynamics,
+                   scenario_overrides={"miscalibrate": a.miscalibrate})
+    try:
+        seeds = block_seeds(env.unwrapped.scenario, int(n or 1), block)
+        runs = [run_field(env, a.policy, s) for s in seeds]
+        a.out.mkdir(parents=True, exist_ok=True)
+        summary = field_summary(runs)
+        out = {"policy": a.policy, "scenario": a.scenario, "seeds": seeds,
+               "feature_source": a.feature_source, "dynamics": a.dynamics,
+               "miscalibrate": a.miscalibrate, "summary": summary,
+               "runs": [{k: v for k, v in asdict(r).items() if k != "path"} for r in runs]}
+        (a.out / "field.json").write_text(json.dumps(out, indent=1, default=float) + "\n",
+                                          encoding="utf-8")
+        env.reset(seed=seeds[0])
+        field_figure(env, runs[0], a.out / "field.png")
+        print(json.dumps({k: v for k, v in summary.items() if k != "failures"}, indent=1))
+    finally:
+        env.close()
+
+
+if __name__ == "__main__":
+    main()
