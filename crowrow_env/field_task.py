@@ -63,8 +63,9 @@ from crowrow_env.vision.camera import CameraModel
 
 PHASES = ("entering", "in_row", "headland")
 FAILURES = ("boundary", "entry_damage", "missed_row", "tipped")
-#: How far ahead of the camera (m) the row is looked for in :meth:`FieldTask.row_line`.
-VIEW_RANGE = 8.0
+#: How far from the camera (m) the row is looked for in :meth:`FieldTask.row_line`, and
+#: the step (m) of the points looked at.
+VIEW_RANGE, VIEW_STEP = 8.0, 0.25
 
 
 class FieldTask:
@@ -102,6 +103,8 @@ class FieldTask:
         self._camera = CameraModel()
         self.field: Field | None = None
         self.terminated = self.truncated = False
+        self._view_key: Any = None
+        self._view = (False, False)
 
     # ------------------------------------------------------------ geometry
     def _target(self) -> tuple[float, float]:
@@ -135,29 +138,49 @@ class FieldTask:
                     camera: CameraModel | None = None) -> tuple[bool, bool]:
         """(whether some of the target row is in the camera's view from ``pose``,
         whether its far end (in the direction of travel) is): the row's segment sampled
-        every 0.1 m within :data:`VIEW_RANGE` of the camera, projected with ``camera``
-        (default the nominal ``CameraModel()``) from the flat pose."""
+        every :data:`VIEW_STEP` m within :data:`VIEW_RANGE` of the camera, projected by
+        ``camera`` (default the nominal ``CameraModel()``) from the flat pose (the
+        projection of ``CameraModel.project``, in plain floats: this runs twice a
+        frame). The last pose's answer is cached."""
+        key = (pose, t_x, self.k, camera)
+        if self._view_key == key:
+            return self._view
         off, d = self._target()
         cam = camera or self._camera
         x, y, th = pose
-        cx, cy = x + t_x * math.cos(th), y + t_x * math.sin(th)
+        c, s = math.cos(th), math.sin(th)
+        cx, cy = x + t_x * c, y + t_x * s
         lo, hi = max(0.0, cx - VIEW_RANGE), min(self.L, cx + VIEW_RANGE)
-        if hi <= lo or abs(cy - off) > VIEW_RANGE:
-            return False, False
-        xs = np.arange(lo, hi + 1e-9, 0.1)
-        end = self.L if d > 0 else 0.0
-        pts = np.stack([np.append(xs, end), np.full(len(xs) + 1, off),
-                        np.zeros(len(xs) + 1)], axis=1)
-        uv = cam.project(pts, pose)
-        with np.errstate(invalid="ignore"):  # F_v px, centred; NaN behind the camera
-            inside = (np.abs(uv[:, 0]) <= cam.W / 2) & (np.abs(uv[:, 1]) <= cam.H / 2)
-        return bool(inside[:-1].any()), bool(inside[-1] and lo <= end <= hi)
+        seen = end_seen = False
+        if hi > lo and abs(cy - off) <= VIEW_RANGE:
+            sp, cp = math.sin(cam.psi), math.cos(cam.psi)
+            fx, fy, x0, y0 = cam.fx, cam.fy, cam.x_v0, cam.y_v0
+            hw, hh, tx, tz = cam.W / 2, cam.H / 2, cam.t_x, cam.t_z
+            n = int((hi - lo) / VIEW_STEP)
+            end = self.L if d > 0 else 0.0
+            xs = [lo + i * VIEW_STEP for i in range(n + 1)]
+            for i, px in enumerate([*xs, end]):
+                rx = c * (px - x) + s * (off - y) - tx
+                ry = -s * (px - x) + c * (off - y)
+                zc = cp * rx + sp * tz
+                if zc <= 1e-9:
+                    continue
+                u = fx * -ry / zc + x0
+                v = fy * (-sp * rx + cp * tz) / zc + y0
+                if abs(u) <= hw and abs(v) <= hh:
+                    if i <= n:
+                        seen = True
+                    elif lo <= end <= hi:
+                        end_seen = True
+        self._view_key, self._view = key, (seen, end_seen)
+        return self._view
 
     # ------------------------------------------------------------ the Task protocol
     def reset(self, field: Field, pose: tuple[float, float, float],
               damaged: int = 0) -> dict[str, Any]:
         """Start an episode on ``field`` at ``pose`` (on the first row's approach)."""
         self.field = field
+        self._view_key = None
         self._edge: Boundary = boundary(field, self.layout)
         m = self.cov.boundary_margin
         e = self._edge

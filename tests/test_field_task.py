@@ -71,8 +71,8 @@ def test_driving_straight_out_of_the_headland_leaves_the_boundary() -> None:
     env.close()
 
 
-def test_driving_between_two_rows_misses_the_row() -> None:
-    env = _field_env(**{**STILL, "start": {"y": 0.5, "jitter_y": 0.0, "jitter_theta": 0.0},
+def test_driving_beside_the_first_row_misses_it() -> None:
+    env = _field_env(**{**STILL, "start": {"y": -0.45, "jitter_y": 0.0, "jitter_theta": 0.0},
                         "coverage": {"damage_per_entry": 1000}})
     info, _ = _run(env, lambda o, s: np.zeros(1, np.float32), 3)
     assert info["failure"] == "missed_row" and info["phase"] == "entering"
