@@ -43,13 +43,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from baselines.approach import ground_line, ground_point
-from baselines.controller import Memory, _unwrap
+from baselines.controller import Memory
 from baselines.field import FieldRIBVS
+from baselines.predictor import EnvHandle, Predictor, as_handle, split_array
 from crowrow_env.vision.camera import CameraModel
 
 #: (side, width) of one switch: side +1 to the left of the travel direction, -1 right.
@@ -100,7 +102,7 @@ class Switch:
     last_obs: tuple[float, ...] = ()
 
 
-class RowSwitcher:
+class RowSwitcher(Predictor[Switch]):
     """Follow, detect the row end, drive out, turn, approach, enter (module docstring).
 
     Args:
@@ -143,52 +145,40 @@ class RowSwitcher:
         self.consistent, self.yaw_scale = float(consistent), float(yaw_scale)
         self.follower = FieldRIBVS(camera=self.camera, dt=self.dt, v_d=self.v_d,
                                    omega_max=self.omega_max)
-        self._memories: list[Switch] = []
-        self._env: object | None = None
+        super().__init__()
 
     @classmethod
-    def from_env(cls, env: object, **kwargs: object) -> RowSwitcher:
-        """A switcher bound to a whole-field env: its nominal camera, dt, v_d, the
-        plan from its scenario's field and coverage, and the robot's clearance; re-read
-        at each episode start (the nominal camera is drawn per episode)."""
-        target = _unwrap(env)
-        ctrl = cls(**{**_settings(target), **kwargs})  # type: ignore[arg-type]
-        ctrl._env = target
+    def from_env(cls, env: object, **kwargs: Any) -> RowSwitcher:
+        """A switcher bound to a whole-field env (its fair handle,
+        :func:`~baselines.predictor.as_handle`): the nominal camera, dt, v_d and the
+        handle's ``field_plan`` (the plan, the clearance, the turn rate, the plant's
+        odometry calibration), re-read at each episode start (the nominal camera is
+        drawn per episode). ``kwargs`` override constructor arguments."""
+        handle = as_handle(env)
+        ctrl = cls(**{**_settings(handle), **kwargs})
+        ctrl.bind(handle)
         return ctrl
 
-    def reset(self) -> None:
-        self._memories = []
-
     # ------------------------------------------------------------------ protocol
-    def predict(self, observation: NDArray[np.floating],
-                state: tuple[NDArray[np.floating], ...] | None = None,
-                episode_start: NDArray[np.bool_] | None = None,
-                deterministic: bool = False
-                ) -> tuple[NDArray[np.float32], tuple[NDArray[np.floating], ...] | None]:
-        """SB3 ``PolicyPredictor.predict``: one observation (7,) or a batch (n, 7)."""
-        obs = np.asarray(observation, dtype=float)
-        single = obs.ndim == 1
-        batch = obs.reshape(1, -1) if single else obs
-        if batch.ndim != 2 or batch.shape[1] != 7:
-            raise ValueError(f"observation must have shape (7,) or (n, 7) = (x_v, y_v, "
-                             f"theta_v, valid, odo_distance, odo_heading, row_end), got "
-                             f"{obs.shape}")
-        n = batch.shape[0]
-        starts = np.zeros(n, bool) if episode_start is None else np.broadcast_to(
-            np.asarray(episode_start, bool).reshape(-1), (n,))
-        if self._env is not None and (starts.any() or not self._memories):
-            for k, v in _settings(self._env).items():
-                setattr(self, k, v)
-            self.follower.camera, self.follower.dt = self.camera, self.dt
-            self.follower.v_d = self.v_d
-        while len(self._memories) < n:
-            self._memories.append(Switch())
-        out = np.zeros((n, 1), np.float32)
-        for i in range(n):
-            if starts[i]:
-                self._memories[i] = Switch()
-            out[i, 0] = self.step(batch[i], self._memories[i])
-        return (out[0] if single else out), None
+    def sync(self, handle: EnvHandle) -> None:
+        """Re-read the handle (:meth:`from_env`)."""
+        for k, v in _settings(handle).items():
+            setattr(self, k, v)
+        self.follower.camera, self.follower.dt = self.camera, self.dt
+        self.follower.v_d = self.v_d
+
+    def split(self, observation: Any) -> tuple[list[Any], bool]:
+        """Rows of (x_v, y_v, theta_v, valid, odo_distance, odo_heading, row_end)."""
+        return split_array(np.asarray(observation, dtype=float), (7,),
+                           "(x_v, y_v, theta_v, valid, odo_distance, odo_heading, "
+                           "row_end)")
+
+    def new_state(self) -> Switch:
+        return Switch()
+
+    def act(self, observation: Any, state: Switch, deterministic: bool) -> NDArray[Any]:
+        """``[omega]`` (rad/s) for one env."""
+        return np.array([self.step(observation, state)], dtype=np.float32)
 
     # ------------------------------------------------------------------ one step
     def step(self, obs: NDArray[np.float64], m: Switch) -> float:
@@ -263,17 +253,16 @@ class RowSwitcher:
         return min(max(omega, -self.omega_max), self.omega_max)
 
 
-def _settings(env: object) -> dict[str, object]:
-    """What a whole-field env fixes: nominal camera, dt, v_d, the plan, the clearance,
-    the turn rate and the odometry's calibration for its robot."""
-    sc = env.scenario  # type: ignore[attr-defined]
-    if getattr(sc, "coverage", None) is None:
+def _settings(handle: EnvHandle) -> dict[str, Any]:
+    """What a whole-field env's handle fixes: nominal camera, dt, v_d, the plan, the
+    clearance, the turn rate and the odometry's calibration for its plant."""
+    plan = getattr(handle, "field_plan", None)
+    if plan is None:
         raise ValueError(f"RowSwitcher needs a whole-field scenario (with a coverage "
-                         f"block, e.g. 'field'), got {sc.name!r}")
-    fc, spec = sc.field, env.robot_spec  # type: ignore[attr-defined]
-    return {"camera": env.nominal_camera, "dt": env.dt,  # type: ignore[attr-defined]
-            "v_d": sc.v_d, "turn_omega": sc.coverage.turn_omega,
-            "plan": plan_switches(fc.n_rows, sc.coverage.pattern, fc.row_spacing,
-                                  fc.followed),
-            "clearance": abs(spec.castor_x) + spec.castor_radius,
-            "yaw_scale": YAW_SCALE.get(getattr(env, "dynamics", "pybullet"), 1.0)}
+                         f"block, e.g. 'field'), got {handle.scenario_name!r}")
+    return {"camera": handle.nominal_camera, "dt": handle.dt, "v_d": handle.v_d,
+            "turn_omega": plan["turn_omega"],
+            "plan": plan_switches(plan["n_rows"], plan["pattern"], plan["row_spacing"],
+                                  plan["followed"])[:max(0, plan["rows"] - 1)],
+            "clearance": plan["clearance"],
+            "yaw_scale": YAW_SCALE.get(plan["dynamics"], 1.0)}

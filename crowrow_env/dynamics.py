@@ -35,7 +35,7 @@ from crowrow_env.vision.camera import CameraModel, camera_pose_from_base
 
 #: Metres of travel along the heading that the physics ground window covers ahead of
 #: the robot's contact footprint (``World(terrain_window=...)``): at 1.5 m/s the window
-#: is rebuilt about every 2.2 s (``benchmarks/bench_reset.py`` times one).
+#: is rebuilt about every 2.2 s (``benchmarks/perf/bench_reset.py`` times one).
 TERRAIN_WINDOW = 3.0
 
 #: (pose (x, y, theta), wheel speeds (omega_L, omega_R) rad/s, tipped over)
@@ -45,6 +45,8 @@ State = tuple[tuple[float, float, float], tuple[float, float], bool]
 @runtime_checkable
 class Dynamics(Protocol):
     """What the env asks of a plant (module docstring)."""
+
+    def __init__(self, spec: RobotSpec, physics_hz: int, control_hz: int) -> None: ...
 
     def new_episode(self, field: Field, lag: float, pose: tuple[float, float, float],
                     wheel_speeds: tuple[float, float],
@@ -90,7 +92,8 @@ class PyBulletDynamics:
                  tilt_limit: float = math.radians(45),
                  terrain_window: float | None = TERRAIN_WINDOW) -> None:
         self._camera_pose_from_base = camera_pose_from_base
-        self.world: Any = None  # built by the first new_episode
+        self.world: Any = None  # a World, built by the first new_episode
+        self._state: State
         self.physics_hz = physics_hz
         self.substeps = physics_hz // control_hz
         self._control_dt = 1.0 / control_hz
@@ -103,7 +106,7 @@ class PyBulletDynamics:
                     terrain_corridor: float | None = None) -> None:
         """Build the world on the first episode and reuse it after (``World.set_field``):
         the episode is the one a new world gives, bit for bit
-        (``tests/test_reset_reuse.py``)."""
+        (``tests/task/test_reset_reuse.py``)."""
         if self.world is None:
             from crowrow_env.sim.world import World  # PyBullet is loaded only when used
 
@@ -169,11 +172,13 @@ class PyBulletDynamics:
 
     @property
     def plants_damaged(self) -> int:
-        return self.world.plants_damaged
+        n: int = self.world.plants_damaged
+        return n
 
     @property
     def damaged(self) -> NDArray[np.bool_]:
-        return self.world.damaged
+        d: NDArray[np.bool_] = self.world.damaged
+        return d
 
     def close(self) -> None:
         if self.world is not None:

@@ -29,6 +29,7 @@ from crowrow_env.episode import (
     draw_appearance,
     draw_episode,
 )
+from crowrow_env.handle import PolicyHandle
 from crowrow_env.observations import OBS_TYPES
 from crowrow_env.rewards import RewardWeights
 from crowrow_env.scenario import Scenario, load_scenario
@@ -261,6 +262,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         from crowrow_env.vision.render import Renderer
 
         W, H = self.image_size
+        assert self.field is not None
         self._renderer = Renderer(self.field, self.camera.with_resolution(W, H),
                                   draw_appearance(self.scenario.appearance, rng),
                                   render_scale=self.render_scale, backend=self.render_backend)
@@ -289,7 +291,7 @@ class CropRowEnv(gym.Env[Any, Any]):
     # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         # The hot path (~10k calls/s): plain floats and one dict per step, no numpy
-        # except the feature copies (see benchmarks/bench_env.py).
+        # except the feature copies (see benchmarks/perf/bench_env.py).
         plant = self.plant
         if plant is None or self.field is None:
             raise RuntimeError("call reset() before step()")
@@ -347,7 +349,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         roi = getattr(getattr(self.sensor.detector, "debug", None), "roi", None)
         cam_view = draw_overlay(img, self._to_image(self._meas), self._to_image(self._true),
                                 roi=roi)
-        cam_view = cv2.resize(cam_view, (480, int(round(480 * H / W))))
+        cam_view = np.asarray(cv2.resize(cam_view, (480, int(round(480 * H / W)))), np.uint8)
         x, y, _ = self.plant.pose()
         top = top_down(self.field, np.asarray(self._trajectory), 240, 480,
                        window=(x - 4.0, x + 8.0, y - 3.0, y + 3.0), damaged=self.plant.damaged)
@@ -356,6 +358,12 @@ class CropRowEnv(gym.Env[Any, Any]):
         canvas[:cam_view.shape[0], :cam_view.shape[1]] = cam_view
         canvas[:top.shape[0], cam_view.shape[1]:] = top
         return canvas
+
+    def policy_handle(self) -> PolicyHandle:
+        """The fair handle a policy's ``from_env`` is given (:mod:`crowrow_env.handle`):
+        the current episode's nominal camera, dt, v_d, the spaces, the scenario's name,
+        the crops' nominal height and the image size; no path to the truth."""
+        return PolicyHandle.of(self)
 
     def close_world(self, keep_physics: bool = False) -> None:
         """Close the renderer, and the plant unless ``keep_physics`` (``reset`` keeps one

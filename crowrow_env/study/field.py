@@ -42,7 +42,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from crowrow_env.study.evaluation import block_seeds, make_policy
+from crowrow_env.study.evaluation import block_seeds
+from crowrow_env.study.specs import make_policy
 
 #: Colours (RGB 0..1) of the phases in the figure.
 PHASE_COLOURS = {"entering": (0.9, 0.5, 0.0), "in_row": (0.1, 0.45, 0.85),

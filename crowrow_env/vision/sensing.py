@@ -39,7 +39,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures
+from crowrow_env.vision.camera import INVALID, CameraModel, LineFeatures, rescale_features
 
 #: The feature-noise models (see the module docstring).
 NOISE_MODES = ("along_border", "isotropic")
@@ -104,14 +104,6 @@ class SampleAndHold:
                 self._next_t += self.period
             return True
         return False
-
-
-def rescale_features(f: LineFeatures, sx: float, sy: float) -> LineFeatures:
-    """``f`` in an image scaled by (sx, sy): P scales, theta_v follows the pixel aspect."""
-    if not f.valid:
-        return f
-    th = math.atan2(math.sin(f.theta_v) * sx, math.cos(f.theta_v) * sy)
-    return LineFeatures(f.x_v * sx, f.y_v * sy, th, f.border, True)
 
 
 class FeatureSource:
