@@ -28,7 +28,11 @@ in its direction of travel (u = 0 at the row's start, u = row_length at its end)
 * ``tipped``: the robot tipped over.
 
 The episode also ends (``terminated``, a goal state, ``info["is_success"]`` true) once
-K rows are completed; it is truncated at the scenario's ``duration``.
+the order's last (K-th) row is completed; it is truncated at the scenario's
+``duration``. The row the episode starts on is the one the start pose lies on, driven
+the way it heads (the first row from the scenario's start; the reset option
+``start_pose`` of an intervention puts the robot back on another,
+:mod:`crowrow_env.study.field`).
 
 **info** per step: ``row`` (the target row's index in the field, 0 = the rightmost),
 ``phase``, ``rows_completed``, ``headland_overrun`` (m: how far the body has reached
