@@ -90,6 +90,11 @@ class PolicyHandle:
         """The live handle of a :class:`~crowrow_env.env.CropRowEnv` (or of the env
         inside Gymnasium wrappers: its ``unwrapped``)."""
         raw = getattr(env, "unwrapped", env)
+        missing = [a for a in ("nominal_camera", "dt", "scenario", "observation_space",
+                               "action_space", "image_size") if not hasattr(raw, a)]
+        if missing:
+            raise ValueError(f"a policy handle needs a crowrow env; {type(raw).__name__} "
+                             f"has no {missing}")
         sc = raw.scenario
         return cls(raw.nominal_camera, raw.dt, sc.v_d, raw.observation_space,
                    raw.action_space, sc.name, sc.field.plant_height, raw.image_size,

@@ -99,6 +99,8 @@ def test_the_handle_conforms_to_the_protocol_and_reads_the_env(env: Any) -> None
     assert h.observation_space is not raw.observation_space
     assert h.action_space == raw.action_space and h.image_size == raw.image_size
     assert as_handle(env) is not None and as_handle(h) is h
+    with pytest.raises(ValueError, match=r"needs a crowrow env; CartPoleEnv has no \['nominal_c"):
+        PolicyHandle.of(gym.make("CartPole-v1"))
 
 
 def test_the_nominal_camera_is_live_per_episode() -> None:

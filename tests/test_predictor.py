@@ -87,7 +87,7 @@ def test_every_policy_kind_is_on_the_base() -> None:
 
 
 def _frames(seed: int, n: int) -> list[NDArray[np.uint8]]:
-    env = gym.make("crowrow_env:CropRow-Nominal-Features-v1", scenario="nominal", dynamics="kinematic",
+    env = gym.make("crowrow_env:CropRow-Nominal-RGB-v1", dynamics="kinematic",
                    obs_type="rgb", image_size=(96, 72))
     obs, _ = env.reset(seed=seed)
     out = [obs]
