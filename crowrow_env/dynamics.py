@@ -219,11 +219,11 @@ class KinematicDynamics:
         return self.state()
 
     def pose(self) -> tuple[float, float, float]:
-        return self.robot.xyth  # type: ignore[return-value]
+        return self.robot.xyth
 
     def state(self) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
         """(pose, wheel speeds, tipped over): never tipped on flat ground."""
-        return self.robot.xyth, self.robot.wheels, False  # type: ignore[return-value]
+        return self.robot.xyth, self.robot.wheels, False
 
     def camera_pose(self, camera: CameraModel, as_arrays: bool = True) -> tuple[Any, Any]:
         """(centre (3,), R_cw (3, 3)) of the camera on the flat robot pose (arrays either

@@ -180,7 +180,7 @@ class TargetSpeed(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         self.observation_space = _extended(box, np.zeros(1), np.full(1, 2.0))
 
     def observation(self, observation: NDArray[np.floating]) -> NDArray[np.float32]:
-        v_d = float(self.env.unwrapped.scenario.v_d)  # type: ignore[attr-defined]
+        v_d = float(self.env.unwrapped.scenario.v_d)  # type: ignore[attr-defined]  # a crowrow env
         return append_values(observation, [min(v_d / self.scale, 2.0)])
 
 

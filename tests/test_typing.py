@@ -16,11 +16,6 @@ import pytest
 tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
 
 REPO = Path(__file__).resolve().parents[1]
-#: Modules other sessions are still typing; their ``type: ignore``s are reported by the
-#: scan below as soon as they leave this list (keep it shrinking).
-PENDING = {"crowrow_env/wrappers.py", "crowrow_env/dynamics.py", "crowrow_env/scenario.py",
-           "crowrow_env/study/figures.py"}
-
 
 def _subset() -> list[str]:
     cfg = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["mypy"]
@@ -44,8 +39,6 @@ def test_every_type_ignore_has_a_code_and_a_reason() -> None:
     for root in ("baselines", "crowrow_env"):
         for path in sorted((REPO / root).rglob("*.py")):
             rel = path.relative_to(REPO).as_posix()
-            if rel in PENDING:
-                continue
             for n, line in enumerate(path.read_text().splitlines(), 1):
                 if "type: ignore" in line and not re.search(
                         r"# type: ignore\[[a-z-]+(, *[a-z-]+)*\]  # \S", line):

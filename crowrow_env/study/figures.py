@@ -56,13 +56,13 @@ def _plot(ax: plt.Axes, x: NDArray, y: NDArray, style: Mapping[str, object],
     """One controller's curve, its end marked: a cross where the episode was
     terminated, a dot where it ran to its end."""
     x, y = np.asarray(x, float), np.asarray(y, float)
-    ax.plot(x, y, label=label, **style)  # type: ignore[arg-type]
+    ax.plot(x, y, label=label, **style)  # type: ignore[arg-type]  # style: matplotlib kwargs
     ok = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
     if ok.size:
         i = ok[-1]
         ax.plot(x[i], y[i], marker="X" if terminated else "o", ms=9 if terminated else 5,
                 color=style["color"], mec="black", mew=0.6, ls="none",
-                zorder=float(style.get("zorder", 2)) + 1)  # type: ignore[arg-type]
+                zorder=float(style.get("zorder", 2)) + 1)  # type: ignore[arg-type]  # as above
 
 
 def _title(fig: plt.Figure, text: str, seed: int | None) -> None:
