@@ -6,13 +6,15 @@ observation (x_v, y_v, theta_v, valid). ``FieldRIBVS`` and ``FieldUVC`` turn on 
 approach bound and the lost-row search; ``SpeedAwareRIBVS`` adds a speed-scheduled
 look-ahead to the row primitive (see ``docs/baselines.md``).
 
-``RIBVS.from_env(env)`` (``env`` from ``gymnasium.make``, its unwrapped env, or a
-one-env ``DummyVecEnv``) gives a controller bound to that env: it re-reads the env's
+``RIBVS.from_env(env)`` (``env`` the env's fair handle, as the study harness passes it,
+or an env from ``gymnasium.make``, its unwrapped env, or a one-env ``DummyVecEnv``,
+whose handle is taken) gives a controller bound to that env's handle: it re-reads the
 nominal camera, control period and v_d on the first ``predict`` and whenever
 ``episode_start`` is true, so each episode uses its own (miscalibrated) nominal camera,
-in a plain loop and in SB3's ``evaluate_policy`` alike::
+in a plain loop and in SB3's ``evaluate_policy`` alike (the rule of
+:mod:`baselines.predictor`)::
 
-    env = gymnasium.make("crowrow_env:CropRow-v0", scenario="paper")
+    env = gymnasium.make("crowrow_env:CropRow-Paper-Features-v1")
     policy = RIBVS.from_env(env)
     obs, info = env.reset(seed=0)
     start = True
