@@ -3,7 +3,7 @@
 * :func:`column_names`: a column per policy spec, named by its last name unless two share
   it;
 * :func:`clean`: a metric as a JSON value (NaN, inf and None become ``null``);
-* :func:`mean_ci`: ``mean ± ci`` of a metric summary (Table I's cells);
+* :func:`mean_ci`: ``mean [lo, hi]`` of a metric summary (Table I's cells);
 * :func:`short`: a number in a few significant digits (the leaderboard's cells).
 """
 
@@ -28,14 +28,16 @@ def clean(x: Any) -> float | None:
 
 
 def mean_ci(stat: dict[str, Any] | None, n_seeds: int | None = None) -> str:
-    """``mean ± ci``; with ``n_seeds``, ``(n of N)`` where fewer episodes had a value."""
+    """``mean [lo, hi]`` (the 95% interval); with ``n_seeds``, ``(n of N)`` where fewer
+    episodes had a value."""
     if stat is None:
         return "n/a"
     m, ci = stat["mean"], stat["ci95"]
     if m is None:
         return "n/a"
     digits = 2 if abs(m) >= 10 else 4
-    text = f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
+    text = f"{m:.{digits}f}" + (f" [{ci[0]:.{digits}f}, {ci[1]:.{digits}f}]"
+                                if ci is not None else "")
     if n_seeds is not None and stat["n"] < n_seeds:
         text += f" ({stat['n']} of {n_seeds})"
     return text
