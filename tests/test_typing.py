@@ -17,6 +17,7 @@ tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
 
 REPO = Path(__file__).resolve().parents[1]
 
+
 def _subset() -> list[str]:
     cfg = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["mypy"]
     assert cfg["strict"] is True
