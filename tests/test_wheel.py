@@ -37,6 +37,9 @@ import crowrow_env
 from crowrow_env.scenario import SCENARIO_DIR, available_scenarios
 print("MODULE", pathlib.Path(crowrow_env.__file__).resolve())
 print("SCENARIOS", " ".join(available_scenarios()))
+from agents.config import load_config
+from crowrow_env.scenario import load_scenario
+print("EXTENDS", load_scenario("fast").v_d, load_config("ppo_features").n_envs)
 env = gym.make("crowrow_env:CropRow-v0")
 obs, info = env.reset(seed=0)
 obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
@@ -107,6 +110,7 @@ def test_wheel_ships_configs_and_runs_outside_the_repo(wheel_venv: Path,
     shipped = sorted(p.stem for p in (REPO / "configs" / "scenarios").glob("*.yaml"))
     assert scenarios == shipped and "paper" in scenarios and "nominal" in scenarios
     assert lines["STEP"].startswith("(4,)")
+    assert lines["EXTENDS"] == "2.5 4"  # fast extends paper, ppo_features base/features.yaml
 
     out = work / "paper"
     proc = _run([str(bindir / "crowrow"), "reproduce", "--seeds", "1", "--duration", "2",
