@@ -104,8 +104,13 @@ class OmegaAction(ActionType):
 
     def to_wheels(self, action: Any) -> tuple[float, float, bool]:
         # the paper's setting, the hot path of every baseline: one value, no list work
-        vals = self.values(action)
-        x = vals[0]
+        if (type(action) is np.ndarray and action.shape == self._shape
+                and action.dtype.kind in _REAL_KINDS):
+            x = action.tolist()[0]
+            if not math.isfinite(x):
+                raise ValueError(f"action must be finite, got {[x]}")
+        else:
+            x = self.values(action)[0]
         lo, hi = self._lo[0], self._hi[0]
         w = lo if x < lo else (hi if x > hi else x)
         wl, wr = unicycle_to_wheels(self.v_d, w, self._r, self._d)
