@@ -28,6 +28,7 @@ from crowrow_env.episode import (
     draw_appearance,
     draw_episode,
 )
+from crowrow_env.handle import PolicyHandle
 from crowrow_env.observations import OBS_TYPES
 from crowrow_env.rewards import RewardWeights
 from crowrow_env.scenario import Scenario, load_scenario
@@ -340,6 +341,12 @@ class CropRowEnv(gym.Env[Any, Any]):
         canvas[:cam_view.shape[0], :cam_view.shape[1]] = cam_view
         canvas[:top.shape[0], cam_view.shape[1]:] = top
         return canvas
+
+    def policy_handle(self) -> PolicyHandle:
+        """The fair handle a policy's ``from_env`` is given (:mod:`crowrow_env.handle`):
+        the current episode's nominal camera, dt, v_d, the spaces, the scenario's name,
+        the crops' nominal height and the image size; no path to the truth."""
+        return PolicyHandle.of(self)
 
     def close_world(self, keep_physics: bool = False) -> None:
         """Close the renderer, and the plant unless ``keep_physics`` (``reset`` keeps one

@@ -15,10 +15,11 @@ learner, stack (innermost first):
 5. :class:`PreviousAction`: the previous action (in the agent's units) appended.
 6. gymnasium's ``FrameStackObservation(stack_size=n)``: a short history.
 
-:func:`apply_wrappers` builds such a stack from a list of ``{"module:Class": kwargs}``
-mappings (the YAML form of ``configs/agents/*.yaml``), so a learned policy's predictor
-(:mod:`agents.policy`) replays the very same wrapper objects on the raw env's
-observations: nothing of the transforms is written twice.
+:func:`~crowrow_env.wrapper_stack.apply_wrappers` (re-exported here) builds such a stack
+from a list of ``{"module:Class": kwargs}`` mappings (the YAML form of
+``configs/agents/*.yaml``), so a learned policy's predictor (:mod:`agents.policy`) replays
+the very same wrapper objects on the raw env's observations: nothing of the transforms is
+written twice.
 """
 
 from __future__ import annotations
@@ -34,10 +35,23 @@ from gymnasium import spaces
 from gymnasium.wrappers import RescaleAction
 from numpy.typing import NDArray
 
+from crowrow_env.wrapper_stack import (
+    WRAPPER_MODULES,
+    apply_wrappers,
+    resolve_wrapper,
+    wrapper_specs,
+)
+
 #: The scaled features of an invalid frame (no line in view): P two half-heights above
 #: the image centre, where no valid P lies, and the flag at -1 (valid frames have +1), so
 #: a network never mistakes "no line" for the on-row features (0, 1, 0, +1).
 INVALID_SENTINEL = np.array([0.0, -2.0, 0.0, -1.0], dtype=np.float32)
+
+__all__ = ["INVALID_SENTINEL", "WRAPPER_MODULES", "ActionRepeat", "FeatureGlitches",
+           "FeatureScaler", "MirrorEpisodes", "PreviousAction", "ResetSeeds", "ScaledFeatures",
+           "TargetSpeed", "UnitAction", "append_values", "apply_wrappers", "resolve_wrapper",
+           "wrapper_specs"]
+
 
 @dataclass(frozen=True)
 class FeatureScaler:
@@ -357,17 +371,3 @@ class FeatureGlitches(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         if observation[3] < 0.5:
             return observation
         return (np.asarray(observation, np.float64) + self._offset).astype(np.float32)
-
-
-# the wrapper lists of the agent configs (names and arguments), kept in their own module
-from crowrow_env.wrapper_specs import (  # noqa: E402
-    WRAPPER_MODULES,
-    apply_wrappers,
-    resolve_wrapper,
-    wrapper_specs,
-)
-
-__all__ = ["INVALID_SENTINEL", "WRAPPER_MODULES", "ActionRepeat", "FeatureGlitches",
-           "FeatureScaler", "MirrorEpisodes", "PreviousAction", "ResetSeeds",
-           "ScaledFeatures", "TargetSpeed", "UnitAction", "append_values", "apply_wrappers",
-           "resolve_wrapper", "wrapper_specs"]

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import time
-from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +22,11 @@ from tqdm import tqdm
 
 from crowrow_env.env import DYNAMICS, FEATURE_SOURCES, MISCALIBRATE_MODES
 from crowrow_env.scenario import load_scenario
-from crowrow_env.study.evaluation import EpisodeResult, aggregate, resolve_policy, test_seeds
+from crowrow_env.study.errors import StudyInterrupted, StudySetupError
+from crowrow_env.study.evaluation import EpisodeResult, aggregate, block_seeds, resolve_policy
+from crowrow_env.study.formatting import clean as _clean
+from crowrow_env.study.formatting import column_names as _names
+from crowrow_env.study.formatting import mean_ci as _fmt
 from crowrow_env.study.outputs import (
     OutputDirError,
     OutputSet,
@@ -70,7 +73,10 @@ PHASE_ROWS = (("reach_time", "reach time (first row primitive)", "s"),
 
 _STAT = {"type": "object", "required": ["mean", "ci95", "n"],
          "properties": {"mean": {"type": ["number", "null"]},
-                        "ci95": {"type": ["number", "null"]}, "n": {"type": "integer"}}}
+                        "ci95": {"oneOf": [{"type": "null"}, {
+                            "type": "array", "items": {"type": "number"},
+                            "minItems": 2, "maxItems": 2}]},
+                        "n": {"type": "integer"}}}
 #: JSON Schema of ``table1.json``.
 TABLE1_SCHEMA: dict[str, Any] = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -109,44 +115,8 @@ TABLE1_SCHEMA: dict[str, Any] = {
 }
 
 
-class StudySetupError(ValueError):
-    """A study that cannot start: an unknown policy spec or scenario, too many seeds, an
-    ``--out`` that cannot be written."""
-
-
-class StudyInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a study: the finished episodes were written (``written``) as a
-    table marked ``incomplete`` that names the ``missing`` episodes."""
-
-    def __init__(self, message: str, written: list[Path], missing: list[dict[str, Any]]):
-        super().__init__(message)
-        self.message, self.written, self.missing = message, written, missing
-
-    @classmethod
-    def after(cls, finished: int, total: int, missing: list[dict[str, Any]],
-              written: list[Path], table_path: Path | None) -> StudyInterrupted:
-        """The error of a run stopped with ``finished`` of ``total`` episodes done, its
-        incomplete table written to ``table_path`` (None: nothing written)."""
-        where = (f"the table (marked incomplete, naming the {len(missing)} missing) is in "
-                 f"{table_path}" if table_path is not None else "nothing written")
-        return cls(f"interrupted: {finished} of {total} episode(s) finished; {where}",
-                   written, missing)
-
-
 #: The files ``reproduce`` and ``evaluate`` write under ``--out`` (one consistent set).
 STUDY_FILES = ("table1.md", "table1.json", "fig6.png", "fig7.png", "fig8.png")
-
-
-def _names(specs: tuple[str, ...]) -> dict[str, str]:
-    """Column name per spec: its last name (``baselines:RIBVS`` -> ``RIBVS``), or the
-    whole spec where two specs share a last name, so that no column overwrites another."""
-    short = {spec: spec.rsplit(":", 1)[-1].rsplit(".", 1)[-1] for spec in specs}
-    counts = Counter(short.values())
-    return {spec: (name if counts[name] == 1 else spec) for spec, name in short.items()}
-
-
-def _clean(x: float) -> float | None:
-    return None if x != x else float(x)  # NaN -> null
 
 
 def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "paper",
@@ -187,7 +157,7 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         for spec in policies:
             resolve_policy(spec)
         sc = load_scenario(scenario, overrides or None)
-        seeds = test_seeds(sc, n_seeds)
+        seeds = block_seeds(sc, n_seeds, "dev")
         if out is not None:
             check_out_dir(out)
     except (ValueError, OutputDirError) as exc:
@@ -228,15 +198,14 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
         "controllers": {
             names[spec]: {
                 "spec": spec,
-                "metrics": {k: {"mean": _clean(v["mean"]), "ci95": _clean(v["ci95"]),
-                                "n": int(v["n"])} for k, v in aggregate(res).items()},
+                "metrics": {k: v.as_dict(point="mean") for k, v in aggregate(res).items()},
                 "episodes": [{"seed": r.seed, "metrics": {k: _clean(v) for k, v in
                                                           r.metrics.items()}} for r in res],
             } for spec, res in results.items()},
     }
     first = {names[s]: r[0].trace for s, r in results.items() if r and r[0].seed == seeds[0]}
     files = write_output_set(out, STUDY_FILES,
-                             lambda outputs: write_outputs(table, first, Path(out), outputs),
+                             lambda outputs: write_outputs(table, first, outputs.out, outputs),
                              written, notes)
     if missing:
         raise StudyInterrupted.after(len(outcomes), len(jobs), missing, files,
@@ -244,41 +213,41 @@ def run_study(policies: tuple[str, ...] = DEFAULT_POLICIES, scenario: str = "pap
     return table
 
 
-def _fmt(stat: dict[str, Any] | None, n_seeds: int | None = None) -> str:
-    """``mean ± ci``; with ``n_seeds``, ``(n of N)`` where fewer episodes had a value."""
-    if stat is None:
-        return "n/a"
-    m, ci = stat["mean"], stat["ci95"]
-    if m is None:
-        return "n/a"
-    digits = 2 if abs(m) >= 10 else 4
-    text = f"{m:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
-    if n_seeds is not None and stat["n"] < n_seeds:
-        text += f" ({stat['n']} of {n_seeds})"
-    return text
+def is_table1(table: dict[str, Any]) -> bool:
+    """Whether a study is the paper's Table I: the paper's scenario and controllers."""
+    return table["scenario"] == "paper" and bool(table["controllers"]) and all(
+        n in table["paper"] for n in table["controllers"])
 
 
 def table_markdown(table: dict[str, Any]) -> str:
-    """Table I (ours beside the paper's) and the task metrics, as Markdown."""
+    """The study's table as Markdown: titled "Table I reproduced" (ours beside the
+    paper's values) for the paper's controllers on the paper's scenario, else "Policy
+    evaluation" (the paper's column only beside a controller the paper reports); then
+    the task metrics and the two phases. Values: mean [95% interval]."""
     names = list(table["controllers"])
-    lines = [f"# Table I reproduced: scenario `{table['scenario']}`, "
+    paper_names = [n for n in names if n in table["paper"]]
+    title = "Table I reproduced" if is_table1(table) else "Policy evaluation (Table I metrics)"
+    lines = [f"# {title}: scenario `{table['scenario']}`, "
              f"{table['feature_source']} features, {table['dynamics']} dynamics, "
              f"v_d = {table['v_d']} m/s, {table['duration']} s, "
              + ("true camera miscalibrated (`miscalibrate: camera`), "
                 if table.get("miscalibrate") == "camera" else "")
-             + f"{len(table['seeds'])} seeds (mean ± 95% CI)", ""]
+             + f"{len(table['seeds'])} dev seeds (mean [95% interval]: Student t inside "
+               "the metric's range; a rate: Wilson)", ""]
     if table.get("incomplete"):
         lines += ["**INCOMPLETE: interrupted before these episodes finished:** "
                   + ", ".join(f"{m['spec']} seed {m['seed']}" for m in table["missing"]), ""]
-    lines += ["| metric | unit | "
-              + " | ".join(f"{n} (ours) | {n} (paper)" for n in names) + " |",
-              "|---|---|" + "---|---|" * len(names)]
+    heads = [h for n in names for h in ((f"{n} (ours)", f"{n} (paper)")
+                                        if n in paper_names else (n,))]
+    lines += ["| metric | unit | " + " | ".join(heads) + " |",
+              "|---|---|" + "---|" * len(heads)]
     for key, label, unit in TABLE1_ROWS:
         cells = []
         for n in names:
-            paper = table["paper"].get(n, {}).get(key)
-            cells += [_fmt(table["controllers"][n]["metrics"].get(key)),
-                      "" if paper is None else f"{paper:g}"]
+            cells.append(_fmt(table["controllers"][n]["metrics"].get(key)))
+            if n in paper_names:
+                paper = table["paper"][n].get(key)
+                cells.append("n/a" if paper is None else f"{paper:g}")
         lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
     lines += ["", "## Task metrics (against the true row)", "",
               "| metric | unit | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]

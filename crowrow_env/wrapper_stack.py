@@ -1,8 +1,6 @@
-"""Wrapper lists, as the agent configs write them: a name (``"Class"`` of
-:data:`WRAPPER_MODULES`, or ``"module:Class"``) or a one-key mapping ``{name: kwargs}``,
-innermost first. :func:`apply_wrappers` stacks them on an env; the wrappers themselves
-are in :mod:`crowrow_env.wrappers` (which re-exports these functions).
-"""
+"""A wrapper stack from its YAML form: a list of ``{"module:Class": kwargs}`` mappings or
+bare names (``configs/agents/*.yaml``), resolved in :data:`WRAPPER_MODULES`, so a
+learned policy's predictor replays the very same wrapper objects on the raw env."""
 
 from __future__ import annotations
 
