@@ -56,6 +56,22 @@ def _choice(name: str, value: Any, allowed: Any) -> Any:
     return value
 
 
+def _check_reset(seed: Any, options: Any) -> None:
+    """ValueError for a reset ``seed`` that is not an integer or None, and for ``options``
+    that are not a dict or None or hold a key outside :data:`RESET_OPTIONS`."""
+    if seed is not None and (isinstance(seed, (bool, np.bool_))
+                             or not isinstance(seed, (int, np.integer))):
+        raise ValueError(f"reset seed must be an integer or None, got "
+                         f"{type(seed).__name__} {seed!r}")
+    if options is not None:
+        if not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict or None, got {options!r}")
+        unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; allowed keys: "
+                             f"{list(RESET_OPTIONS)}")
+
+
 class CropRowEnv(gym.Env[Any, Any]):
     """Follow a crop row with a monocular camera (Barbosa et al.; docs/env.md).
 
@@ -195,17 +211,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         """Start an episode. ``seed``: its seed, mapped into the split's block; None: the
         next seed of the env's episode-seed stream. A seed that is not an integer (1.5,
         True, "3") and any ``options`` key not in :data:`RESET_OPTIONS` raise ValueError."""
-        if seed is not None and (isinstance(seed, (bool, np.bool_))
-                                 or not isinstance(seed, (int, np.integer))):
-            raise ValueError(f"reset seed must be an integer or None, got "
-                             f"{type(seed).__name__} {seed!r}")
-        if options is not None:
-            if not isinstance(options, dict):
-                raise ValueError(f"reset options must be a dict or None, got {options!r}")
-            unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
-            if unknown:
-                raise ValueError(f"unknown reset options {unknown}; allowed keys: "
-                                 f"{list(RESET_OPTIONS)}")
+        _check_reset(seed, options)
         ep = self.seeds.seeded(seed) if seed is not None else self.seeds.next_seed()
         self.episode_seed = ep
         super().reset(seed=ep)
