@@ -8,7 +8,7 @@ from pathlib import Path
 
 from crowrow_env.env import CropRowEnv
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_the_class_docstring_holds_the_contract() -> None:
