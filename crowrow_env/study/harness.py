@@ -22,7 +22,7 @@ from crowrow_env.sim.kinematics import KinematicRobot, unicycle_to_wheels, wrap_
 from crowrow_env.sim.robot import RobotSpec
 from crowrow_env.study.trace import TraceRecorder
 from crowrow_env.vision.camera import CameraModel
-from crowrow_env.vision.sensing import SampleAndHold, noisy_features
+from crowrow_env.vision.sensing import SampleAndHold, apply_noise
 
 if TYPE_CHECKING:  # SB3 imports torch (1.6 s); the harness needs the protocol for types only
     from stable_baselines3.common.type_aliases import PolicyPredictor
@@ -120,7 +120,7 @@ def run_closed_loop(
         pose = robot.pose.copy()
         true = cam.line_features(pose, p0, d)
         if camera_clock.due(t):
-            camera_clock.held = noisy_features(true, cam, noise.px, noise.rad, rng, noise.mode)
+            camera_clock.held = apply_noise(true, cam, noise, rng)
         measured = camera_clock.held
         obs = measured.as_observation()
         action, _ = policy.predict(obs, None, episode_start, True)
