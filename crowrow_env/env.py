@@ -221,10 +221,7 @@ class CropRowEnv(gym.Env[Any, Any]):
         self.field, self.lag, pose = draw.field, draw.lag, draw.start
         self.camera, self.nominal_camera = draw.camera, draw.nominal_camera
         w0 = unicycle_to_wheels(sc.v_d, 0.0, spec.wheel_radius, spec.track)
-        # the ground under every place the robot can reach before it is terminated
-        # (|cross-track| beyond |ct0| + half the spacing), with a margin
-        corridor = abs(self.field.track(pose)[0]) + 0.5 * sc.field.row_spacing \
-            + spec.length + 1.0
+        corridor = self.task.terrain_corridor(self.field, pose, spec.length)
         if self.plant is None:
             self.plant = DYNAMICS[self.dynamics](spec, sc.rates.physics_hz, sc.rates.control_hz)
         self.plant.new_episode(self.field, self.lag, pose, w0, terrain_corridor=corridor)

@@ -114,6 +114,12 @@ class RowTask:
                 "reward_terms": terms}
         return info, sum(terms.values()), terminated, truncated
 
+    def terrain_corridor(self, field: Field, pose: tuple[float, float, float],
+                         robot_length: float) -> float:
+        """|cross-track at the start| + half the row spacing (the corridor the robot may
+        not leave) + the robot's length + 1 m."""
+        return abs(field.track(pose)[0]) + self.half_spacing + robot_length + 1.0
+
     def row_line(self, pose: tuple[float, float, float], t_x: float
                  ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """The followed row's line as seen from ``pose`` (``Field.row_line``), in 3-D."""

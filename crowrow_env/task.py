@@ -25,7 +25,9 @@ that need more than the features and the image (wheel odometry over the last dec
 say) are an observation type, which reads the env.
 
 The per-step calls are on the env's hot path (about 10k steps/s): plain floats in and
-out, one dict of ``info`` keys per step.
+out, one dict of ``info`` keys per step. The study's metrics read ``cross_track_error``
+and ``heading_error`` (m, rad, to the row being followed) from it, and the env sums
+``reward_terms``: a task returns those keys too.
 """
 
 from __future__ import annotations
@@ -74,6 +76,12 @@ class Task(Protocol):
         ``damaged`` so far, the ``distance`` driven so far (m), whether the robot
         ``tipped`` over. Returns (the task's ``info`` keys, among them
         ``reward_terms``; the reward, the sum of those terms; terminated; truncated)."""
+        ...
+
+    def terrain_corridor(self, field: Field, pose: Pose, robot_length: float) -> float | None:
+        """The metres beside the followed row that a physics ground must cover for an
+        episode started at ``pose``: every place the robot (``robot_length`` m long) can
+        reach before the task terminates it, with a margin; None: the whole field."""
         ...
 
     def row_line(self, pose: Pose, t_x: float) -> Line | None:

@@ -126,6 +126,9 @@ class EveryOtherSecond:
         self.terminated = t >= 2.5 - 1e-9
         return {**info, "phase": self.phase}, reward, self.terminated, False
 
+    def terrain_corridor(self, field: Any, pose: Any, robot_length: float) -> float | None:
+        return None  # the whole field
+
     def row_line(self, pose: Any, t_x: float) -> Any:
         return None if self.phase == "headland" else self.row.row_line(pose, t_x)
 
