@@ -454,10 +454,10 @@ def test_journal_backend_yields_the_journalled_and_records_the_rest(tmp_path: Pa
 @pytest.mark.skipif(not LINUX, reason="reads /proc")
 def test_ctrl_c_during_training_saves_final_zip_and_names_the_last_checkpoint(
         tmp_path: Path) -> None:
-    from agents.config import CONFIG_DIR
+    from agents.config import CONFIG_DIR, load_config
 
-    raw = yaml.safe_load((CONFIG_DIR / "ppo_features.yaml").read_text())
-    raw.update(name="tiny", n_envs=1, vec_env="dummy", checkpoint={"freq": 64},
+    raw = load_config(CONFIG_DIR / "ppo_features.yaml").raw  # its extends: resolved
+    raw.update(name="tiny", n_envs=2, vec_env="dummy", checkpoint={"freq": 64},
                eval={"freq": 10**6, "n_episodes": 1})
     raw["env_kwargs"]["dynamics"] = "kinematic"
     raw["hyperparams"].update(n_steps=32, batch_size=32, n_epochs=1)
