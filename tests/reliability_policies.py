@@ -22,6 +22,14 @@ def hangs_if_told(env, **kwargs):  # noqa: ANN001, ANN201
     return UVC.from_env(env, **kwargs)
 
 
+def slow_uvc(env, **kwargs):  # noqa: ANN001, ANN201
+    """UVC, built after 3 s (so that it is still running when a neighbour dies)."""
+    time.sleep(3.0)
+    from baselines import UVC
+
+    return UVC.from_env(env, **kwargs)
+
+
 def exits(env, **kwargs):  # noqa: ANN001, ANN201
     raise SystemExit(3)
 

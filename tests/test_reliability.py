@@ -257,15 +257,18 @@ def test_a_resumed_leaderboard_writes_the_same_table(tmp_path: Path) -> None:
 # ------------------------------------------------------------------ 3. a dead worker
 def test_a_killed_worker_is_an_error_the_pool_is_rebuilt_and_the_others_kept(
         tmp_path: Path) -> None:
-    table = run_study((f"{ME}:kills_its_worker", "baselines:IBVS"), scenario="nominal",
-                      n_seeds=2, duration=0.5, feature_source="geometry",
+    """Two workers: one is SIGKILLed while the other runs ``slow_uvc`` (3 s): the dead
+    worker's episode is ``WorkerDied``, ``slow_uvc``'s is run again on the rebuilt pool,
+    and the queued IBVS episode runs there too."""
+    table = run_study((f"{ME}:kills_its_worker", f"{ME}:slow_uvc", "baselines:IBVS"),
+                      scenario="nominal", n_seeds=1, duration=0.5, feature_source="geometry",
                       dynamics="kinematic", out=tmp_path, progress=False,
                       backend=LocalBackend(2))
-    assert {(e["spec"], e["seed"]) for e in table["errors"]} == {
-        (f"{ME}:kills_its_worker", s) for s in table["seeds"]}
-    assert all(e["error"].startswith("WorkerDied") and "SIGKILL" in e["error"]
-               for e in table["errors"])
-    assert [e["seed"] for e in table["controllers"]["IBVS"]["episodes"]] == table["seeds"]
+    (err,) = table["errors"]
+    assert err["spec"] == f"{ME}:kills_its_worker"
+    assert err["error"].startswith("WorkerDied") and "killed by SIGKILL" in err["error"]
+    for name in ("slow_uvc", "IBVS"):
+        assert [e["seed"] for e in table["controllers"][name]["episodes"]] == table["seeds"]
     assert (tmp_path / "table1.json").is_file()
 
 

@@ -112,7 +112,7 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
 
 def _death(exitcode: int | None) -> str:
     if exitcode is None:
-        return "it did not report an exit code"
+        return "the pool broke before this episode's worker was known"
     if exitcode < 0:
         try:
             return f"killed by {signal.Signals(-exitcode).name}"
