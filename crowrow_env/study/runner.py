@@ -119,7 +119,9 @@ def run_job(job: EpisodeJob) -> EpisodeOutcome:
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """Ctrl-C (SIGINT) during :func:`run_jobs`: the workers were stopped; ``outcomes``
+    """Ctrl-C or SIGTERM during :func:`run_jobs` (its ``__cause__`` is the
+    :class:`~crowrow_env.study.signals.StopRequested` naming the signal, or the
+    consumer's KeyboardInterrupt): the workers were stopped; ``outcomes``
     holds the finished episodes (in job order) and ``missing`` the jobs that did not
     finish. A :class:`KeyboardInterrupt`, so a caller that does not handle it still
     stops as on any Ctrl-C."""
