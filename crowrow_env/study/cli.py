@@ -31,6 +31,7 @@ import argparse
 import contextlib
 import importlib
 import math
+import os
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -266,19 +267,35 @@ def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
+    p.add_argument("--add", default=None, metavar="SPEC",
+                   help="rank one more policy spec (e.g. mypkg.agent:Make, resolved from "
+                        "the current folder too): run only its episodes and rank them "
+                        "against the --against leaderboard's episodes")
+    p.add_argument("--track", default=None, metavar="NAME",
+                   help="with --add: only this track (default: every track)")
+    p.add_argument("--against", type=Path, default=None, metavar="PATH.json",
+                   help="with --add: the leaderboard JSON to rank against (default: the "
+                        "committed docs/results/leaderboard/leaderboard.json)")
     _run_options(p, "results/leaderboard", episode_timeout=LEADERBOARD_EPISODE_TIMEOUT)
 
 
 def _run_leaderboard(args: argparse.Namespace) -> int:
-    from crowrow_env.study.leaderboard import leaderboard_markdown, run_leaderboard
+    from crowrow_env.study.errors import StudySetupError
+    from crowrow_env.study.leaderboard import add_policy, leaderboard_markdown, run_leaderboard
 
+    if args.add is None and (args.track is not None or args.against is not None):
+        raise StudySetupError("--track and --against go with --add SPEC")
     written: list[Path] = []
     notes: list[str] = []
+    common = dict(quick=args.quick, n_seeds=args.seeds, miscalibrate=args.miscalibrate,
+                  workers=args.workers, out=args.out, progress=not args.no_progress,
+                  written=written, notes=notes)
     with _backend(args) as backend:
-        table = run_leaderboard(args.config, quick=args.quick, n_seeds=args.seeds,
-                                miscalibrate=args.miscalibrate, workers=args.workers,
-                                out=args.out, progress=not args.no_progress,
-                                backend=backend, written=written, notes=notes)
+        if args.add is not None:
+            table = add_policy(args.add, args.config, track=args.track,
+                               against=args.against, backend=backend, **common)
+        else:
+            table = run_leaderboard(args.config, backend=backend, **common)
     print(leaderboard_markdown(table))
     print(_wrote(written))
     for line in notes:
@@ -371,6 +388,9 @@ def main(argv: list[str] | None = None) -> int:
     from crowrow_env.study.outputs import OutputWriteError
     from crowrow_env.study.timeouts import set_import_timeout
 
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        # policy specs resolve from the current folder, as under `python -m crowrow_env`
+        sys.path.insert(0, os.getcwd())
     parser = build_parser()
     args = parser.parse_args(argv)
     signals.reset()
