@@ -125,7 +125,9 @@ def imap_pool(fn: Callable[[Any], Any], items: Sequence[Any], workers: int,
               timeout: float | None,
               error: Callable[[Any, str], Any]) -> Iterator[tuple[int, Any]]:
     """Run ``fn`` over ``items`` on ``workers`` spawned processes (module docstring);
-    ``error(item, text)`` builds the error outcome of an item that gave no outcome."""
+    ``error(item, text)`` builds the error outcome of an item whose worker died. An
+    exception ``fn`` raises (:func:`~crowrow_env.study.runner.run_job` raises none) is
+    raised to the consumer."""
     ctx = mp.get_context("spawn")
     todo = deque(range(len(items)))
     n = max(1, min(workers, len(items)))
@@ -153,11 +155,8 @@ def imap_pool(fn: Callable[[Any], Any], items: Sequence[Any], workers: int,
                     if broken:
                         wait(running, timeout=10.0)  # every running future is marked
                         done = {f for f in running if f.done() and f.exception() is None}
-                    for fut in done:
-                        i = running.pop(fut)
-                        exc = fut.exception()
-                        yield i, (fut.result() if exc is None else error(
-                            items[i], f"{type(exc).__name__}: {exc}"))
+                    for fut in done:  # fn's own exceptions are raised here, as fn's
+                        yield running.pop(fut), fut.result()
                         stop.raise_if_set()
                     if broken:
                         for i, outcome in _after_break(pool, running, started, procs,
