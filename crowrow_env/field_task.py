@@ -314,6 +314,12 @@ class FieldTask:
         self._u_prev = self._along(x)  # for the (possibly new) target
         return self._info(ct, he, terms), sum(terms.values()), terminated, truncated
 
+    def terrain_corridor(self, field: Field, pose: tuple[float, float, float],
+                         robot_length: float) -> float | None:
+        """None: the physics ground covers the whole field (the robot drives all of it;
+        the ground window that follows the robot keeps each build small)."""
+        return None
+
     def row_line(self, pose: tuple[float, float, float], t_x: float
                  ) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
         """The target row's line, or None when none of the row is in the camera's
