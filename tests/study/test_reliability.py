@@ -498,15 +498,22 @@ def test_ctrl_c_during_training_saves_final_zip_and_names_the_last_checkpoint(
 
 # ------------------------------------------------------------------ the docs
 def test_docs_reliability_names_existing_tests() -> None:
-    """Every test named in docs/reliability.md's long-runs table exists."""
+    """Every test named in docs/reliability.md's long-runs table exists: ``name`` in
+    this file, ``tests/PATH.py::name`` in that file, ``::name`` in the cell's last file."""
     import re
 
     text = (ROOT / "docs" / "reliability.md").read_text(encoding="utf-8")
     section = text.split("## Long runs", 1)[1].split("\n## ", 1)[0]
     rows = [ln for ln in section.splitlines() if ln.startswith("| ")][1:]
     assert len(rows) >= 9
-    named = re.findall(r"`(?:(tests/\w+\.py)::)?(test_\w+)`", section)
-    assert len(named) >= len(rows)
-    for path, name in named:
-        source = (ROOT / (path or "tests/study/test_reliability.py")).read_text(encoding="utf-8")
-        assert f"def {name}(" in source, (path, name)
+    checked = 0
+    for row in rows:
+        cell = row.rstrip(" |").rsplit(" | ", 1)[-1]
+        last = None
+        for path, sep, name in re.findall(r"`(tests/[\w/]+\.py)?(::)?(test_\w+)`", cell):
+            last = path or (last if sep else None)
+            source = ROOT / (last or "tests/study/test_reliability.py")
+            assert source.is_file(), (row[:40], source)
+            assert f"def {name}(" in source.read_text(encoding="utf-8"), (source, name)
+            checked += 1
+    assert checked >= len(rows)
