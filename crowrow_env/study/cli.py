@@ -33,7 +33,7 @@ import importlib
 import math
 import os
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -151,32 +151,11 @@ def _run_options(p: argparse.ArgumentParser, out: str,
                         "uninterrupted run")
 
 
-@contextlib.contextmanager
-def _backend(args: argparse.Namespace) -> Iterator[Any]:
-    """The episodes' backend of ``--backend``/``--address``/``--workers``, bounded by
-    ``--episode-timeout`` and journalling into ``--out`` (``--resume``:
-    :mod:`crowrow_env.study.journal`); a Ray started here is shut down on leaving. Bad
-    options or a missing Ray: StudySetupError (exit 2, before any episode runs)."""
-    from crowrow_env.study.errors import StudySetupError
-    from crowrow_env.study.journal import Journal, JournalBackend, command_config, journal_path
-    from crowrow_env.study.runner import LocalBackend
+def _backend(args: argparse.Namespace) -> contextlib.AbstractContextManager[Any]:
+    """The episodes' backend of the options (:func:`crowrow_env.study.backends.open_backend`)."""
+    from crowrow_env.study.backends import open_backend
 
-    journal = Journal(journal_path(args.out, args.command), args.command,
-                      command_config(args), resume=args.resume)
-    if args.backend == "local":
-        if args.address is not None:
-            raise StudySetupError("--address needs --backend ray")
-        yield JournalBackend(LocalBackend(args.workers, args.episode_timeout), journal)
-        return
-    from crowrow_env.study.ray_backend import RayBackend
-
-    backend = RayBackend(address=args.address,
-                         num_cpus=args.workers if args.address is None else None,
-                         episode_timeout=args.episode_timeout)
-    try:
-        yield JournalBackend(backend, journal)
-    finally:
-        backend.close()
+    return open_backend(args)
 
 
 def _specs(args: argparse.Namespace) -> tuple[str, ...]:
