@@ -7,7 +7,7 @@ row env (``task="row"``, ``features``) and the field env (``CropRow-Field-Featur
 ``task="field"``, ``field_features``). The issue's bounds: the field env at >= 0.8x the
 row env's step rate, a reset <= 50 ms.
 
-    python benchmarks/bench_field.py --steps 1800 --resets 10 --repeats 3
+    python benchmarks/perf/bench_field.py --steps 1800 --resets 10 --repeats 3
 """
 
 from __future__ import annotations
