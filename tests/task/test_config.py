@@ -52,12 +52,20 @@ SEED_BLOCKS = {"train": ("tuple", 0, 98_999), "validation": ("tuple", 99_000, 99
 def test_every_shipped_config_loads_to_the_record_it_had_before() -> None:
     """Every scenario, harness setting, agent config and the leaderboard config equals
     the snapshot taken before the configs moved onto the loader (floats by repr), apart
-    from the seed blocks (issue 23's split) and an absent ``eval.env_variants`` that is
-    now a None field."""
+    from the seed blocks (issue 23's split), an absent ``eval.env_variants`` that is
+    now a None field, and the whole field's scenarios and records."""
     new = config_snapshot.canonical(config_snapshot.records())
     old = config_snapshot.snapshot()
+    # the whole-field scenarios came after the snapshot (docs/field.md), with the
+    # ``layout`` and ``coverage`` records, which every other scenario leaves None
+    assert set(new["scenarios"]) - set(old["scenarios"]) == {"field", "field_gaps"}
+    for name in ("field", "field_gaps"):
+        del new["scenarios"][name]
+        del new["harness"][name]
     assert set(new["scenarios"]) == set(old["scenarios"])
     for name in new["scenarios"]:
+        assert new["scenarios"][name].pop("layout") is None, name
+        assert new["scenarios"][name].pop("coverage") is None, name
         assert new["scenarios"][name].pop("seeds") == SEED_BLOCKS
         assert old["scenarios"][name].pop("seeds") == {
             "train": ("tuple", 0, 99_999), "test": ("tuple", 1_000_000, 1_000_999)}
