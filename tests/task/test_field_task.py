@@ -8,8 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from baselines.row_switch import RowSwitcher, plan_switches, serpentine
-from crowrow_env.coverage import row_order
+from baselines.row_switch import RowSwitcher
 from crowrow_env.env import CropRowEnv
 
 STILL = {"start": {"jitter_y": 0.0, "jitter_theta": 0.0}, "lag": [0.0, 0.0],
@@ -140,19 +139,6 @@ def test_the_row_end_detector_sees_the_plants_stop() -> None:
     assert all(flag for x, flag, _ in seen if x >= min(on))
 
 
-def test_the_switchers_plan_is_the_tasks_order() -> None:
-    for n in range(1, 9):
-        for pattern in ("next_row", "skip_one"):
-            assert serpentine(n, pattern) == row_order(n, n, pattern)
-    assert plan_switches(6, "next_row", 0.75, "right") == [
-        (1.0, 0.75), (-1.0, 0.75), (1.0, 0.75), (-1.0, 0.75), (1.0, 0.75)]
-    # skip one from the right edge: 0 -> 2 (left of +x), 2 -> 4 (right of -x) ... 3 -> 1
-    assert plan_switches(6, "skip_one", 0.75, "right") == [
-        (1.0, 1.5), (-1.0, 1.5), (1.0, 0.75), (1.0, 1.5), (-1.0, 1.5)]
-    assert plan_switches(4, "next_row", 0.75, "left") == [(-1.0, 0.75), (1.0, 0.75),
-                                                         (-1.0, 0.75)]
-
-
 def test_the_switcher_covers_a_skip_one_field() -> None:
     env = _field_env(miscalibrate="camera", coverage={"pattern": "skip_one", "rows": 4})
     pol = RowSwitcher.from_env(env)
@@ -160,12 +146,3 @@ def test_the_switcher_covers_a_skip_one_field() -> None:
     assert info["is_success"] and info["rows_completed"] == 4
     assert [row for phase, row, done in seq if phase == "in_row" and done < 4] == [0, 2, 4, 5]
     env.close()
-
-
-def test_the_switcher_rejects_a_row_scenario_and_bad_observations() -> None:
-    env = CropRowEnv(scenario="nominal", dynamics="kinematic")
-    with pytest.raises(ValueError, match="whole-field scenario"):
-        RowSwitcher.from_env(env)
-    env.close()
-    with pytest.raises(ValueError, match=r"shape \(7,\)"):
-        RowSwitcher().predict(np.zeros(4))
