@@ -3,7 +3,8 @@
 Each folder holds the output of ``crowrow leaderboard --quick`` (``leaderboard.json``) or
 of ``crowrow reproduce`` (``table1.json``), or both; every JSON file that the two folders
 share is compared value by value (floats exactly, no tolerance). Keys that hold wall or
-CPU times, and the run's own bookkeeping (workers, backend), are skipped; a key renamed
+CPU times, and the run's own bookkeeping (workers, backend, provenance: the commit and
+whether the tree was clean), are skipped; a key renamed
 between the two runs is mapped by :data:`RENAMED`. Every difference is printed with its
 key path, and the changed ``is_success`` outcomes are listed per episode.
 
@@ -24,7 +25,8 @@ from typing import Any
 
 #: Keys that hold timings or the run's bookkeeping: never compared.
 SKIPPED = frozenset({"elapsed_s", "episode_cpu_s", "workers", "backend", "wall_s",
-                     "cpu_s", "started", "finished", "commit", "hostname", "python"})
+                     "cpu_s", "started", "finished", "commit", "hostname", "python",
+                     "provenance"})
 #: Keys renamed between the runs: the before name -> the after name.
 RENAMED: dict[str, str] = {}
 
