@@ -25,13 +25,16 @@ that need more than the features and the image (wheel odometry over the last dec
 say) are an observation type, which reads the env.
 
 The per-step calls are on the env's hot path (about 10k steps/s): plain floats in and
-out, one dict of ``info`` keys per step.
+out, one dict of ``info`` keys per step. The study's metrics read ``cross_track_error``
+and ``heading_error`` (m, rad, to the row being followed) from it, and the env sums
+``reward_terms``: a task returns those keys too.
 """
 
 from __future__ import annotations
 
 from typing import Any, Protocol, runtime_checkable
 
+from crowrow_env.field_task import FieldTask
 from crowrow_env.rewards import RewardWeights
 from crowrow_env.row_task import RowTask
 from crowrow_env.scenario import Scenario
@@ -76,6 +79,12 @@ class Task(Protocol):
         ``reward_terms``; the reward, the sum of those terms; terminated; truncated)."""
         ...
 
+    def terrain_corridor(self, field: Field, pose: Pose, robot_length: float) -> float | None:
+        """The metres beside the followed row that a physics ground must cover for an
+        episode started at ``pose``: every place the robot (``robot_length`` m long) can
+        reach before the task terminates it, with a margin; None: the whole field."""
+        ...
+
     def row_line(self, pose: Pose, t_x: float) -> Line | None:
         """The row line the camera should see from ``pose`` (the reference of the true
         features and of the geometry feature source), for a camera ``t_x`` metres ahead
@@ -92,7 +101,7 @@ class Task(Protocol):
 
 
 #: The tasks by the env's ``task`` keyword.
-TASKS: dict[str, type[Task]] = {"row": RowTask}
+TASKS: dict[str, type[Task]] = {"row": RowTask, "field": FieldTask}
 
 
 def make_task(name: str, scenario: Scenario, dt: float, weights: RewardWeights,
@@ -104,4 +113,4 @@ def make_task(name: str, scenario: Scenario, dt: float, weights: RewardWeights,
     return TASKS[name](scenario, dt, weights, omega_max)
 
 
-__all__ = ["Line", "Pose", "RowTask", "TASKS", "Task", "make_task"]
+__all__ = ["FieldTask", "Line", "Pose", "RowTask", "TASKS", "Task", "make_task"]
