@@ -69,6 +69,13 @@ def test_every_shipped_config_loads_to_the_record_it_had_before() -> None:
         assert new["scenarios"][name].pop("seeds") == SEED_BLOCKS
         assert old["scenarios"][name].pop("seeds") == {
             "train": ("tuple", 0, 99_999), "test": ("tuple", 1_000_000, 1_000_999)}
+    # agent configs changed on purpose after the snapshot (docs/agents.md): the generalist
+    # and TQC are new, SAC is re-tuned, and ppo_features names what it trained on
+    assert set(new["agents"]) - set(old["agents"]) == {"ppo_generalist", "tqc_features"}
+    for name in ("ppo_generalist", "tqc_features", "sac_features"):
+        new["agents"].pop(name)
+        old["agents"].pop(name, None)
+    assert new["agents"]["ppo_features"]["raw"].pop("trained_on") == ["paper", "fast"]
     for name, rec in new["agents"].items():
         assert rec["eval"].pop("env_variants") is None, name
     assert new == old
