@@ -1,16 +1,19 @@
-"""``crowrow leaderboard``: the config, the ranking rule, the bootstrap and paired
-statistics, the episode runner's determinism, and ``--quick`` end to end."""
+"""``crowrow leaderboard``: the config, the episode runner's determinism, ``--quick`` end
+to end (every item of the md and the JSON: statistics, shared ranks, in/out marks, facts
+per cell, provenance, run sets, both phases), the test-block guard on checkpoints.
+The statistics and the ranking rule have their own tests (test_stats.py,
+test_ranking.py); ``--add`` and the HTML page too (test_leaderboard_add.py,
+test_leaderboard_html.py)."""
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+import hashlib
 import json
-import math
 from pathlib import Path
 
 import jsonschema
-import numpy as np
 import pytest
 import yaml
 
@@ -25,8 +28,6 @@ from crowrow_env.study.leaderboard import (
     load_config,
     parse_config,
     plan_jobs,
-    rank_overall,
-    rank_scenario,
 )
 from crowrow_env.study.runner import (
     EpisodeJob,
@@ -35,7 +36,6 @@ from crowrow_env.study.runner import (
     run_job,
     run_jobs,
 )
-from crowrow_env.study.stats import bootstrap_mean, paired_difference
 
 HAS_CAMERA_MODE = "miscalibrate" in {f.name for f in dataclasses.fields(Scenario)}
 
@@ -50,13 +50,32 @@ def quick_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def test_quick_writes_md_json_png(quick_run: Path) -> None:
-    for name in ("leaderboard.md", "leaderboard.json", "leaderboard.png"):
+def test_quick_writes_md_json_html_png(quick_run: Path) -> None:
+    for name in ("leaderboard.md", "leaderboard.json", "leaderboard.png", "leaderboard.html"):
         assert (quick_run / name).stat().st_size > 0, name
     assert (quick_run / "leaderboard.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     md = (quick_run / "leaderboard.md").read_text()
     assert "## Track `features`" in md and "## Track `pixels`" in md
-    assert "Paired differences, policy − RIBVS" in md and "RMSE x_v (px)" in md
+    assert "Paired against RIBVS" in md and "RMSE x_v (px)" in md
+    assert "Ranking: per scenario" in md and "include 0" in md  # the rule, stated
+
+
+def test_quick_md_carries_the_facts_phases_marks_and_provenance(quick_run: Path) -> None:
+    md = (quick_run / "leaderboard.md").read_text()
+    table = json.loads((quick_run / "leaderboard.json").read_text())
+    # provenance
+    assert f"Commit {table['provenance']['commit']}" in md and "torch " in md
+    # both phases, side by side
+    assert "RMSE x_v ½ (px)" in md and "MAD ω ½ (rad/s)" in md
+    # per cell: fields, runs, miscalibration (0 on nominal), the in/out mark
+    assert "| rank | policy | runs | fields | in/out |" in md
+    assert "miscalibration 0 (" in md and "miscalibration 0.2 (" in md
+    assert "| PPOFeatures † | 1 | 2 | in † |" in md  # trained on paper
+    assert "| PPOFeatures | 1 | 2 | out |" in md  # not trained on nominal
+    assert "| RIBVS | 1 | 2 | — |" in md  # an analytic policy is neither
+    assert "(one run: n_runs = 1)" in md  # one checkpoint per agent, visibly
+    assert "### Held-out scenarios only" in md
+    assert "Wilson" in md and "rliable" in md and "Newcombe" in md
 
 
 def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> None:
@@ -74,7 +93,7 @@ def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> No
             assert cell["seeds"] == [1_000_500, 1_000_501]  # the test block
             for name, p in cell["policies"].items():
                 n_eps += p["n_episodes"]
-                assert p["n_episodes"] == 2 and p["metrics"]["rmse_x_v"]["n"] == 2
+                assert p["n_episodes"] == 2 and p["metrics"]["rmse_x_v"]["whole"]["n"] == 2
                 assert (p["paired_vs_reference"] is None) == (name == track["reference"])
                 assert [e["seed"] for e in p["episodes"]] == cell["seeds"]
             assert sorted(p["rank"] for p in cell["policies"].values())[0] == 1
@@ -82,6 +101,64 @@ def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> No
             next(iter(track["scenarios"].values()))["policies"])
     planned = sum(len(cfg.quick_scenarios[t.name]) * len(t.policies) for t in cfg.tracks)
     assert n_eps == table["episodes"] == cfg.quick_seeds * planned
+
+
+def _summaries(table: dict):
+    for track in table["tracks"].values():
+        for cell in track["scenarios"].values():
+            for p in cell["policies"].values():
+                for block in ("metrics", "paired_vs_reference", "improvement_vs_reference"):
+                    for key, phases in (p[block] or {}).items():
+                        for s in phases.values():
+                            if s is not None:
+                                yield key, block, s
+
+
+def test_quick_intervals_are_lo_hi_inside_each_metrics_range(quick_run: Path) -> None:
+    table = json.loads((quick_run / "leaderboard.json").read_text())
+    seen = set()
+    for key, block, s in _summaries(table):
+        seen.add(s["statistic"])
+        if s["ci95"] is None:
+            continue
+        lo, hi = s["ci95"]
+        assert lo <= s["value"] <= hi, (key, block, s)
+        if s["statistic"] in ("rate", "probability_of_improvement"):
+            assert 0.0 <= lo and hi <= 1.0, (key, s)
+        elif s["statistic"] == "rate_difference":
+            assert -1.0 <= lo and hi <= 1.0 and 0.0 <= s["p_value"] <= 1.0
+        elif s["statistic"] == "iqm":
+            assert lo >= 0.0, (key, s)  # every continuous metric is >= 0
+    assert seen == {"rate", "iqm", "mean_difference", "rate_difference",
+                    "probability_of_improvement"}
+    paper = table["tracks"]["paper"]["scenarios"]["paper"]["policies"]
+    assert paper["RIBVS"]["metrics"]["is_success"]["whole"]["statistic"] == "rate"
+    assert paper["RIBVS"]["metrics"]["is_success"]["steady"] is None  # success: one phase
+    assert paper["IBVS"]["metrics"]["rmse_x_v"]["steady"]["statistic"] == "iqm"
+    assert paper["IBVS"]["metrics"]["rms_cross_track"]["steady"] is None
+
+
+def test_quick_json_records_provenance_runs_and_distribution(quick_run: Path) -> None:
+    table = json.loads((quick_run / "leaderboard.json").read_text())
+    prov = table["provenance"]
+    assert len(prov["commit"]) == 40 and len(prov["config_hash"]) == 64
+    assert set(prov["versions"]) >= {"python", "gymnasium", "pybullet", "stable-baselines3",
+                                     "torch"}
+    ppo = table["policies"]["PPOFeatures"]
+    assert ppo["n_runs"] == 1 and "paper" in ppo["trained_on"]
+    (run,) = ppo["runs"]
+    zip_path = Path(__file__).resolve().parents[1] / run["checkpoint"]
+    assert run["sha256"] == hashlib.sha256(zip_path.read_bytes()).hexdigest()
+    assert table["policies"]["RIBVS"]["runs"][0]["checkpoint"] is None
+    feats = table["tracks"]["features"]
+    assert feats["scenarios"]["paper"]["policies"]["PPOFeatures"]["in_distribution"] is True
+    assert feats["scenarios"]["nominal"]["policies"]["PPOFeatures"]["in_distribution"] is False
+    assert feats["scenarios"]["nominal"]["policies"]["RIBVS"]["in_distribution"] is None
+    assert feats["scenarios"]["nominal"]["miscalibration"] == 0.0
+    held = feats["aggregate"]["held_out"]
+    assert held["PPOFeatures"]["scenarios"] == ["nominal"]  # paper is in distribution
+    assert held["RIBVS"]["scenarios"] == ["nominal", "paper"]
+    assert feats["aggregate"]["all"]["PPOFeatures"]["n_episodes"] == 4
 
 
 def test_schema_rejects_a_malformed_table(quick_run: Path) -> None:
@@ -93,93 +170,13 @@ def test_schema_rejects_a_malformed_table(quick_run: Path) -> None:
         jsonschema.validate(bad, LEADERBOARD_SCHEMA)
     bad = copy.deepcopy(table)
     bad["tracks"]["paper"]["scenarios"]["paper"]["policies"]["IBVS"]["metrics"]["rmse_x_v"][
-        "ci95"] = [1.0]
+        "whole"]["ci95"] = [1.0]
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, LEADERBOARD_SCHEMA)
-
-
-# ------------------------------------------------------------------ the ranking rule
-def _stats(success: float | None, rmse: float | None, mad: float | None) -> dict:
-    return {"is_success": {"mean": success}, "rmse_x_v": {"mean": rmse},
-            "mad_omega": {"mean": mad}}
-
-
-def test_rank_scenario_orders_by_success_then_rmse_then_mad() -> None:
-    table = {
-        "A": _stats(1.0, 30.0, 0.05),
-        "B": _stats(1.0, 20.0, 0.09),
-        "C": _stats(0.5, 5.0, 0.01),    # best RMSE, but fails half the seeds
-        "D": _stats(1.0, 20.0, 0.09),   # ties B on all three
-        "E": _stats(1.0, 30.0, 0.04),   # ties A on success and RMSE, lower MAD
-        "F": _stats(None, None, None),  # no finished episode: last
-    }
-    assert rank_scenario(table) == {"B": 1, "D": 1, "E": 3, "A": 4, "C": 5, "F": 6}
-
-
-def test_rank_overall_is_the_mean_success_then_the_mean_rank() -> None:
-    ranks = {"s1": {"A": 1, "B": 2, "C": 3}, "s2": {"A": 3, "B": 2, "C": 1},
-             "s3": {"A": 2, "B": 2, "C": 2}}
-    success = {"s1": {"A": 1.0, "B": 1.0, "C": 0.4},
-               "s2": {"A": 0.6, "B": 0.9, "C": 1.0},
-               "s3": {"A": 1.0, "B": 1.0, "C": 1.0}}
-    rows = rank_overall(ranks, success)  # all mean ranks 2: mean success decides
-    assert [r["policy"] for r in rows] == ["B", "A", "C"]
-    assert [r["rank"] for r in rows] == [1, 2, 3]
-    assert rows[0]["mean_rank"] == 2.0 and rows[0]["mean_success"] == pytest.approx(29 / 30)
-    # a better mean rank does not beat a higher success rate: precise on the easy field
-    # (A ranks 1 on s1) but losing the row on s2 ranks below following both (B)
-    rows = rank_overall({"s1": {"A": 1, "B": 2}, "s2": {"A": 2, "B": 1}, "s3": {"A": 1, "B": 2}},
-                        {"s1": {"A": 1.0, "B": 1.0}, "s2": {"A": 0.5, "B": 1.0},
-                         "s3": {"A": 1.0, "B": 1.0}})
-    assert [(r["policy"], r["rank"]) for r in rows] == [("B", 1), ("A", 2)]
-    assert rows[1]["mean_rank"] < rows[0]["mean_rank"]
-    # equal success: the mean per-scenario rank decides
-    rows = rank_overall({"s1": {"A": 1, "B": 3}, "s2": {"A": 1, "B": 1}},
-                        {"s1": {"A": 1.0, "B": 1.0}, "s2": {"A": 1.0, "B": 1.0}})
-    assert [(r["policy"], r["rank"], r["mean_rank"]) for r in rows] == [("A", 1, 1.0),
-                                                                          ("B", 2, 2.0)]
-
-
-# ------------------------------------------------------------------ statistics
-def test_bootstrap_ci_contains_the_mean_and_shrinks_with_n() -> None:
-    rng = np.random.default_rng(3)
-    widths = []
-    for n in (10, 40, 160):
-        x = rng.normal(5.0, 2.0, n)
-        iv = bootstrap_mean(x)
-        assert iv.n == n and iv.mean == pytest.approx(x.mean())
-        assert iv.lo < iv.mean < iv.hi
-        widths.append(iv.hi - iv.lo)
-    assert widths[0] > 1.6 * widths[1] > 1.6 * 1.6 * widths[2]  # ~ 1 / sqrt(n): 2x per 4x n
-    assert bootstrap_mean(x) == bootstrap_mean(list(x))  # fixed generator: reproducible
-
-
-def test_bootstrap_edge_cases() -> None:
-    assert bootstrap_mean([1.0] * 10).as_dict() == {"mean": 1.0, "ci95": [1.0, 1.0], "n": 10}
-    iv = bootstrap_mean([1.0] * 9 + [0.0])  # a success rate of 9 of 10
-    assert iv.mean == pytest.approx(0.9) and iv.lo < 0.9 <= iv.hi <= 1.0
-    assert bootstrap_mean([2.0, math.nan, math.inf]).as_dict() == {"mean": 2.0, "ci95": None,
-                                                                    "n": 1}
-    assert bootstrap_mean([]).as_dict() == {"mean": None, "ci95": None, "n": 0}
-    with pytest.raises(ValueError, match="confidence"):
-        bootstrap_mean([1.0, 2.0], confidence=95)
-
-
-def test_paired_difference_removes_the_seeds_difficulty() -> None:
-    rng = np.random.default_rng(0)
-    seeds = range(100, 112)
-    hard = {s: float(rng.uniform(10, 100)) for s in seeds}  # per-seed difficulty
-    b = {s: hard[s] for s in seeds}
-    a = {s: hard[s] + 2.0 + float(rng.normal(0, 0.3)) for s in seeds}
-    d = paired_difference(a, b)
-    assert d.n == 12 and d.mean == pytest.approx(np.mean([a[s] - b[s] for s in seeds]))
-    assert 0.0 < d.lo < 2.0 < d.hi < 3.0  # excludes 0, contains the true shift
-    ia, ib = bootstrap_mean(list(a.values())), bootstrap_mean(list(b.values()))
-    assert ia.lo < ib.hi  # unpaired, the two intervals overlap: no difference seen
-    a[999], b[100] = 5.0, math.nan  # a seed only in a, a NaN in b: both left out
-    assert paired_difference(a, b).n == 11
-    assert paired_difference({1: 3.0, 2: 5.0}, {1: 1.0, 2: 3.0}).as_dict() == {
-        "mean": 2.0, "ci95": [2.0, 2.0], "n": 2}
+    bad = copy.deepcopy(table)
+    del bad["provenance"]["versions"]["torch"]
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, LEADERBOARD_SCHEMA)
 
 
 # ------------------------------------------------------------------ determinism
@@ -292,7 +289,7 @@ def test_miscalibrate_modes() -> None:
     assert belief == ({"miscalibrate": "belief"} if HAS_CAMERA_MODE else {})
     if HAS_CAMERA_MODE:
         assert load_scenario("paper", {"miscalibrate": "camera"}).miscalibrate == "camera"
-        jobs, _ = plan_jobs(load_config(), quick=True, miscalibrate="camera")
+        jobs, _, _ = plan_jobs(load_config(), quick=True, miscalibrate="camera")
         assert all(j.env_kwargs["scenario_overrides"]["miscalibrate"] == "camera"
                    for j in jobs)
     else:  # the scenario names the key it does not know
@@ -300,7 +297,7 @@ def test_miscalibrate_modes() -> None:
             load_scenario("paper", miscalibrate_override("camera"))
         with pytest.raises(StudySetupError, match="'miscalibrate'"):
             plan_jobs(load_config(), quick=True, miscalibrate="camera")
-    jobs, cells = plan_jobs(load_config(), quick=False, miscalibrate="belief")
+    jobs, cells, _ = plan_jobs(load_config(), quick=False, miscalibrate="belief")
     assert len(jobs) == sum(len(t.policies) * len(t.scenarios) * 10
                             for t in load_config().tracks)
     assert all(len(c["seeds"]) == 10 for c in cells.values())
@@ -342,47 +339,131 @@ def test_reproduce_and_evaluate_take_miscalibrate(command: str, tmp_path: Path) 
         main([*base, "--miscalibrate", "both"])
 
 
-def test_summarise_records_a_failure_and_keeps_the_other_episodes() -> None:
+def _metrics(rmse: float, success: float) -> dict[str, float]:
+    m = dict.fromkeys(METRIC_KEYS, 1.0)
+    m.update(rmse_x_v=rmse, is_success=success, steady_rmse_x_v=rmse / 2)
+    return m
+
+
+def _outcome(spec: str, entry: str, run: int, seed: int, metrics: dict | None):
     from crowrow_env.study.evaluation import EpisodeResult
-    from crowrow_env.study.leaderboard import RANKING_RULE, summarise
     from crowrow_env.study.runner import EpisodeOutcome
+
+    job = EpisodeJob(spec, {}, seed, tag=("t", "nominal", entry, str(run)))
+    if metrics is None:
+        return EpisodeOutcome(job, None, "RuntimeError: boom\n...")
+    return EpisodeOutcome(job, EpisodeResult(seed, metrics, {}), cpu_s=1.0)
+
+
+SEEDS = [1_000_500, 1_000_501, 1_000_502]
+CELLS = {("t", "nominal"): {"seeds": SEEDS, "v_d": 1.5, "duration": 60.0,
+                            "miscalibration": 0.0, "env_kwargs": {}}}
+
+
+def test_summarise_records_a_failure_and_keeps_the_other_episodes() -> None:
+    from crowrow_env.study.leaderboard import summarise
 
     cfg = parse_config({"seeds": 3, "tracks": {"t": {
         "env": {"dynamics": "kinematic"}, "scenarios": ["nominal"],
         "policies": ["baselines:RIBVS", "baselines:UVC"], "reference": "baselines:RIBVS"}}})
-    seeds = [1_000_000, 1_000_001, 1_000_002]
-    cells = {("t", "nominal"): {"seeds": seeds, "v_d": 1.5, "duration": 60.0,
-                                "miscalibration": 0.0, "env_kwargs": {}}}
-
-    def metrics(rmse: float, success: float) -> dict[str, float]:
-        m = dict.fromkeys(METRIC_KEYS, 1.0)
-        m.update(rmse_x_v=rmse, is_success=success)
-        return m
-
     outcomes = []
-    for i, s in enumerate(seeds):
-        job = EpisodeJob("baselines:RIBVS", {}, s, tag=("t", "nominal"))
-        outcomes.append(EpisodeOutcome(job, EpisodeResult(s, metrics(10.0 + i, 1.0), {}),
-                                       cpu_s=1.0))
-        job = EpisodeJob("baselines:UVC", {}, s, tag=("t", "nominal"))
-        if s == seeds[1]:
-            outcomes.append(EpisodeOutcome(job, None, "RuntimeError: boom\n..."))
-        else:
-            outcomes.append(EpisodeOutcome(job, EpisodeResult(s, metrics(5.0 + i, 1.0), {}),
-                                           cpu_s=1.0))
-    out = summarise(cfg, cells, outcomes)
+    for i, s in enumerate(SEEDS):
+        outcomes.append(_outcome("baselines:RIBVS", "baselines:RIBVS", 0, s,
+                                 _metrics(10.0 + i, 1.0)))
+        outcomes.append(_outcome("baselines:UVC", "baselines:UVC", 0, s,
+                                 None if s == SEEDS[1] else _metrics(5.0 + i, 1.0)))
+    out = summarise(cfg, CELLS, outcomes)
     (err,) = out["errors"]
-    assert (err["spec"], err["seed"], err["track"]) == ("baselines:UVC", seeds[1], "t")
+    assert (err["spec"], err["seed"], err["track"]) == ("baselines:UVC", SEEDS[1], "t")
     cell = out["tracks"]["t"]["scenarios"]["nominal"]
     uvc, ribvs = cell["policies"]["UVC"], cell["policies"]["RIBVS"]
     assert uvc["n_episodes"] == 2 and ribvs["n_episodes"] == 3
-    assert uvc["metrics"]["rmse_x_v"]["mean"] == pytest.approx(6.0)  # seeds 0 and 2
-    d = uvc["paired_vs_reference"]["rmse_x_v"]  # paired on the 2 common seeds only
-    assert d == {"mean": -5.0, "ci95": [-5.0, -5.0], "n": 2}
+    assert uvc["metrics"]["rmse_x_v"]["whole"]["value"] == pytest.approx(6.0)  # seeds 0, 2
+    assert uvc["metrics"]["rmse_x_v"]["steady"]["value"] == pytest.approx(3.0)
+    d = uvc["paired_vs_reference"]["rmse_x_v"]["whole"]  # on the 2 common seeds only
+    assert d == {"statistic": "mean_difference", "value": -5.0, "ci95": [-5.0, -5.0], "n": 2}
+    assert uvc["improvement_vs_reference"]["rmse_x_v"]["whole"]["value"] == 1.0
     assert ribvs["paired_vs_reference"] is None
     assert cell["ranking"] == ["UVC", "RIBVS"] and (uvc["rank"], ribvs["rank"]) == (1, 2)
     assert [r["policy"] for r in out["tracks"]["t"]["overall"]] == ["UVC", "RIBVS"]
-    table = {"schema": "crowrow.leaderboard/1", "quick": False, "miscalibrate": "belief",
-             "n_seeds": 3, "workers": 1, "episodes": 6, "elapsed_s": 1.0,
-             "episode_cpu_s": 5.0, "ranking_rule": RANKING_RULE, "metrics": [], **out}
-    jsonschema.validate(table, LEADERBOARD_SCHEMA)
+
+
+class TwoRuns:
+    """A run set of two 'runs' (here two analytic laws), as a LearnedPolicy subclass
+    exposes its training runs."""
+
+    n_runs = 2
+
+    @classmethod
+    def run_specs(cls) -> list[str]:
+        return ["baselines:RIBVS", "baselines:UVC"]
+
+    @classmethod
+    def from_env(cls, env, **kwargs):  # noqa: ANN001, ANN206
+        raise AssertionError("a run set is expanded, never built itself")
+
+
+def test_a_run_set_expands_to_its_runs_and_aggregates_runs_by_fields() -> None:
+    from crowrow_env.study.leaderboard import summarise
+
+    cfg = parse_config({"seeds": 3, "tracks": {"t": {
+        "env": {"dynamics": "kinematic"}, "scenarios": ["nominal"],
+        "policies": ["baselines:RIBVS", "tests.test_leaderboard:TwoRuns"],
+        "reference": "baselines:RIBVS"}}})
+    jobs, _, entries = plan_jobs(cfg, n_seeds=3, miscalibrate="belief")
+    runs = [j for j in jobs if j.tag[2] == "tests.test_leaderboard:TwoRuns"]
+    assert [(j.spec, j.tag[3]) for j in runs] == [("baselines:RIBVS", "0")] * 3 + [
+        ("baselines:UVC", "1")] * 3
+    assert entries["tests.test_leaderboard:TwoRuns"]["n_runs"] == 2
+    outcomes = [_outcome("baselines:RIBVS", "baselines:RIBVS", 0, s, _metrics(10.0, 1.0))
+                for s in SEEDS]
+    outcomes += [_outcome(j.spec, j.tag[2], int(j.tag[3]), j.seed,
+                          _metrics(8.0 + int(j.tag[3]), 1.0)) for j in runs]
+    out = summarise(cfg, CELLS, outcomes, entries)
+    p = out["tracks"]["t"]["scenarios"]["nominal"]["policies"]["TwoRuns"]
+    assert (p["n_runs"], p["n_fields"], p["n_episodes"]) == (2, 3, 6)
+    assert p["metrics"]["rmse_x_v"]["whole"]["n"] == 6  # runs x fields
+    assert p["metrics"]["rmse_x_v"]["whole"]["value"] == pytest.approx(8.5)
+    assert p["paired_vs_reference"]["rmse_x_v"]["whole"]["n"] == 6  # each run, paired
+    assert out["policies"]["TwoRuns"]["n_runs"] == 2
+
+
+class Peeked:
+    """A learned policy whose checkpoint was selected on test-block seeds."""
+
+    default_checkpoint: Path | None = None
+
+    @classmethod
+    def from_env(cls, env, **kwargs):  # noqa: ANN001, ANN206
+        raise AssertionError("refused before any episode")
+
+
+@pytest.mark.parametrize(("seeds", "refused"), [
+    ([1_000_500, 1_000_501], True), ([[1_000_400, 1_000_600]], True),
+    ([99_000, 99_009], False), ([[99_000, 99_999]], False)])
+def test_a_checkpoint_selected_on_test_seeds_is_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture, seeds: list, refused: bool) -> None:
+    ckpt = tmp_path / "peeked.zip"
+    ckpt.write_bytes(b"not a real model")
+    ckpt.with_suffix(".json").write_text(json.dumps(
+        {"selection_seeds": seeds, "selection_rule": "best mean reward",
+         "trained_on": ["paper"]}))
+    Peeked.default_checkpoint = ckpt
+    cfg = tmp_path / "board.yaml"
+    cfg.write_text(yaml.safe_dump({"seeds": 2, "tracks": {"t": {
+        "env": {"dynamics": "kinematic"}, "scenarios": ["nominal"],
+        "policies": ["baselines:RIBVS", "tests.test_leaderboard:Peeked"]}}}))
+    if not refused:
+        _, _, entries = plan_jobs(load_config(cfg), n_seeds=2)
+        (run,) = entries["tests.test_leaderboard:Peeked"]["runs"]
+        assert run["selection_seeds"] == seeds and run["trained_on"] == ["paper"]
+        assert run["sha256"] == hashlib.sha256(b"not a real model").hexdigest()
+        return
+    with pytest.raises(SystemExit) as exc:
+        main(["leaderboard", "--config", str(cfg), "--out", str(tmp_path / "out"),
+              "--no-progress"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "test block 1000500-1000999" in err[0]
+    assert "select on validation seeds" in err[0]
+    assert not (tmp_path / "out").exists()
