@@ -172,8 +172,9 @@ def leaderboard_html(table: Mapping[str, Any], pngs: Mapping[str, bytes]) -> str
     for tname, track in table["tracks"].items():
         img = base64.b64encode(pngs.get(tname, b"")).decode("ascii")
         parts += [f'<section class="track" data-track="{_e(tname)}">',
-                  f"<h2>Track {_e(tname)}</h2>", f'<p class="note">{_e(track["description"])}'
-                  f' Reference: {_e(track["reference"])}.</p>',
+                  f"<h2>Track {_e(tname)}</h2>",
+                  f'<p class="note">{_e(track["description"].rstrip("."))}. '
+                  f'Reference: {_e(track["reference"])}.</p>',
                   "<h3>Overall: every scenario</h3>", _overall(track, tname),
                   "<h3>Held-out scenarios only</h3>", _held_out(track),
                   f'<img alt="plots of track {_e(tname)}" src="data:image/png;base64,{img}">',
