@@ -147,7 +147,7 @@ def test_quick_json_records_provenance_runs_and_distribution(quick_run: Path) ->
     ppo = table["policies"]["PPOFeatures"]
     assert ppo["n_runs"] == 1 and "paper" in ppo["trained_on"]
     (run,) = ppo["runs"]
-    zip_path = Path(__file__).resolve().parents[1] / run["checkpoint"]
+    zip_path = Path(__file__).resolve().parents[2] / run["checkpoint"]
     assert run["sha256"] == hashlib.sha256(zip_path.read_bytes()).hexdigest()
     assert table["policies"]["RIBVS"]["runs"][0]["checkpoint"] is None
     feats = table["tracks"]["features"]
@@ -408,13 +408,13 @@ def test_a_run_set_expands_to_its_runs_and_aggregates_runs_by_fields() -> None:
 
     cfg = parse_config({"seeds": 3, "tracks": {"t": {
         "env": {"dynamics": "kinematic"}, "scenarios": ["nominal"],
-        "policies": ["baselines:RIBVS", "tests.test_leaderboard:TwoRuns"],
+        "policies": ["baselines:RIBVS", "tests.study.test_leaderboard:TwoRuns"],
         "reference": "baselines:RIBVS"}}})
     jobs, _, entries = plan_jobs(cfg, n_seeds=3, miscalibrate="belief")
-    runs = [j for j in jobs if j.tag[2] == "tests.test_leaderboard:TwoRuns"]
+    runs = [j for j in jobs if j.tag[2] == "tests.study.test_leaderboard:TwoRuns"]
     assert [(j.spec, j.tag[3]) for j in runs] == [("baselines:RIBVS", "0")] * 3 + [
         ("baselines:UVC", "1")] * 3
-    assert entries["tests.test_leaderboard:TwoRuns"]["n_runs"] == 2
+    assert entries["tests.study.test_leaderboard:TwoRuns"]["n_runs"] == 2
     outcomes = [_outcome("baselines:RIBVS", "baselines:RIBVS", 0, s, _metrics(10.0, 1.0))
                 for s in SEEDS]
     outcomes += [_outcome(j.spec, j.tag[2], int(j.tag[3]), j.seed,
@@ -452,10 +452,10 @@ def test_a_checkpoint_selected_on_test_seeds_is_refused(
     cfg = tmp_path / "board.yaml"
     cfg.write_text(yaml.safe_dump({"seeds": 2, "tracks": {"t": {
         "env": {"dynamics": "kinematic"}, "scenarios": ["nominal"],
-        "policies": ["baselines:RIBVS", "tests.test_leaderboard:Peeked"]}}}))
+        "policies": ["baselines:RIBVS", "tests.study.test_leaderboard:Peeked"]}}}))
     if not refused:
         _, _, entries = plan_jobs(load_config(cfg), n_seeds=2)
-        (run,) = entries["tests.test_leaderboard:Peeked"]["runs"]
+        (run,) = entries["tests.study.test_leaderboard:Peeked"]["runs"]
         assert run["selection_seeds"] == seeds and run["trained_on"] == ["paper"]
         assert run["sha256"] == hashlib.sha256(b"not a real model").hexdigest()
         return

@@ -19,7 +19,7 @@ import yaml
 from crowrow_env.study import leaderboard_run
 from crowrow_env.study.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BOARD = {"seeds": 2, "miscalibrate": "camera", "tracks": {
     "mine": {"description": "kinematic", "scenarios": ["nominal"],
              "env": {"obs_type": "features", "feature_source": "geometry",
