@@ -267,35 +267,21 @@ def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
     p.add_argument("--miscalibrate", choices=list(MISCALIBRATE_MODES), default=None,
                    help="override the config's miscalibration mode (default: the "
                         "config's, camera)")
-    p.add_argument("--add", default=None, metavar="SPEC",
-                   help="rank one more policy spec (e.g. mypkg.agent:Make, resolved from "
-                        "the current folder too): run only its episodes and rank them "
-                        "against the --against leaderboard's episodes")
-    p.add_argument("--track", default=None, metavar="NAME",
-                   help="with --add: only this track (default: every track)")
-    p.add_argument("--against", type=Path, default=None, metavar="PATH.json",
-                   help="with --add: the leaderboard JSON to rank against (default: the "
-                        "committed docs/results/leaderboard/leaderboard.json)")
+    from crowrow_env.study.leaderboard_add import add_options
+
+    add_options(p)  # --add SPEC, --track, --against
     _run_options(p, "results/leaderboard", episode_timeout=LEADERBOARD_EPISODE_TIMEOUT)
 
 
 def _run_leaderboard(args: argparse.Namespace) -> int:
-    from crowrow_env.study.errors import StudySetupError
-    from crowrow_env.study.leaderboard import add_policy, leaderboard_markdown, run_leaderboard
+    from crowrow_env.study.leaderboard import leaderboard_markdown
+    from crowrow_env.study.leaderboard_add import check_options, run_from_args
 
-    if args.add is None and (args.track is not None or args.against is not None):
-        raise StudySetupError("--track and --against go with --add SPEC")
+    check_options(args)
     written: list[Path] = []
     notes: list[str] = []
-    common = dict(quick=args.quick, n_seeds=args.seeds, miscalibrate=args.miscalibrate,
-                  workers=args.workers, out=args.out, progress=not args.no_progress,
-                  written=written, notes=notes)
     with _backend(args) as backend:
-        if args.add is not None:
-            table = add_policy(args.add, args.config, track=args.track,
-                               against=args.against, backend=backend, **common)
-        else:
-            table = run_leaderboard(args.config, backend=backend, **common)
+        table = run_from_args(args, backend, written, notes)
     print(leaderboard_markdown(table))
     print(_wrote(written))
     for line in notes:

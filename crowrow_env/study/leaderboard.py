@@ -14,8 +14,9 @@ writes ``leaderboard.json`` (:data:`LEADERBOARD_SCHEMA`), ``leaderboard.md``,
 The statistics are those of :mod:`crowrow_env.study.stats` (IQM and probability of
 improvement through rliable, Wilson and Newcombe intervals for rates), the table's
 construction :mod:`crowrow_env.study.standings`, the ranking rule
-:mod:`crowrow_env.study.ranking`. :func:`add_policy` (``crowrow leaderboard --add SPEC``)
-runs one more policy and ranks it against the episodes of an earlier leaderboard JSON.
+:mod:`crowrow_env.study.ranking`. :func:`add_policy` (``crowrow leaderboard --add
+SPEC``, :mod:`crowrow_env.study.leaderboard_add`) runs one more policy and ranks it
+against the episodes of an earlier leaderboard JSON.
 This module keeps the public names importable from one place.
 """
 
@@ -29,9 +30,9 @@ from crowrow_env.study.config import (
     load_config,
     parse_config,
 )
+from crowrow_env.study.leaderboard_add import add_policy
 from crowrow_env.study.leaderboard_run import (
     DEFAULT_AGAINST,
-    add_policy,
     plan_jobs,
     run_leaderboard,
     summarise,

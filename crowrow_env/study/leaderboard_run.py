@@ -1,12 +1,12 @@
-"""Running a leaderboard: the plan of episodes, the run, and ``--add`` (one more policy
-ranked against an earlier leaderboard's episodes).
+"""Running a leaderboard: the plan of its episodes, the run and the table's files.
 
 Every input is checked before any episode runs (:func:`plan_jobs`): each scenario and
 its test-block seeds, each policy entry's runs and each checkpoint's selection seeds,
 which must not touch a test block. The commit-independent inputs of a run
 (:func:`inputs_of`: the config's hash, and per cell its seeds, its scenario file's
-sha256 and its env kwargs) go into the JSON, so that :func:`add_policy` can tell when
-an earlier run's episodes still stand.
+sha256 and its env kwargs) go into the JSON, so that ``--add``
+(:mod:`crowrow_env.study.leaderboard_add`) can tell when an earlier run's episodes still
+stand.
 """
 
 from __future__ import annotations
@@ -15,14 +15,13 @@ import dataclasses
 import json
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from crowrow_env.scenario import load_scenario
 from crowrow_env.study.config import LeaderboardConfig, load_config
 from crowrow_env.study.errors import StudyInterrupted, StudySetupError
-from crowrow_env.study.evaluation import block_seeds, resolve_policy
+from crowrow_env.study.evaluation import block_seeds
 from crowrow_env.study.formatting import column_names as _names
 from crowrow_env.study.outputs import OutputDirError, check_out_dir, write_output_set
 from crowrow_env.study.provenance import (
@@ -171,7 +170,7 @@ def summarise(config: Any, cells: Mapping[tuple[str, str], Mapping[str, Any]],
     return out
 
 
-def _execute(jobs: list[EpisodeJob], workers: int, progress: bool, backend: Backend | None
+def execute(jobs: list[EpisodeJob], workers: int, progress: bool, backend: Backend | None
              ) -> tuple[list[EpisodeOutcome], list[dict[str, Any]], float]:
     t0 = time.perf_counter()
     missing: list[dict[str, Any]] = []
@@ -185,7 +184,7 @@ def _execute(jobs: list[EpisodeJob], workers: int, progress: bool, backend: Back
     return list(outcomes), missing, time.perf_counter() - t0
 
 
-def _table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quick: bool,
+def make_table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quick: bool,
            mis: str, backend: Backend | None, workers: int, n_jobs: int, elapsed: float,
            missing: list[dict[str, Any]], tracks: Sequence[str] | None) -> dict[str, Any]:
     table: dict[str, Any] = {
@@ -204,7 +203,7 @@ def _table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quick: b
     return table
 
 
-def _config(config: Any) -> Any:
+def config_of(config: Any) -> Any:
     return config if isinstance(config, LeaderboardConfig) else load_config(config)
 
 
@@ -219,17 +218,17 @@ def run_leaderboard(config: LeaderboardConfig | str | Path | None = None, quick:
     the paths written, ``notes`` a line naming the earlier outputs replaced. ``out`` is
     checked before any episode runs; Ctrl-C writes the finished episodes as a table
     marked ``incomplete`` and raises :class:`~crowrow_env.study.reproduce.StudyInterrupted`."""
-    cfg = _config(config)
+    cfg = config_of(config)
     mis = miscalibrate if miscalibrate is not None else cfg.miscalibrate
     jobs, cells, entries = plan_jobs(cfg, quick, n_seeds, mis)
-    _check_out(out)
-    outcomes, missing, elapsed = _execute(jobs, workers, progress, backend)
-    table = _table(cfg, cells, entries, outcomes, quick, mis, backend, workers, len(jobs),
+    check_out(out)
+    outcomes, missing, elapsed = execute(jobs, workers, progress, backend)
+    table = make_table(cfg, cells, entries, outcomes, quick, mis, backend, workers, len(jobs),
                    elapsed, missing, None)
-    return _write(table, out, written, notes, len(outcomes), len(jobs), missing)
+    return write_table(table, out, written, notes, len(outcomes), len(jobs), missing)
 
 
-def _check_out(out: Path | None) -> None:
+def check_out(out: Path | None) -> None:
     if out is not None:
         try:
             check_out_dir(out)
@@ -237,7 +236,7 @@ def _check_out(out: Path | None) -> None:
             raise StudySetupError(str(exc)) from exc
 
 
-def _write(table: dict[str, Any], out: Path | None, written: list[Path] | None,
+def write_table(table: dict[str, Any], out: Path | None, written: list[Path] | None,
            notes: list[str] | None, done: int, total: int,
            missing: list[dict[str, Any]]) -> dict[str, Any]:
     files = write_output_set(out, LEADERBOARD_FILES,
@@ -247,130 +246,3 @@ def _write(table: dict[str, Any], out: Path | None, written: list[Path] | None,
         raise StudyInterrupted.after(done, total, missing, files,
                                      Path(out) / "leaderboard.json" if out is not None else None)
     return table
-
-
-@dataclass(frozen=True)
-class _Stored:
-    """An episode of an earlier leaderboard JSON, in the shape of an outcome."""
-
-    job: EpisodeJob
-    result: Any
-    cpu_s: float
-
-
-@dataclass(frozen=True)
-class _Metrics:
-    metrics: dict[str, float]
-
-
-def _load_against(path: Path) -> dict[str, Any]:
-    try:
-        table = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise StudySetupError(f"--against {path}: not a readable leaderboard JSON: "
-                              f"{str(exc).splitlines()[0]}") from exc
-    if not isinstance(table, dict) or table.get("schema") != SCHEMA_ID:
-        got = table.get("schema") if isinstance(table, dict) else type(table).__name__
-        raise StudySetupError(f"--against {path}: schema {got!r}, expected {SCHEMA_ID!r}; "
-                              "re-run crowrow leaderboard to make one")
-    return table
-
-
-def _stored_outcomes(table: Mapping[str, Any], tracks: Sequence[str]) -> list[_Stored]:
-    out = []
-    for tname in tracks:
-        for sc, cell in table["tracks"][tname]["scenarios"].items():
-            for pol in cell["policies"].values():
-                runs = table["policies"].get(_short(pol["spec"], table), {}).get("runs", [])
-                for ep in pol["episodes"]:
-                    run_spec = runs[ep["run"]]["spec"] if ep["run"] < len(runs) else pol["spec"]
-                    job = EpisodeJob(run_spec, {}, int(ep["seed"]),
-                                     tag=(tname, sc, pol["spec"], str(ep["run"])))
-                    metrics = {k: float("nan") if v is None else float(v)
-                               for k, v in ep["metrics"].items()}
-                    out.append(_Stored(job, _Metrics(metrics), float(ep.get("cpu_s", 0.0))))
-    return out
-
-
-def _short(spec: str, table: Mapping[str, Any]) -> str:
-    for name, p in table.get("policies", {}).items():
-        if p.get("spec") == spec:
-            return name
-    return spec
-
-
-def add_policy(spec: str, config: LeaderboardConfig | str | Path | None = None,
-               track: str | None = None, against: Path | None = None, quick: bool = False,
-               n_seeds: int | None = None, miscalibrate: str | None = None,
-               workers: int = 2, out: Path | None = Path("results/leaderboard"),
-               progress: bool = True, backend: Backend | None = None,
-               written: list[Path] | None = None,
-               notes: list[str] | None = None) -> dict[str, Any]:
-    """``crowrow leaderboard --add SPEC``: run only ``spec``'s episodes (on ``track``, or
-    every track) and rank them against the episodes of the leaderboard JSON ``against``
-    (default :data:`DEFAULT_AGAINST`) where its commit-independent inputs match this
-    run's; where they do not, its episodes are recomputed and ``notes`` says why. An
-    unknown track, a spec that does not resolve, or a JSON of another config or schema
-    raises :class:`~crowrow_env.study.reproduce.StudySetupError` before any episode."""
-    cfg = _config(config)
-    names = [t.name for t in cfg.tracks]
-    if track is not None and track not in names:
-        raise StudySetupError(f"--track {track!r}: not a track of the config; tracks: {names}")
-    try:
-        resolve_policy(spec)
-    except ValueError as exc:
-        raise StudySetupError(f"--add: {exc}") from exc
-    against = Path(against) if against is not None else DEFAULT_AGAINST
-    earlier = _load_against(against)
-    mis = miscalibrate if miscalibrate is not None else cfg.miscalibrate
-    chosen = [track] if track is not None else names
-    cfg = dataclasses.replace(cfg, tracks=tuple(
-        dataclasses.replace(t, policies=tuple(dict.fromkeys((*t.policies, spec))))
-        for t in cfg.tracks if t.name in chosen))
-    base_cfg = _config(config)
-    jobs_all, cells, entries = plan_jobs(cfg, quick, n_seeds, mis)
-    mine = inputs_of(base_cfg, cells, quick, mis)
-    theirs = (earlier.get("provenance") or {}).get("inputs") or {}
-    if theirs.get("config_hash") != mine["config_hash"]:
-        raise StudySetupError(f"--against {against}: made from another config (config hash "
-                              f"{str(theirs.get('config_hash'))[:12]}, this config's "
-                              f"{mine['config_hash'][:12]}); pass its --config")
-    reasons = _mismatch(theirs, mine)
-    _check_out(out)
-    notes = notes if notes is not None else []
-    if reasons:
-        notes.append(f"recomputing every policy's episodes: {reasons}")
-        jobs = jobs_all
-        stored: list[_Stored] = []
-    else:
-        jobs = [j for j in jobs_all if j.tag[2] == spec]
-        stored = [o for o in _stored_outcomes(earlier, chosen) if o.job.tag[2] != spec]
-        notes.append(f"ranked against the episodes of {against} (same config hash, seeds, "
-                     "scenario files and env kwargs)")
-    outcomes, missing, elapsed = _execute(jobs, workers, progress, backend)
-    table = _table(cfg, cells, entries, [*stored, *outcomes], quick, mis, backend, workers,
-                   len(jobs), elapsed, missing, chosen)
-    table["provenance"]["inputs"]["config_hash"] = mine["config_hash"]
-    table["provenance"]["config_hash"] = mine["config_hash"]
-    table["added"] = {"spec": spec, "against": str(against), "reused": not reasons,
-                      "reason": reasons or None}
-    return _write(table, out, written, notes, len(outcomes), len(jobs), missing)
-
-
-def _mismatch(theirs: Mapping[str, Any], mine: Mapping[str, Any]) -> str:
-    """Why an earlier run's episodes do not stand for this run ('' if they do)."""
-    why = []
-    for key in ("quick", "miscalibrate"):
-        if theirs.get(key) != mine.get(key):
-            why.append(f"{key} {theirs.get(key)!r} there, {mine.get(key)!r} here")
-    cells_t = theirs.get("cells") or {}
-    for name, c in mine["cells"].items():
-        t = cells_t.get(name)
-        if t is None:
-            why.append(f"{name} not in it")
-            continue
-        for key, label in (("seeds", "seeds"), ("scenario_sha256", "scenario file"),
-                           ("env_kwargs", "env kwargs")):
-            if t.get(key) != c[key]:
-                why.append(f"{name}: its {label} differ")
-    return "; ".join(why)
