@@ -116,7 +116,8 @@ def add_policy(spec: str, config: LeaderboardConfig | str | Path | None = None,
         for t in cfg.tracks if t.name in chosen))
     base_cfg = config_of(config)
     jobs_all, cells, entries = plan_jobs(cfg, quick, n_seeds, mis)
-    mine = inputs_of(base_cfg, cells, quick, mis)
+    mine = inputs_of(base_cfg, cells, quick, mis,
+                     {s: e for s, e in entries.items() if s != spec})
     theirs = (earlier.get("provenance") or {}).get("inputs") or {}
     if theirs.get("config_hash") != mine["config_hash"]:
         raise StudySetupError(f"--against {against}: made from another config (config hash "
@@ -193,4 +194,8 @@ def _mismatch(theirs: Mapping[str, Any], mine: Mapping[str, Any]) -> str:
                            ("env_kwargs", "env kwargs")):
             if t.get(key) != c[key]:
                 why.append(f"{name}: its {label} differ")
+    ck_t = theirs.get("checkpoints") or {}
+    for spec, shas in (mine.get("checkpoints") or {}).items():
+        if spec in ck_t and ck_t[spec] != shas:
+            why.append(f"{spec}: its checkpoints differ")
     return "; ".join(why)

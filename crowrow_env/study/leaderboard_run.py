@@ -145,11 +145,15 @@ def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | Non
 
 
 def inputs_of(config: Any, cells: Mapping[tuple[str, str], Mapping[str, Any]],
-              quick: bool, miscalibrate: str) -> dict[str, Any]:
-    """The commit-independent inputs of a run: the config's hash and, per cell, its
-    seeds, scenario file sha256 and env kwargs (JSON-able)."""
+              quick: bool, miscalibrate: str,
+              entries: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The commit-independent inputs of a run: the config's hash, per policy entry its
+    runs' checkpoint sha256s (None for an analytic run) and, per cell, its seeds,
+    scenario file sha256 and env kwargs (JSON-able)."""
     return {"config_hash": _config_hash(config), "quick": bool(quick),
             "miscalibrate": miscalibrate,
+            "checkpoints": {s: [r["sha256"] for r in e["runs"]]
+                            for s, e in (entries or {}).items()},
             "cells": {f"{t}/{sc}": {"seeds": list(c["seeds"]),
                                     "scenario_sha256": c["scenario_sha256"],
                                     "env_kwargs": json.loads(json.dumps(c["env_kwargs"]))}
@@ -196,7 +200,7 @@ def make_table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quic
         "ranking_rule": RANKING_RULE, "statistics": STATISTICS,
         "metrics": [{"key": k, "label": lab, "unit": u, "better": b}
                     for k, lab, u, b in METRICS],
-        "provenance": {**software(), "inputs": inputs_of(cfg, cells, quick, mis)}}
+        "provenance": {**software(), "inputs": inputs_of(cfg, cells, quick, mis, entries)}}
     table["provenance"]["config_hash"] = table["provenance"]["inputs"]["config_hash"]
     table.update(summarise(cfg, cells, outcomes, entries, tracks))
     table["incomplete"], table["missing"] = bool(missing), missing

@@ -94,6 +94,23 @@ def test_add_recomputes_and_says_why_when_the_inputs_differ(
     assert table["added"]["reused"] is False and "miscalibrate" in table["added"]["reason"]
 
 
+def test_add_recomputes_when_a_stored_policys_checkpoint_changed(
+        board: tuple[Path, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture) -> None:
+    cfg, against = board
+    t = json.loads(against.read_text())
+    assert t["provenance"]["inputs"]["checkpoints"] == {"baselines:RIBVS": [None],
+                                                        "baselines:UVC": [None]}
+    t["provenance"]["inputs"]["checkpoints"]["baselines:UVC"] = ["0" * 64]
+    edited = tmp_path / "edited.json"
+    edited.write_text(json.dumps(t))
+    seen = _count_jobs(monkeypatch)
+    assert main(_args(cfg, tmp_path / "mine", "--add", "baselines:IBVS",
+                      "--against", str(edited))) == 0
+    assert len(seen) == 6
+    assert "baselines:UVC: its checkpoints differ" in capsys.readouterr().out
+
+
 def _other_schema(tmp: Path, against: Path) -> Path:
     t = json.loads(against.read_text())
     t["schema"] = "crowrow.leaderboard/1"
