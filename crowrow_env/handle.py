@@ -12,7 +12,12 @@ It gives, as read-only properties:
 * ``dt``: the control period h (s); ``v_d``: the desired forward speed (m/s);
 * ``observation_space``, ``action_space``: the env's spaces;
 * ``scenario_name``; ``plant_height``: the crops' nominal height (m);
-* ``image_size``: (W, H) of the env's images (px).
+* ``image_size``: (W, H) of the env's images (px);
+* ``field_plan``: for a whole-field scenario (:mod:`crowrow_env.coverage`), what the
+  robot knows of the field it covers: ``n_rows``, ``rows`` (K), ``pattern``,
+  ``row_spacing`` (m), ``followed``, ``turn_omega`` (rad/s), ``clearance`` (m the axle
+  drives past a row's end before the castors clear it) and ``dynamics`` (the plant,
+  whose odometry calibration a robot knows); None for a row scenario.
 
 It gives no path to the true camera, the field, the pose or the env: the handle has
 ``__slots__`` (no ``__dict__``), holds only copies of the static values, and reaches
@@ -61,15 +66,18 @@ class PolicyHandle:
         image_size: the env's settings (copied).
         source: the env whose CURRENT nominal camera the handle reads (weakly held,
             outside the handle); None for a fixed snapshot.
+        field_plan: the whole field's plan (module docstring), or None.
     """
 
     __slots__ = ("_camera", "_dt", "_v_d", "_observation_space", "_action_space",
-                 "_scenario_name", "_plant_height", "_image_size", "__weakref__")
+                 "_scenario_name", "_plant_height", "_field_plan", "_image_size",
+                 "__weakref__")
 
     def __init__(self, nominal_camera: CameraModel, dt: float, v_d: float,
                  observation_space: spaces.Space[Any], action_space: spaces.Space[Any],
                  scenario_name: str, plant_height: float, image_size: tuple[int, int],
-                 source: _Source | None = None) -> None:
+                 source: _Source | None = None,
+                 field_plan: dict[str, Any] | None = None) -> None:
         if not isinstance(nominal_camera, CameraModel):
             raise ValueError(f"nominal_camera must be a CameraModel, got "
                              f"{type(nominal_camera).__name__}")
@@ -80,6 +88,7 @@ class PolicyHandle:
         self._action_space = copy.deepcopy(action_space)
         self._scenario_name = str(scenario_name)
         self._plant_height = float(plant_height)
+        self._field_plan = None if field_plan is None else dict(field_plan)
         W, H = (int(v) for v in image_size)
         self._image_size = (W, H)
         if source is not None:
@@ -96,9 +105,17 @@ class PolicyHandle:
             raise ValueError(f"a policy handle needs a crowrow env; {type(raw).__name__} "
                              f"has no {missing}")
         sc = raw.scenario
+        plan = None
+        if getattr(sc, "coverage", None) is not None:
+            fc, cov, spec = sc.field, sc.coverage, raw.robot_spec
+            plan = {"n_rows": fc.n_rows, "rows": fc.n_rows if cov.rows is None else cov.rows,
+                    "pattern": cov.pattern, "row_spacing": fc.row_spacing,
+                    "followed": fc.followed, "turn_omega": cov.turn_omega,
+                    "clearance": abs(spec.castor_x) + spec.castor_radius,
+                    "dynamics": raw.dynamics}
         return cls(raw.nominal_camera, raw.dt, sc.v_d, raw.observation_space,
                    raw.action_space, sc.name, sc.field.plant_height, raw.image_size,
-                   source=raw)
+                   source=raw, field_plan=plan)
 
     # ------------------------------------------------------------------ the view
     @property
@@ -145,6 +162,11 @@ class PolicyHandle:
         """(W, H) of the env's images (px)."""
         return self._image_size
 
+    @property
+    def field_plan(self) -> dict[str, Any] | None:
+        """The whole field's plan (a copy; module docstring), or None."""
+        return None if self._field_plan is None else dict(self._field_plan)
+
     # ------------------------------------------------------------------ protocol
     def __setattr__(self, name: str, value: object) -> None:
         if hasattr(self, "_image_size"):  # set once, in __init__
@@ -155,7 +177,8 @@ class PolicyHandle:
         """A snapshot of the current values, detached from the env."""
         return (PolicyHandle, (self.nominal_camera, self._dt, self._v_d,
                                self._observation_space, self._action_space,
-                               self._scenario_name, self._plant_height, self._image_size))
+                               self._scenario_name, self._plant_height, self._image_size,
+                               None, self._field_plan))
 
     def __repr__(self) -> str:
         W, H = self._image_size

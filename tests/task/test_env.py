@@ -20,11 +20,14 @@ from crowrow_env.study.evaluation import make_policy, resolve, run_episode
 from crowrow_env.vision.camera import camera_pose_from_base
 
 SHORT = {"duration": 2.0}
+#: A whole field's rows must fit its duration (a ScenarioError otherwise): one 3 m row.
+SHORT_FIELD = {"duration": 2.5, "field": {"row_length": 3.0}, "coverage": {"rows": 1}}
 
 
 @pytest.mark.parametrize("env_id", sorted(crowrow_env.ENV_IDS))
 def test_checkers_pass_on_every_registered_id(env_id: str) -> None:
-    env = gym.make(f"crowrow_env:{env_id}", scenario_overrides=SHORT)
+    short = SHORT_FIELD if "-Field" in env_id else SHORT
+    env = gym.make(f"crowrow_env:{env_id}", scenario_overrides=short)
     gym_check_env(env.unwrapped, skip_render_check=True)
     sb3_check_env(env.unwrapped, warn=True)
     env.close()
