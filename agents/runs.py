@@ -160,7 +160,7 @@ def _backend(args: argparse.Namespace, n: int) -> Any:
 
 def main(cfg: AgentConfig, args: argparse.Namespace) -> int:
     """Train the run set of ``args`` (already checked); 0 if every run finished, 1 if
-    one failed, 130 on Ctrl-C (the finished runs kept and plotted)."""
+    one failed, 130 on Ctrl-C and 143 on SIGTERM (the finished runs kept and plotted)."""
     import sys
 
     root = Path(args.out) if args.out is not None else Path("runs") / cfg.name
@@ -189,7 +189,9 @@ def main(cfg: AgentConfig, args: argparse.Namespace) -> int:
                 first = (outcome.error or "").splitlines()[:1]
                 print(f"run seed {s} failed: {first[0] if first else ''}", flush=True)
     except KeyboardInterrupt:
-        status = 130
+        from crowrow_env.study import signals
+
+        status = signals.exit_status()  # 128 + SIGINT or SIGTERM
         print(f"crowrow train: interrupted; {sum(o.ok for o in outcomes)} finished "
               f"run(s) kept under {root}/", file=sys.stderr)
     finally:
