@@ -191,12 +191,14 @@ def test_an_episode_past_the_bound_is_a_timeout_and_not_retried(attempts_dir: Pa
     attempt (a hung policy would hang again), the other episode runs."""
     jobs = [EpisodeJob("tests.study.test_ray_backend:_sleeps_counted", FAST_KW, 1_000_000),
             EpisodeJob("baselines:UVC", FAST_KW, 1_000_000)]
-    out = run_jobs(jobs, backend=RayBackend(max_retries=2, episode_timeout=5.0),
+    # the bound leaves a loaded machine room for a real episode's start (a Ray worker's
+    # imports) while the sleeper's 120 s are far past it
+    out = run_jobs(jobs, backend=RayBackend(max_retries=2, episode_timeout=20.0),
                    progress=False, on_error=lambda o: None)
     assert out[0].error.startswith("EpisodeTimeout: episode tests.study.test_ray_backend:"
-                                   "_sleeps_counted seed 1000000 did not return within 5 s")
+                                   "_sleeps_counted seed 1000000 did not return within 20 s")
     assert _attempts(attempts_dir, "sleeps") == 1
-    assert out[1].ok
+    assert out[1].ok, out[1].error
 
 
 def test_sigterm_stops_the_tasks_as_ctrl_c_does() -> None:
