@@ -52,8 +52,9 @@ SEED_BLOCKS = {"train": ("tuple", 0, 98_999), "validation": ("tuple", 99_000, 99
 def test_every_shipped_config_loads_to_the_record_it_had_before() -> None:
     """Every scenario, harness setting, agent config and the leaderboard config equals
     the snapshot taken before the configs moved onto the loader (floats by repr), apart
-    from the seed blocks (issue 23's split), an absent ``eval.env_variants`` that is
-    now a None field, and the whole field's scenarios and records."""
+    from the seed blocks, an absent ``eval.env_variants`` that is now a None field, the
+    whole field's scenarios and records, the agent configs added or re-tuned since, and
+    the generalist in the leaderboard's tracks."""
     new = config_snapshot.canonical(config_snapshot.records())
     old = config_snapshot.snapshot()
     # the whole-field scenarios came after the snapshot (docs/field.md), with the
@@ -78,6 +79,12 @@ def test_every_shipped_config_loads_to_the_record_it_had_before() -> None:
     assert new["agents"]["ppo_features"]["raw"].pop("trained_on") == ["paper", "fast"]
     for name, rec in new["agents"].items():
         assert rec["eval"].pop("env_variants") is None, name
+    # the generalist run set joined the leaderboard's features and paper tracks
+    for track in new["leaderboard"]["tracks"][1:]:
+        if track["name"] in ("features", "paper"):
+            policies = list(track["policies"])
+            policies.remove("agents:PPOGeneralist")
+            track["policies"] = tuple(policies)
     assert new == old
 
 
