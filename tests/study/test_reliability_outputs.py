@@ -9,7 +9,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,16 +19,7 @@ from crowrow_env.study.cli import main
 from crowrow_env.study.journal import Journal, JournalBackend
 from crowrow_env.study.outputs import atomic_savefig, atomic_write_text
 from crowrow_env.study.runner import EpisodeJob, LocalBackend, run_jobs
-from tests.study.test_reliability import _start
-
-ROOT = Path(__file__).resolve().parents[2]
-LINUX = sys.platform.startswith("linux")
-#: The cheapest real episodes: exact geometry, the lagged unicycle, 1 s.
-CHEAP = ["--duration", "1", "--feature-source", "geometry", "--dynamics", "kinematic",
-         "--no-progress"]
-CHEAP_KW = {"scenario": "nominal", "scenario_overrides": {"duration": 0.5},
-            "dynamics": "kinematic", "feature_source": "geometry"}
-ME = "tests.reliability_policies"
+from tests.study.test_reliability import CHEAP, CHEAP_KW, LINUX, _start
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
