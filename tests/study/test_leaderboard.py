@@ -97,7 +97,7 @@ def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> No
                 assert p["n_runs"] == runs and p["n_episodes"] == 2 * runs
                 assert p["metrics"]["rmse_x_v"]["whole"]["n"] == 2 * runs
                 assert (p["paired_vs_reference"] is None) == (name == track["reference"])
-                assert [e["seed"] for e in p["episodes"]] == cell["seeds"]
+                assert sorted(e["seed"] for e in p["episodes"]) == sorted(cell["seeds"] * runs)
             assert sorted(p["rank"] for p in cell["policies"].values())[0] == 1
         assert {r["policy"] for r in track["overall"]} == set(
             next(iter(track["scenarios"].values()))["policies"])
@@ -301,8 +301,10 @@ def test_miscalibrate_modes() -> None:
         with pytest.raises(StudySetupError, match="'miscalibrate'"):
             plan_jobs(load_config(), quick=True, miscalibrate="camera")
     jobs, cells, _ = plan_jobs(load_config(), quick=False, miscalibrate="belief")
-    assert len(jobs) == sum(len(t.policies) * len(t.scenarios) * 10
-                            for t in load_config().tracks)
+    from crowrow_env.study.run_specs import expand_runs
+
+    assert len(jobs) == sum(sum(len(expand_runs(p)) for p in t.policies) * len(t.scenarios)
+                            * 10 for t in load_config().tracks)  # every run of a run set
     assert all(len(c["seeds"]) == 10 for c in cells.values())
     assert set(METRIC_KEYS) >= {"rmse_x_v", "mad_omega", "is_success", "plants_damaged"}
 
