@@ -101,8 +101,9 @@ def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> No
             assert sorted(p["rank"] for p in cell["policies"].values())[0] == 1
         assert {r["policy"] for r in track["overall"]} == set(
             next(iter(track["scenarios"].values()))["policies"])
-    planned = sum(len(cfg.quick_scenarios[t.name])
-                  * sum(table["policies"][p]["n_runs"] for p in t.policies) for t in cfg.tracks)
+    runs_of = {e["spec"]: e["n_runs"] for e in table["policies"].values()}
+    planned = sum(len(cfg.quick_scenarios[t.name]) * sum(runs_of[p] for p in t.policies)
+                  for t in cfg.tracks)
     assert n_eps == table["episodes"] == cfg.quick_seeds * planned
 
 
