@@ -264,7 +264,11 @@ def test_a_killed_worker_is_an_error_the_pool_is_rebuilt_and_the_others_kept(
                       backend=LocalBackend(2))
     (err,) = table["errors"]
     assert err["spec"] == f"{ME}:kills_its_worker"
-    assert err["error"].startswith("WorkerDied") and "killed by SIGKILL" in err["error"]
+    assert err["error"].startswith("WorkerDied")
+    # the signal is named when the pool knew the episode's worker; a worker killed before
+    # the pool recorded it (a race at the episode's start) gives the general message
+    assert ("killed by SIGKILL" in err["error"]
+            or "before this episode's worker was known" in err["error"]), err["error"]
     for name in ("slow_uvc", "IBVS"):
         assert [e["seed"] for e in table["controllers"][name]["episodes"]] == table["seeds"]
     assert (tmp_path / "table1.json").is_file()
