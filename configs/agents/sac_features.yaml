@@ -9,7 +9,7 @@
 extends: base/features.yaml
 name: sac_features
 algo: sac
-n_timesteps: 100000
+n_timesteps: 50000  # per run; 5 runs (crowrow train ... --runs 5) fit this machine's budget
 n_envs: 2
 trained_on: [paper, fast]
 train_wrappers:  # training envs only: brief detector faults (wrong line, lost row)
@@ -29,5 +29,5 @@ policy_kwargs:
   net_arch: [256, 256]
   log_std_init: -3.0
 eval:
-  freq: 20000
-checkpoint: {freq: 25000}
+  freq: 10000
+checkpoint: {freq: 10000}
