@@ -178,6 +178,26 @@ def _cube(table: Mapping[str, Mapping[Any, Sequence[float]] | Sequence[float]]) 
     return out
 
 
+def _has_gaps(col: np.ndarray) -> bool:
+    """Whether a (rows, strata) column has a missing value above a finite one in some
+    stratum (a metric undefined on some episodes, e.g. a steady half never reached),
+    not only the padding of a shorter stratum."""
+    fin = np.isfinite(col)
+    return bool(np.any(~fin[:-1] & fin[1:]))
+
+
+def _compact(col: np.ndarray) -> np.ndarray:
+    """A (rows, strata) column as a (rows', strata, 1) cube of each stratum's finite
+    values only (NaN-padded to the longest), so that its resamples draw from the values
+    that exist: a resample of the whole column can hold no finite value at all, and
+    then the percentile interval is NaN."""
+    kept = [c[np.isfinite(c)] for c in col.T]
+    out = np.full((max(c.size for c in kept), len(kept), 1), np.nan)
+    for j, c in enumerate(kept):
+        out[:c.size, j, 0] = c
+    return out
+
+
 def _summaries(statistic: str, table: Mapping[str, Any], cube: np.ndarray,
                func: Callable[[np.ndarray], np.ndarray], n_resamples: int, seed: int,
                bounds: tuple[float, float] | None = None) -> dict[str, Summary]:
@@ -191,6 +211,10 @@ def _summaries(statistic: str, table: Mapping[str, Any], cube: np.ndarray,
     lo = hi = point
     if any(spread):
         _, lo, hi = _bootstrap(cube, func, n_resamples, seed)
+        for k in (k for k in range(len(keys)) if spread[k] and _has_gaps(cube[:, :, k])):
+            _, lk, hk = _bootstrap(_compact(cube[:, :, k]), func, n_resamples, seed)
+            lo, hi = lo.copy(), hi.copy()
+            lo[k], hi[k] = lk[0], hk[0]
     out = {}
     for k, key in enumerate(keys):
         v = float(point[k])

@@ -141,3 +141,22 @@ def test_table1_mean_interval_never_leaves_the_range() -> None:
     assert mean_interval([5.0]).ci95 is None and mean_interval([]).value is None
     assert Summary("rate", 0.5, 0.1, 0.9, 2).as_dict(point="mean") == {
         "mean": 0.5, "ci95": [0.1, 0.9], "n": 2}
+
+
+def test_a_metric_missing_on_most_episodes_still_gets_a_finite_interval() -> None:
+    """A steady-half metric is defined only on the episodes that reach their second
+    half: 3 of 10 here. Resampling all 10 rows would give resamples with no finite
+    value (0.7^10 = 2.8% of them) and a NaN interval; the interval is the bootstrap of
+    the 3 values that exist, and the metrics without gaps keep their own intervals."""
+    half = [math.nan] * 10
+    half[2], half[5], half[9] = 4.0, 5.0, 7.5
+    whole = [float(v) for v in range(10)]
+    out = iqm({"half": half, "whole": whole})
+    alone = iqm({"half": [4.0, 5.0, 7.5]})["half"]
+    assert out["half"].n == 3 and out["half"].value == alone.value
+    assert out["half"].ci95 == alone.ci95
+    assert 4.0 <= out["half"].lo <= out["half"].value <= out["half"].hi <= 7.5
+    no_gaps = iqm({"half": [1.0] * 9 + [2.0], "whole": whole})
+    assert out["whole"] == no_gaps["whole"]  # the joint bootstrap, as without gaps
+    strata = iqm({"half": {"a": half, "b": [1.0, 2.0, math.nan, 3.0]}})["half"]
+    assert strata.n == 6 and math.isfinite(strata.lo) and math.isfinite(strata.hi)
