@@ -11,8 +11,8 @@
   ``ckpt:PATH`` specs.
 
 The shipped agents are policy specs like the baselines' (``crowrow evaluate
-agents:PPOFeatures``): :class:`PPOGeneralist`, :class:`PPOFeatures`, :class:`SACFeatures`
-(line features) and :class:`PPOPixels` (rgb images, a CNN), each re-trainable by
+agents:PPOFeatures``): :class:`PPOGeneralist`, :class:`PPOFeatures`, :class:`SACFeatures`,
+:class:`TQCFeatures` (line features) and :class:`PPOPixels` (rgb images, a CNN), each re-trainable by
 ``crowrow train configs/agents/<name>.yaml``. A checkpoint is a pickle: load only
 trusted ones.
 """
@@ -44,6 +44,13 @@ class SACFeatures(RunSet):
     default_checkpoint = CHECKPOINT_DIR / "sac_features.zip"
 
 
+class TQCFeatures(RunSet):
+    """TQC (sb3-contrib: SAC with truncated quantile critics) on scaled line features at
+    the camera rate (``configs/agents/tqc_features.yaml``)."""
+
+    run_set = "tqc_features"
+
+
 class PPOPixels(RunSet):
     """PPO with a CNN (SB3's NatureCNN) on the rgb image, resized to 80x60 inside the
     predictor, at the camera rate (``configs/agents/ppo_pixels.yaml``). Built for the
@@ -54,4 +61,4 @@ class PPOPixels(RunSet):
 
 
 __all__ = ["LearnedPolicy", "RunSet", "PPOGeneralist", "PPOFeatures", "SACFeatures",
-           "PPOPixels", "CHECKPOINT_DIR"]
+           "TQCFeatures", "PPOPixels", "CHECKPOINT_DIR"]

@@ -17,19 +17,19 @@ tracks:
     env: {obs_type: features, feature_source: geometry, dynamics: pybullet}
     scenarios: [paper, nominal, curved, sparse, rough, weedy, fast, wide_start]
     policies: [baselines:IBVS, baselines:RIBVS, baselines:UVC, baselines:SpeedAwareRIBVS,
-               agents:PPOFeatures, agents:PPOGeneralist, agents:SACFeatures]
+               agents:PPOGeneralist, agents:SACFeatures]
     reference: baselines:RIBVS
   paper:
     description: "Table I's setup: features from the project's perception on 640x480 images, PyBullet, scenario paper"
     env: {obs_type: features, feature_source: perception, dynamics: pybullet, image_size: [640, 480]}
     scenarios: [paper]
     policies: [baselines:IBVS, baselines:RIBVS, baselines:UVC, baselines:SpeedAwareRIBVS,
-               agents:PPOFeatures, agents:PPOGeneralist, agents:SACFeatures]
+               agents:PPOGeneralist]
     reference: baselines:RIBVS
   pixels:
     description: "160x120 rgb observations, PyBullet; the policy sees only the image (and, if analytic, the nominal camera)"
     env: {obs_type: rgb, feature_source: geometry, dynamics: pybullet, image_size: [160, 120]}
-    scenarios: [nominal]
+    scenarios: [nominal, paper]
     policies: ["agents.pipeline:PerceptionRIBVS", "agents:PPOPixels"]
     reference: "agents.pipeline:PerceptionRIBVS"
 
