@@ -212,8 +212,11 @@ PIXELS_SHORT = {"scenario": "nominal", "obs_type": "rgb", "image_size": [160, 12
 def test_shipped_checkpoint_evaluates_through_the_harness(spec, name, kwargs, max_bytes):
     """A shipped agent loads with its metadata and runs a short episode through the
     harness on the raw env; the same seeds give identical metrics."""
-    zip_path = CHECKPOINT_DIR / f"{name}.zip"
-    assert zip_path.is_file() and zip_path.stat().st_size < max_bytes
+    import agents
+
+    zip_path = getattr(agents, spec.split(":")[1]).default_checkpoint  # run 0 of a run set
+    assert zip_path.name == f"{name}.zip" and zip_path.is_file()
+    assert zip_path.stat().st_size < max_bytes
     meta = json.loads(zip_path.with_suffix(".json").read_text())
     assert meta["config"]["name"] == name and "commit" in meta and "seed" in meta
     a = evaluate(spec, "crowrow_env:CropRow-v0", seeds=[1000000], env_kwargs=kwargs)

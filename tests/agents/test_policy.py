@@ -19,7 +19,7 @@ from agents import CHECKPOINT_DIR, PPOFeatures
 from agents.policy import load_checkpoint
 from baselines import RIBVS
 
-SRC = CHECKPOINT_DIR / "ppo_features.zip"
+SRC = PPOFeatures.default_checkpoint  # run 0 of the shipped run set
 KIN = {"scenario": "paper", "dynamics": "kinematic", "feature_source": "geometry",
        "scenario_overrides": {"duration": 0.5}}
 

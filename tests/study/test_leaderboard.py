@@ -17,6 +17,7 @@ import jsonschema
 import pytest
 import yaml
 
+from agents import SACFeatures
 from crowrow_env.scenario import Scenario, ScenarioError, load_scenario
 from crowrow_env.study.cli import main
 from crowrow_env.study.errors import StudySetupError
@@ -70,10 +71,11 @@ def test_quick_md_carries_the_facts_phases_marks_and_provenance(quick_run: Path)
     # per cell: fields, runs, miscalibration (0 on nominal), the in/out mark
     assert "| rank | policy | runs | fields | in/out |" in md
     assert "miscalibration 0 (" in md and "miscalibration 0.2 (" in md
-    assert "| PPOFeatures † | 1 | 2 | in † |" in md  # trained on paper
-    assert "| PPOFeatures | 1 | 2 | out |" in md  # not trained on nominal
+    n = SACFeatures.n_runs
+    assert f"| SACFeatures † | {n} | 2 | in † |" in md  # trained on paper
+    assert f"| SACFeatures | {n} | 2 | out |" in md  # not trained on nominal
     assert "| RIBVS | 1 | 2 | — |" in md  # an analytic policy is neither
-    assert "(one run: n_runs = 1)" in md  # one checkpoint per agent, visibly
+    assert "(one run: n_runs = 1)" in md  # an agent of one checkpoint, visibly (PPOPixels)
     assert "### Held-out scenarios only" in md
     assert "Wilson" in md and "rliable" in md and "Newcombe" in md
 
@@ -148,21 +150,23 @@ def test_quick_json_records_provenance_runs_and_distribution(quick_run: Path) ->
     assert len(prov["commit"]) == 40 and len(prov["config_hash"]) == 64
     assert set(prov["versions"]) >= {"python", "gymnasium", "pybullet", "stable-baselines3",
                                      "torch"}
-    ppo = table["policies"]["PPOFeatures"]
-    assert ppo["n_runs"] == 1 and "paper" in ppo["trained_on"]
-    (run,) = ppo["runs"]
-    zip_path = Path(__file__).resolve().parents[2] / run["checkpoint"]
-    assert run["sha256"] == hashlib.sha256(zip_path.read_bytes()).hexdigest()
+    sac = table["policies"]["SACFeatures"]
+    assert sac["n_runs"] == SACFeatures.n_runs == len(sac["runs"])
+    assert "paper" in sac["trained_on"] and "nominal" not in sac["trained_on"]
+    for run, path in zip(sac["runs"], SACFeatures.checkpoints(), strict=True):
+        zip_path = Path(__file__).resolve().parents[2] / run["checkpoint"]
+        assert zip_path == path.resolve()
+        assert run["sha256"] == hashlib.sha256(zip_path.read_bytes()).hexdigest()
     assert table["policies"]["RIBVS"]["runs"][0]["checkpoint"] is None
     feats = table["tracks"]["features"]
-    assert feats["scenarios"]["paper"]["policies"]["PPOFeatures"]["in_distribution"] is True
-    assert feats["scenarios"]["nominal"]["policies"]["PPOFeatures"]["in_distribution"] is False
+    assert feats["scenarios"]["paper"]["policies"]["SACFeatures"]["in_distribution"] is True
+    assert feats["scenarios"]["nominal"]["policies"]["SACFeatures"]["in_distribution"] is False
     assert feats["scenarios"]["nominal"]["policies"]["RIBVS"]["in_distribution"] is None
     assert feats["scenarios"]["nominal"]["miscalibration"] == 0.0
     held = feats["aggregate"]["held_out"]
-    assert held["PPOFeatures"]["scenarios"] == ["nominal"]  # paper is in distribution
+    assert held["SACFeatures"]["scenarios"] == ["nominal"]  # paper is in distribution
     assert held["RIBVS"]["scenarios"] == ["nominal", "paper"]
-    assert feats["aggregate"]["all"]["PPOFeatures"]["n_episodes"] == 4
+    assert feats["aggregate"]["all"]["SACFeatures"]["n_episodes"] == 4 * SACFeatures.n_runs
 
 
 def test_schema_rejects_a_malformed_table(quick_run: Path) -> None:
