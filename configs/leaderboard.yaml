@@ -32,8 +32,19 @@ tracks:
     scenarios: [nominal]
     policies: ["agents.pipeline:PerceptionRIBVS", "agents:PPOPixels"]
     reference: "agents.pipeline:PerceptionRIBVS"
+  field:
+    description: "whole fields (6 rows, headland turns, row entries) with interventions, geometry features plus odometry, PyBullet"
+    env: {task: field, obs_type: field_features, feature_source: geometry, dynamics: pybullet}
+    # the whole-field metric set (crowrow_env/study/metric_sets.py, docs/field.md): ranked
+    # on rows completed, then interventions, then RMSE x_v in the rows; one episode is
+    # one field driven with interventions
+    metrics: field
+    scenarios: [field, field_gaps]
+    policies: [baselines:RowSwitcher]
+    reference: baselines:RowSwitcher
 
-# --quick: a smoke test of every track (2 seeds, short episodes, 2 features scenarios)
+# --quick: a smoke test of every track (2 seeds, short episodes, 2 features scenarios,
+# a short field)
 quick:
   seeds: 2
   duration: 3.0
@@ -41,3 +52,7 @@ quick:
     features: [paper, nominal]
     paper: [paper]
     pixels: [nominal]
+    field: [field, field_gaps]
+  # a field track's quick episode: 2 rows of 8 m and one switch, in 25 s
+  overrides:
+    field: {duration: 25.0, field: {row_length: 8.0}, coverage: {rows: 2}}

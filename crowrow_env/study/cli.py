@@ -9,6 +9,8 @@
 * ``crowrow leaderboard``: every policy on every track and scenario of
   ``configs/leaderboard.yaml``, ranked; writes leaderboard.md, leaderboard.json and
   leaderboard.png under ``results/leaderboard/``.
+* ``crowrow field``: whole fields with interventions (``crowrow_env.study.field``, the
+  flags of ``python -m crowrow_env.study.field``); writes field.json and field.png.
 * ``crowrow train CONFIG [--runs N]``: train an SB3 agent (N runs) from a config; writes
   logs, checkpoints and their metadata under ``runs/<name>/<seed>/`` (``agents.training``,
   imported at run time: the env package never imports agents).
@@ -309,6 +311,11 @@ SUBCOMMANDS: list[Subcommand] = [
                "over its test\nseeds, rank them, and write leaderboard.md, leaderboard.json "
                "and leaderboard.png\nunder --out (default results/leaderboard/).",
                _leaderboard_parser, _run_leaderboard),
+    Subcommand("field", "whole fields with interventions; writes results/field/",
+               "Drive whole fields (task='field') with interventions and write field.json "
+               "and\nfield.png under --out (default results/field/), e.g.\n  crowrow field "
+               "--scenario field_gaps --seeds validation:8",
+               lambda p: _field().add_arguments(p), lambda a: _field().run_args(a)),
     Subcommand("train", "train an SB3 agent (or N runs) from a YAML config; writes runs/",
                "Train a Stable-Baselines3 agent from configs/agents/<name>.yaml (or a path), "
                "e.g.\n  crowrow train ppo_generalist --runs 5 --seed 0\nWrites TensorBoard logs, "
@@ -317,6 +324,11 @@ SUBCOMMANDS: list[Subcommand] = [
                "--runs, runs/<name>/summary.png and summary.json.",
                lambda p: _training().add_arguments(p), lambda a: _training().main(a)),
 ]
+
+
+def _field() -> Any:
+    """``crowrow_env.study.field``, imported when ``crowrow field`` runs."""
+    return importlib.import_module("crowrow_env.study.field")
 
 
 def _training() -> Any:

@@ -21,7 +21,7 @@ from crowrow_env.scenario import CONFIG_DIR, load_scenario
 DEFAULT_CONFIG = CONFIG_DIR / "leaderboard.yaml"
 #: The env keywords a track may set (the rest are the env's defaults or set per run).
 ENV_KEYS = ("obs_type", "feature_source", "dynamics", "image_size", "action_type",
-            "render_scale", "render_backend")
+            "render_scale", "render_backend", "task")
 #: The leaderboard configs' kind for :mod:`crowrow_env.config`.
 KIND = loader.Kind("leaderboard config", CONFIG_DIR, ranges={
     "seeds": (1, 1_000_000, "seeds"),
@@ -35,8 +35,10 @@ LeaderboardConfigError = ConfigError
 
 @dataclass(frozen=True)
 class Track:
-    """One track: env kwargs shared by its scenarios, its policies and the reference
-    policy of its paired differences (default: the first policy)."""
+    """One track: env kwargs shared by its scenarios, its policies, the reference
+    policy of its paired differences (default: the first policy) and its metric set
+    (a key of :data:`~crowrow_env.study.metric_sets.METRIC_SETS`: what it measures and
+    ranks on, and how an episode runs; default ``row``)."""
 
     name: str
     env: dict[str, Any]
@@ -44,16 +46,20 @@ class Track:
     policies: tuple[str, ...]
     description: str = ""
     reference: str = ""
+    metrics: str = "row"
 
 
 @dataclass(frozen=True)
 class Quick:
     """``--quick``: the seeds, episode duration (s) and per-track scenarios of the smoke
-    test (a track not named runs its first scenario)."""
+    test (a track not named runs its first scenario), and per track the scenario
+    overrides merged over ``duration`` (``overrides``: e.g. a shorter field with fewer
+    rows and the duration that fits them)."""
 
     seeds: int = 2
     duration: float = 3.0
     scenarios: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -81,6 +87,11 @@ class LeaderboardConfig:
     def quick_scenarios(self) -> dict[str, tuple[str, ...]]:
         return self.quick.scenarios
 
+    def quick_overrides(self, track: str) -> dict[str, Any]:
+        """The ``--quick`` scenario overrides of ``track``: the duration, then its own."""
+        return loader.merge({"duration": self.quick.duration},
+                            self.quick.overrides.get(track, {}))
+
 
 def _check_names(values: tuple[str, ...], key: str) -> None:
     if not values:
@@ -92,6 +103,7 @@ def _check_names(values: tuple[str, ...], key: str) -> None:
 def _check(cfg: LeaderboardConfig) -> None:
     """The checks across keys: env keywords, scenario names and policy specs that
     resolve, the reference among the policies, the quick subset within the tracks."""
+    from crowrow_env.study.metric_sets import METRIC_SETS
     from crowrow_env.study.specs import resolve_policy
 
     if not cfg.tracks:
@@ -113,6 +125,9 @@ def _check(cfg: LeaderboardConfig) -> None:
                 resolve_policy(spec)
             except ValueError as exc:
                 raise KIND.error(f"{key}.policies[{i}]", str(exc)) from exc
+        if track.metrics not in METRIC_SETS:
+            raise KIND.error(f"{key}.metrics", f"{track.metrics!r} is not a metric set; "
+                                               f"allowed: {list(METRIC_SETS)}")
         if not track.reference:
             object.__setattr__(track, "reference", track.policies[0])
         if track.reference not in track.policies:
@@ -128,6 +143,15 @@ def _check(cfg: LeaderboardConfig) -> None:
             if sc not in names[tname].scenarios:
                 raise KIND.error(f"quick.scenarios.{tname}[{i}]",
                                  f"{sc!r} is not a scenario of track {tname!r}")
+    for tname in cfg.quick.overrides:
+        if tname not in names:
+            raise KIND.error(f"quick.overrides.{tname}",
+                             f"unknown key; allowed: {list(names)}")
+        for sc in cfg.quick.scenarios.get(tname, names[tname].scenarios[:1]):
+            try:
+                load_scenario(sc, cfg.quick_overrides(tname))
+            except ValueError as exc:
+                raise KIND.error(f"quick.overrides.{tname}", str(exc)) from exc
 
 
 def load_config(path: str | Path | None = None) -> LeaderboardConfig:

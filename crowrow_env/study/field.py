@@ -22,6 +22,9 @@ is completed, or at a segment's duration limit.
   succeeded (m beyond the headland's outer edge);
 * ``damage_per_entry``: plants damaged per row entry (mean);
 * ``rmse_in_row``: RMS cross-track error in the rows (m), pooled over the fields;
+* ``rmse_x_v_in_row``: RMSE of x_v in the rows (px, the 640x480 feature frame of
+  Table I): the measured features' x_v over the valid frames of the ``in_row`` phase,
+  pooled over the fields;
 * ``distance``: metres driven in all, ``interventions``, and
   ``distance_between_interventions`` (m; the total distance when there was none,
   flagged by ``interventions == 0``).
@@ -62,6 +65,10 @@ class FieldRun:
     covered: bool = False
     path: list[tuple[float, float, str]] = field(default_factory=list, repr=False)
     failures: list[tuple[float, float, str]] = field(default_factory=list)
+    #: the sum of x_v^2 (px^2) and the count of the valid ``in_row`` frames
+    x_v_sq: float = 0.0
+    x_v_n: int = 0
+    steps: int = 0
 
 
 def _resume_pose(env: Any, info: dict[str, Any]) -> tuple[float, float, float]:
@@ -91,12 +98,18 @@ def run_field(env: gym.Env, policy: Any, seed: int, max_interventions: int = 20,
             obs, _, term, trunc, info = env.step(
                 np.asarray(action, np.float32).reshape(env.action_space.shape))
             n += 1
+            if info["phase"] == "in_row":
+                f = info["features_measured"]
+                if f[3] > 0.5:
+                    run.x_v_sq += float(f[0]) ** 2
+                    run.x_v_n += 1
             if n % path_every == 0:
                 run.path.append((info["pose"][0], info["pose"][1], info["phase"]))
             if term or trunc:
                 break
         m = dict(info["success_metrics"])
         run.segments.append(m)
+        run.steps += n
         run.distance += info["distance"]
         if run.interventions == 0:
             run.rows_first_pass = m["rows_completed"]
@@ -129,6 +142,7 @@ def field_summary(runs: list[FieldRun]) -> dict[str, Any]:
         else (float("nan"), float("nan"))
     interventions = sum(r.interventions for r in runs)
     distance = sum(r.distance for r in runs)
+    n_xv = sum(r.x_v_n for r in runs)
     return {
         "fields": len(runs), "rows_completed": _mean([r.rows_first_pass for r in runs]),
         "covered": covered / len(runs) if runs else float("nan"),
@@ -137,7 +151,9 @@ def field_summary(runs: list[FieldRun]) -> dict[str, Any]:
         "headland_overrun_max": max(overruns) if overruns else float("nan"),
         "headland_overrun_mean": _mean(overruns),
         "damage_per_entry": _mean(entries), "entries": len(entries),
-        "rmse_in_row": rmse, "distance": distance, "interventions": interventions,
+        "rmse_in_row": rmse,
+        "rmse_x_v_in_row": math.sqrt(sum(r.x_v_sq for r in runs) / n_xv) if n_xv
+        else float("nan"), "distance": distance, "interventions": interventions,
         "distance_between_interventions": distance / max(1, interventions),
         "failures": [f for r in runs for f in r.failures],
     }
@@ -180,10 +196,41 @@ def field_figure(env: gym.Env, run: FieldRun, path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """The study's command line (module docstring)."""
-    p = argparse.ArgumentParser(prog="python -m crowrow_env.study.field",
-                                description="Drive whole fields with interventions.")
+def field_metrics(run: FieldRun) -> dict[str, float]:
+    """One field's metrics for the leaderboard's ``field`` metric set
+    (:data:`crowrow_env.study.metric_sets.FIELD`): rows completed before the first
+    intervention, covered without one (1.0 / 0.0), interventions, distance (m) and the
+    distance between interventions (m; the distance where there was none), the mean time
+    per switch (s), the largest headland overrun of a switch that succeeded (m), the mean
+    plants damaged per entry, the RMS cross-track error (m) and the RMSE of x_v (px) in
+    the rows (NaN where the field had no switch, entry or row frame)."""
+    s = field_summary([run])
+    return {"rows_completed": float(run.rows_first_pass), "covered": float(run.covered),
+            "interventions": float(run.interventions), "distance": run.distance,
+            "distance_between_interventions": run.distance / max(1, run.interventions),
+            "switch_time": s["switch_time"], "headland_overrun": s["headland_overrun_max"],
+            "damage_per_entry": s["damage_per_entry"],
+            "rms_cross_track_in_row": s["rmse_in_row"],
+            "rmse_x_v_in_row": s["rmse_x_v_in_row"], "entries": float(s["entries"]),
+            "switches": float(s["switches"]), "terminated": float(run.interventions > 0)}
+
+
+def field_job(spec: str, env_kwargs: dict[str, Any], seed: int) -> Any:
+    """One leaderboard episode of a ``field`` track: the field of ``seed`` driven by
+    ``spec`` with interventions (:func:`run_field`), as an
+    :class:`~crowrow_env.study.evaluation.EpisodeResult` holding :func:`field_metrics`."""
+    from crowrow_env.study.evaluation import EpisodeResult
+
+    env = gym.make("crowrow_env:CropRow-Field-Features-v1", **env_kwargs)
+    try:
+        run = run_field(env, spec, seed)
+    finally:
+        env.close()
+    return EpisodeResult(int(seed), field_metrics(run), {}, run.interventions > 0, run.steps)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The study's flags (``python -m crowrow_env.study.field`` and ``crowrow field``)."""
     p.add_argument("--policy", default="baselines:RowSwitcher")
     p.add_argument("--scenario", default="field")
     p.add_argument("--seeds", default="validation:3", help="BLOCK:N, e.g. validation:3")
@@ -191,13 +238,73 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--dynamics", default="pybullet")
     p.add_argument("--miscalibrate", default="camera", choices=["belief", "camera"])
     p.add_argument("--out", type=Path, default=Path("results/field"))
-    a = p.parse_args(argv)
+
+
+def plan(a: argparse.Namespace) -> tuple[dict[str, Any], list[int]]:
+    """(env kwargs, seeds) of the study's flags, every flag checked before any episode:
+    a bad one raises :class:`~crowrow_env.study.errors.StudySetupError`, one line."""
+    from crowrow_env.dynamics import DYNAMICS
+    from crowrow_env.scenario import load_scenario
+    from crowrow_env.study.errors import StudySetupError
+    from crowrow_env.study.specs import resolve_policy
+    from crowrow_env.vision.sensing import FEATURE_SOURCES
+
     block, _, n = a.seeds.partition(":")
-    env = gym.make("crowrow_env:CropRow-Field-Features-v1", scenario=a.scenario,
-                   feature_source=a.feature_source, dynamics=a.dynamics,
-                   scenario_overrides={"miscalibrate": a.miscalibrate})
+    for flag, v, table in (("--feature-source", a.feature_source, FEATURE_SOURCES),
+                           ("--dynamics", a.dynamics, DYNAMICS)):
+        if v not in table:
+            raise StudySetupError(f"{flag} {v!r}: not one of {list(table)}")
+    def fail(flag: str, value: str, exc: Exception | str) -> StudySetupError:
+        return StudySetupError(f"{flag} {value!r}: {str(exc).splitlines()[0]}")
+
+    if not n.isdigit() or int(n) < 1:
+        raise fail("--seeds", a.seeds, "must be BLOCK:N with N >= 1, e.g. validation:3")
     try:
-        seeds = block_seeds(env.unwrapped.scenario, int(n or 1), block)
+        sc = load_scenario(a.scenario, {"miscalibrate": a.miscalibrate})
+    except ValueError as exc:
+        raise fail("--scenario", a.scenario, exc) from exc
+    if sc.layout is None or sc.coverage is None:
+        raise fail("--scenario", a.scenario, "has no layout and coverage blocks (a whole "
+                   "field: field, field_gaps)")
+    try:
+        seeds = block_seeds(sc, int(n), block)
+    except ValueError as exc:
+        raise fail("--seeds", a.seeds, exc) from exc
+    try:
+        resolve_policy(a.policy)
+    except ValueError as exc:
+        raise fail("--policy", a.policy, exc) from exc
+    kwargs = {"scenario": a.scenario, "task": "field", "obs_type": "field_features",
+              "feature_source": a.feature_source, "dynamics": a.dynamics,
+              "scenario_overrides": {"miscalibrate": a.miscalibrate}}
+    return kwargs, seeds
+
+
+#: The columns of the table the study prints: (summary key, header).
+TABLE = (("fields", "fields"), ("covered", "covered"), ("rows_completed", "rows"),
+         ("interventions", "interventions"), ("distance", "distance (m)"),
+         ("distance_between_interventions", "m between interventions"),
+         ("switch_time", "s per switch"), ("headland_overrun_max", "overrun max (m)"),
+         ("damage_per_entry", "plants per entry"),
+         ("rmse_in_row", "RMS cross-track in rows (m)"),
+         ("rmse_x_v_in_row", "RMSE x_v in rows (px)"))
+
+
+def table(summary: dict[str, Any]) -> str:
+    """The summary as a two-line Markdown table (:data:`TABLE`)."""
+    def f(v: Any) -> str:
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    return ("| " + " | ".join(h for _, h in TABLE) + " |\n|" + "---|" * len(TABLE) + "\n| "
+            + " | ".join(f(summary[k]) for k, _ in TABLE) + " |")
+
+
+def run_args(a: argparse.Namespace) -> int:
+    """Run the study of the parsed flags; writes ``field.json`` and ``field.png`` under
+    ``--out``, prints the summary as JSON and as a table; returns 0."""
+    kwargs, seeds = plan(a)
+    env = gym.make("crowrow_env:CropRow-Field-Features-v1", **kwargs)
+    try:
         runs = [run_field(env, a.policy, s) for s in seeds]
         a.out.mkdir(parents=True, exist_ok=True)
         summary = field_summary(runs)
@@ -210,8 +317,27 @@ def main(argv: list[str] | None = None) -> None:
         env.reset(seed=seeds[0])
         field_figure(env, runs[0], a.out / "field.png")
         print(json.dumps({k: v for k, v in summary.items() if k != "failures"}, indent=1))
+        print(table(summary))
     finally:
         env.close()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The study's command line (module docstring); bad input: one line, exit 2."""
+    import sys
+
+    from crowrow_env.study.errors import StudySetupError
+
+    p = argparse.ArgumentParser(prog="python -m crowrow_env.study.field",
+                                description="Drive whole fields with interventions.")
+    add_arguments(p)
+    a = p.parse_args(argv)
+    try:
+        run_args(a)
+    except StudySetupError as exc:
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":

@@ -16,8 +16,7 @@ import html
 from collections.abc import Mapping
 from typing import Any
 
-from crowrow_env.study.report import IN_MARK, cell, columns, in_out
-from crowrow_env.study.standings import IMPROVEMENT_KEYS
+from crowrow_env.study.report import IN_MARK, cell, columns, in_out, labels, track_set
 
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:1.5em;color:#222;max-width:110em}
@@ -74,8 +73,10 @@ def _table(cls: str, head: list[str], rows: list[str]) -> str:
 def _overall(track: Mapping[str, Any], tname: str) -> str:
     ref = track["reference"]
     agg = track.get("aggregate", {})
-    head = ["rank", "policy", "success", "RMSE x_v (px)", "RMSE x_v ½ (px)", "MAD ω (rad/s)",
-            "MAD ω ½ (rad/s)", "P(RMSE x_v better than ref)", "P(MAD ω better than ref)",
+    ms = track_set(track)
+    lab = labels(ms)
+    head = ["rank", "policy", lab[ms.rate], *(h for _, _, h in ms.overview),
+            *(f"P({lab[k]} better than ref)" for k in ms.improvement),
             "mean scenario rank", "rank note"]
     rows = []
     for r in track["overall"]:
@@ -84,11 +85,10 @@ def _overall(track: Mapping[str, Any], tname: str) -> str:
         m, imp = a.get("metrics") or {}, a.get("improvement_vs_reference") or {}
         rows.append(
             f'<tr class="{"ref" if name == ref else ""}">' + _td(str(r["rank"]), r["rank"])
-            + _td(name, left=True) + _stat_td(m.get("is_success", {}).get("whole"))
-            + "".join(_stat_td(m.get(k, {}).get(ph)) for k in ("rmse_x_v", "mad_omega")
-                      for ph in ("whole", "steady"))
+            + _td(name, left=True) + _stat_td(m.get(ms.rate, {}).get("whole"))
+            + "".join(_stat_td(m.get(k, {}).get(ph)) for k, ph, _ in ms.overview)
             + "".join(_td("(ref)", "") if name == ref else
-                      _stat_td(imp.get(k, {}).get("whole")) for k in IMPROVEMENT_KEYS)
+                      _stat_td(imp.get(k, {}).get("whole")) for k in ms.improvement)
             + _td(f"{r['mean_rank']:.2f}", r["mean_rank"])
             + _td(r["why"] if r.get("tied_with") else "", left=True) + "</tr>")
     return _table(f"overall track-{tname}", head, rows)
@@ -96,28 +96,31 @@ def _overall(track: Mapping[str, Any], tname: str) -> str:
 
 def _held_out(track: Mapping[str, Any]) -> str:
     ref = track["reference"]
-    head = ["policy", "held-out scenarios", "success", "RMSE x_v (px)", "MAD ω (rad/s)",
-            "P(RMSE x_v better than ref)", "P(MAD ω better than ref)"]
+    ms = track_set(track)
+    lab = labels(ms)
+    whole = [(k, h) for k, ph, h in ms.overview if ph == "whole"]
+    head = ["policy", "held-out scenarios", lab[ms.rate], *(h for _, h in whole),
+            *(f"P({lab[k]} better than ref)" for k in ms.improvement)]
     rows = []
     for r in track["overall"]:
         name = r["policy"]
         h = (track.get("aggregate", {}).get("held_out") or {}).get(name)
         if not h:
             rows.append("<tr>" + _td(name, left=True) + _td("none held out", left=True)
-                        + _td("") * 5 + "</tr>")
+                        + _td("") * (1 + len(whole) + len(ms.improvement)) + "</tr>")
             continue
         m, imp = h["metrics"], h.get("improvement_vs_reference") or {}
         rows.append("<tr>" + _td(name, left=True) + _td(", ".join(h["scenarios"]), left=True)
-                    + _stat_td(m["is_success"]["whole"]) + _stat_td(m["rmse_x_v"]["whole"])
-                    + _stat_td(m["mad_omega"]["whole"])
+                    + _stat_td(m[ms.rate]["whole"])
+                    + "".join(_stat_td(m[k]["whole"]) for k, _ in whole)
                     + "".join(_td("(ref)", "") if name == ref else
-                              _stat_td(imp.get(k, {}).get("whole")) for k in IMPROVEMENT_KEYS)
+                              _stat_td(imp.get(k, {}).get("whole")) for k in ms.improvement)
                     + "</tr>")
     return _table("held-out", head, rows)
 
 
-def _scenario(tname: str, sc: str, c: Mapping[str, Any]) -> str:
-    cols = columns()
+def _scenario(tname: str, sc: str, c: Mapping[str, Any], track: Mapping[str, Any]) -> str:
+    cols = columns(track_set(track))
     head = ["rank", "policy", "runs", "fields", "in/out"] + [h for _, _, h in cols]
     rows = []
     for name in c["ranking"]:
@@ -174,12 +177,14 @@ def leaderboard_html(table: Mapping[str, Any], pngs: Mapping[str, bytes]) -> str
         parts += [f'<section class="track" data-track="{_e(tname)}">',
                   f"<h2>Track {_e(tname)}</h2>",
                   f'<p class="note">{_e(track["description"].rstrip("."))}. '
-                  f'Reference: {_e(track["reference"])}.</p>',
+                  f'Reference: {_e(track["reference"])}.'
+                  + (f' Ranking on this track: {_e(track["ranking_rule"])}.'
+                     if "ranking_rule" in track else "") + "</p>",
                   "<h3>Overall: every scenario</h3>", _overall(track, tname),
                   "<h3>Held-out scenarios only</h3>", _held_out(track),
                   f'<img alt="plots of track {_e(tname)}" src="data:image/png;base64,{img}">',
                   "<h3>Per scenario</h3>"]
-        parts += [_scenario(tname, sc, c) for sc, c in track["scenarios"].items()]
+        parts += [_scenario(tname, sc, c, track) for sc, c in track["scenarios"].items()]
         parts.append("</section>")
     parts += [f"<script>{_JS}</script></body></html>"]
     return "\n".join(parts) + "\n"

@@ -107,12 +107,14 @@ def _bars(ax: Any, track: Mapping[str, Any], key: str, colours: Mapping[str, Any
 def _draw_track(axes: Any, tname: str, track: Mapping[str, Any],
                 colours: Mapping[str, Any], profs: Mapping[str, Any]) -> None:
     """The four panels of one track on a row of ``axes`` (``profs``: its profiles)."""
+    from crowrow_env.study.report import track_set
+
+    ms = track_set(track)
     labels = {r["policy"]: f"#{r['rank']} {r['policy']}" for r in track["overall"]}
-    _bars(axes[0], track, "is_success", colours, labels, rate=True)
-    axes[0].set_title(f"{tname}: success rate [Wilson 95%]", fontsize=10)
-    _bars(axes[1], track, "rmse_x_v", colours, labels, rate=False)
-    axes[1].set_title(f"{tname}: RMSE x_v (px), IQM [95% CI]", fontsize=10)
-    for col, (key, unit) in ((2, ("rmse_x_v", "px")), (3, ("mad_omega", "rad/s"))):
+    for col, (key, title, rate) in enumerate(ms.bars):
+        _bars(axes[col], track, key, colours, labels, rate=rate)
+        axes[col].set_title(f"{tname}: {title}", fontsize=10)
+    for col, (key, unit) in enumerate(ms.profiles, start=2):
         ax = axes[col]
         taus, prof, cis = profs[key]
         for name in sorted(prof, key=lambda n: labels.get(n, n)):
@@ -157,7 +159,9 @@ def leaderboard_plot(table: Mapping[str, Any], path: Path) -> dict[str, bytes]:
 
     import matplotlib.pyplot as plt
 
-    profs = {t: {k: profiles(tr, k) for k in ("rmse_x_v", "mad_omega")}
+    from crowrow_env.study.report import track_set
+
+    profs = {t: {k: profiles(tr, k) for k, _ in track_set(tr).profiles}
              for t, tr in table["tracks"].items()}
     fig = _figure(table, list(table["tracks"].items()), profs)
     try:

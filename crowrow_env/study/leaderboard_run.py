@@ -23,6 +23,7 @@ from crowrow_env.study.config import LeaderboardConfig, load_config
 from crowrow_env.study.errors import StudyInterrupted, StudySetupError
 from crowrow_env.study.evaluation import block_seeds
 from crowrow_env.study.formatting import column_names as _names
+from crowrow_env.study.metric_sets import metric_set
 from crowrow_env.study.outputs import OutputDirError, check_out_dir, write_output_set
 from crowrow_env.study.provenance import (
     checkpoint_facts,
@@ -63,10 +64,19 @@ STATISTICS = {
 
 
 def _config_hash(config: Any) -> str:
+    """sha256 of the validated config. A track's ``metrics`` and the quick
+    ``overrides`` enter it only where they are not their defaults (``row``, none), so a
+    config without them keeps the hash it had before they existed."""
     try:
-        return digest(dataclasses.asdict(config))
+        data = dataclasses.asdict(config)
     except TypeError:
         return digest(repr(config))
+    for t in data.get("tracks", ()):
+        if t.get("metrics") == "row":
+            del t["metrics"]
+    if not (data.get("quick") or {}).get("overrides", True):
+        del data["quick"]["overrides"]
+    return digest(data)
 
 
 def _scenario_file(name: str) -> str | None:
@@ -106,8 +116,6 @@ def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | Non
         base = miscalibrate_override(mis)
     except ValueError as exc:
         raise StudySetupError(str(exc)) from exc
-    if quick:
-        base = {**base, "duration": config.quick_duration}
     chosen = [t for t in config.tracks if tracks is None or t.name in tracks]
     entries = {s: entry_facts(s) for t in chosen for s in t.policies}
     jobs: list[EpisodeJob] = []
@@ -116,16 +124,18 @@ def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | Non
     for track in chosen:
         scenarios = config.quick_scenarios.get(track.name, track.scenarios[:1]) if quick \
             else track.scenarios
+        over = {**base, **config.quick_overrides(track.name)} if quick else base
+        episode = metric_set(track.metrics).episode
         for sc_name in scenarios:
             try:
-                sc = load_scenario(sc_name, dict(base) or None)
+                sc = load_scenario(sc_name, dict(over) or None)
                 seeds = block_seeds(sc, n, "test")
             except ValueError as exc:
                 raise StudySetupError(f"track {track.name!r}, scenario {sc_name!r}: {exc}") \
                     from exc
             blocks[sc_name] = (int(sc.seeds.test[0]), int(sc.seeds.test[1]))
             env_kwargs = {**track.env, "scenario": sc_name,
-                          "scenario_overrides": dict(base) or None}
+                          "scenario_overrides": dict(over) or None}
             cells[(track.name, sc_name)] = {
                 "seeds": seeds, "v_d": sc.v_d, "duration": sc.duration,
                 "miscalibration": sc.miscalibration, "env_kwargs": env_kwargs,
@@ -134,7 +144,7 @@ def plan_jobs(config: LeaderboardConfig, quick: bool = False, n_seeds: int | Non
                 if only is not None and spec not in only:
                     continue
                 jobs += [EpisodeJob(run["spec"], env_kwargs, s,
-                                    tag=(track.name, sc_name, spec, str(i)))
+                                    tag=(track.name, sc_name, spec, str(i)), episode=episode)
                          for i, run in enumerate(entries[spec]["runs"]) for s in seeds]
     for e in entries.values():
         for run in e["runs"]:

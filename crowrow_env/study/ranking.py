@@ -79,14 +79,16 @@ def pair_keys(a: Mapping[tuple[Any, int, int], float],
     return pa, pb
 
 
-def paired_vs(a: Values, b: Values, metrics: Sequence[str]) -> dict[str, Summary]:
-    """Paired differences a - b per metric: success by Newcombe's interval with McNemar's
-    p-value, the others by the stratified bootstrap of the mean per-field difference."""
+def paired_vs(a: Values, b: Values, metrics: Sequence[str],
+              rates: Sequence[str] = ("is_success",)) -> dict[str, Summary]:
+    """Paired differences a - b per metric: a rate (``rates``: success) by Newcombe's
+    interval with McNemar's p-value, the others by the stratified bootstrap of the mean
+    per-field difference."""
     out: dict[str, Summary] = {}
     cont_a, cont_b = {}, {}
     for m in metrics:
         pa, pb = pair_keys(a.get(m, {}), b.get(m, {}))
-        if m == "is_success":
+        if m in rates:
             out[m] = paired_rate_difference(pa, pb)
         else:
             cont_a[m], cont_b[m] = pa, pb
@@ -107,11 +109,16 @@ def order(points: Mapping[str, Sequence[float]]) -> list[str]:
 
 
 def honest_ranks(ordered: Sequence[str], values: Mapping[str, Values],
-                 points: Mapping[str, Sequence[float]] | None = None) -> dict[str, Rank]:
+                 points: Mapping[str, Sequence[float]] | None = None,
+                 rank_metrics: Sequence[tuple[str, str]] = RANK_METRICS,
+                 rates: Sequence[str] = ("is_success",)) -> dict[str, Rank]:
     """Ranks down ``ordered`` by the module's rule: each policy shares the rank of the
-    one above it when the paired intervals of every :data:`RANK_METRICS` difference
-    include 0, or when their sort keys are equal (``points``)."""
-    keys = [m for m, _ in RANK_METRICS]
+    one above it when the paired intervals of every ``rank_metrics`` difference
+    (default :data:`RANK_METRICS`; ``rates``: those compared as rates) include 0, or
+    when their sort keys are equal (``points``)."""
+    keys = [m for m, _ in rank_metrics]
+    told = ("Δ success, Δ RMSE x_v and Δ MAD ω" if tuple(rank_metrics) == RANK_METRICS
+            else ", ".join(f"Δ {m}" for m in keys))
     ranks: dict[str, Rank] = {}
     for i, name in enumerate(ordered):
         if i == 0:
@@ -121,12 +128,12 @@ def honest_ranks(ordered: Sequence[str], values: Mapping[str, Values],
         if points is not None and tuple(points[name]) == tuple(points[above]):
             ranks[name] = Rank(ranks[above].rank, above, f"equal to {above} on every key")
             continue
-        diffs = paired_vs(values.get(name, {}), values.get(above, {}), keys)
+        diffs = paired_vs(values.get(name, {}), values.get(above, {}), keys, rates)
         apart = [m for m in keys if diffs[m].excludes(0.0)]
         if not apart and all(diffs[m].ci95 is not None for m in keys):
             ranks[name] = Rank(ranks[above].rank, above,
                                f"not told apart from {above}: the paired 95% intervals of "
-                               "Δ success, Δ RMSE x_v and Δ MAD ω all include 0")
+                               f"{told} all include 0")
         else:
             why = (f"differs from {above} in " + ", ".join(f"Δ {m}" for m in apart)
                    if apart else f"too few paired values to compare with {above}")
@@ -139,8 +146,10 @@ def scenario_order(summaries: Mapping[str, Mapping[str, Summary | None]]) -> lis
     return order(scenario_points(summaries))
 
 
-def scenario_points(summaries: Mapping[str, Mapping[str, Summary | None]]
+def scenario_points(summaries: Mapping[str, Mapping[str, Summary | None]],
+                    rank_metrics: Sequence[tuple[str, str]] = RANK_METRICS
                     ) -> dict[str, tuple[float, ...]]:
-    """Each policy's sort key on one scenario (:data:`RANK_METRICS`, lower first)."""
-    return {p: tuple(_sort_value(s.get(m), b) for m, b in RANK_METRICS)
+    """Each policy's sort key on one scenario (``rank_metrics``, default
+    :data:`RANK_METRICS`, lower first)."""
+    return {p: tuple(_sort_value(s.get(m), b) for m, b in rank_metrics)
             for p, s in summaries.items()}

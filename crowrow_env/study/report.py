@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from crowrow_env.study.formatting import short as fmt
+from crowrow_env.study.metric_sets import ROW, MetricSet, metric_set
 from crowrow_env.study.outputs import OutputSet, atomic_write_text
-from crowrow_env.study.standings import IMPROVEMENT_KEYS, METRICS, phase_key
 
 #: The files ``leaderboard`` writes under ``--out``.
 LEADERBOARD_FILES = ("leaderboard.md", "leaderboard.json", "leaderboard.html",
@@ -35,15 +35,31 @@ def cell(stat: Mapping[str, Any] | None, p_value: bool = False) -> str:
     return text
 
 
-def columns() -> list[tuple[str, str, str]]:
+def columns(ms: MetricSet = ROW) -> list[tuple[str, str, str]]:
     """(metric, phase, header) of every metric column: the whole run, then the steady
     second half where the metric has one."""
     cols = []
-    for key, label, unit, _ in METRICS:
+    for key, label, unit, _ in ms.metrics:
         for phase in ("whole", "steady"):
-            if phase_key(key, phase) is not None:
+            if ms.phase_key(key, phase) is not None:
                 cols.append((key, phase, f"{label}{' ½' if phase == 'steady' else ''} ({unit})"))
     return cols
+
+
+def track_set(track: Mapping[str, Any]) -> MetricSet:
+    """The metric set of a track of the JSON (``row`` where it names none)."""
+    return metric_set(track.get("metric_set", "row"))
+
+
+def labels(ms: MetricSet) -> dict[str, str]:
+    return {k: lab for k, lab, _, _ in ms.metrics}
+
+
+def improvement_columns(ms: MetricSet) -> list[tuple[str, str, str]]:
+    """(metric, phase, label) of the probability-of-improvement columns."""
+    lab = labels(ms)
+    return [(k, ph, f"{lab[k]}{' ½' if ph == 'steady' else ''}") for k in ms.improvement
+            for ph in ("whole", "steady") if ms.phase_key(k, ph) is not None]
 
 
 def in_out(p: Mapping[str, Any]) -> str:
@@ -59,46 +75,45 @@ def _runs_text(table: Mapping[str, Any], name: str) -> str:
 
 def _track_lines(table: Mapping[str, Any], tname: str, track: Mapping[str, Any]) -> list[str]:
     ref = track["reference"]
+    ms = track_set(track)
+    lab = labels(ms)
+    head = (f"{lab[ms.rate]} | " + "".join(f"{h} | " for _, _, h in ms.overview)
+            + " | ".join(f"P({lab[k]} better than ref)" for k in ms.improvement))
+    n_cols = 1 + len(ms.overview) + len(ms.improvement)
+    rule = [] if ms is ROW else [f"Ranking on this track: {track['ranking_rule']}.", ""]
     lines = [f"## Track `{tname}`", "", track["description"], "",
              f"Reference: {ref}. {IN_MARK}: trained on that scenario (in distribution).", "",
-             "### Overall: every scenario of the track", "",
-             "| rank | policy | runs | success | RMSE x_v (px) | RMSE x_v ½ (px) | MAD ω (rad/s) "
-             "| MAD ω ½ (rad/s) | P(RMSE x_v better than ref) | P(MAD ω better than ref) "
-             "| mean scenario rank | rank note |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             *rule, "### Overall: every scenario of the track", "",
+             f"| rank | policy | runs | {head} | mean scenario rank | rank note |",
+             "|---|---|---|" + "---|" * n_cols + "---|---|"]
     agg = track.get("aggregate", {})
+
+    def values(m: Mapping[str, Any], imp: Mapping[str, Any], name: str) -> str:
+        return (f"{cell(m.get(ms.rate, {}).get('whole'))} | "
+                + "".join(f"{cell(m.get(k, {}).get(ph))} | " for k, ph, _ in ms.overview)
+                + " | ".join(cell(imp.get(k, {}).get("whole")) if name != ref else "(ref)"
+                             for k in ms.improvement))
+
     for row in track["overall"]:
         name = row["policy"]
         a = (agg.get("all") or {}).get(name) or {}
         m, imp = a.get("metrics") or {}, a.get("improvement_vs_reference") or {}
         lines.append(
-            f"| {row['rank']} | {name} | {_runs_text(table, name)} | "
-            f"{cell(m.get('is_success', {}).get('whole'))} | "
-            f"{cell(m.get('rmse_x_v', {}).get('whole'))} | "
-            f"{cell(m.get('rmse_x_v', {}).get('steady'))} | "
-            f"{cell(m.get('mad_omega', {}).get('whole'))} | "
-            f"{cell(m.get('mad_omega', {}).get('steady'))} | "
-            + " | ".join(cell(imp.get(k, {}).get("whole")) if name != ref else "(ref)"
-                         for k in IMPROVEMENT_KEYS)
+            f"| {row['rank']} | {name} | {_runs_text(table, name)} | " + values(m, imp, name)
             + f" | {row['mean_rank']:.2f} | {row['why'] if row['tied_with'] else ''} |")
     lines += ["", "### Held-out scenarios only (each policy's scenarios not trained on)", "",
-              "| policy | scenarios | success | RMSE x_v (px) | RMSE x_v ½ (px) | MAD ω (rad/s) "
-              "| MAD ω ½ (rad/s) | P(RMSE x_v better than ref) | P(MAD ω better than ref) |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              f"| policy | scenarios | {head} |", "|---|---|" + "---|" * n_cols]
     for row in track["overall"]:
         name = row["policy"]
         h = (agg.get("held_out") or {}).get(name)
         if not h:
-            lines.append(f"| {name} | none held out | | | | | | | |")
+            lines.append(f"| {name} | none held out |" + " |" * n_cols)
             continue
         m, imp = h["metrics"], h.get("improvement_vs_reference") or {}
-        lines.append(
-            f"| {name} | {', '.join(h['scenarios'])} | {cell(m['is_success']['whole'])} | "
-            f"{cell(m['rmse_x_v']['whole'])} | {cell(m['rmse_x_v']['steady'])} | "
-            f"{cell(m['mad_omega']['whole'])} | {cell(m['mad_omega']['steady'])} | "
-            + " | ".join(cell(imp.get(k, {}).get("whole")) if name != ref else "(ref)"
-                         for k in IMPROVEMENT_KEYS) + " |")
-    cols = columns()
+        lines.append(f"| {name} | {', '.join(h['scenarios'])} | " + values(m, imp, name)
+                     + " |")
+    cols = columns(ms)
+    poi = improvement_columns(ms)
     for sc, c in track["scenarios"].items():
         lines += ["", f"### `{tname}` / `{sc}`", "",
                   f"v_d = {c['v_d']} m/s, {c['duration']} s; {c['n_fields']} fields (test "
@@ -125,16 +140,14 @@ def _track_lines(table: Mapping[str, Any], tname: str, track: Mapping[str, Any])
             lines += ["", f"Paired against {ref} (same fields: same field, true camera, λ), "
                       "and the probability of improvement:", "",
                       "| policy | " + " | ".join(f"Δ {h}" for _, _, h in cols)
-                      + " | P(RMSE x_v better) | P(RMSE x_v ½ better) | P(MAD ω better) "
-                        "| P(MAD ω ½ better) |",
-                      "|---|" + "---|" * (len(cols) + 4)]
+                      + "".join(f" | P({h} better)" for _, _, h in poi) + " |",
+                      "|---|" + "---|" * (len(cols) + len(poi))]
             for name in others:
                 p = c["policies"][name]
                 d, imp = p["paired_vs_reference"], p["improvement_vs_reference"]
                 lines.append(f"| {name} | " + " | ".join(
-                    cell(d[k][ph], p_value=k == "is_success") for k, ph, _ in cols) + " | "
-                    + " | ".join(cell(imp[k][ph]) for k in IMPROVEMENT_KEYS
-                                 for ph in ("whole", "steady")) + " |")
+                    cell(d[k][ph], p_value=k in ms.rates) for k, ph, _ in cols) + " | "
+                    + " | ".join(cell(imp[k][ph]) for k, ph, _ in poi) + " |")
     return lines + [""]
 
 

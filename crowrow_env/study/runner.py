@@ -73,6 +73,10 @@ class EpisodeJob:
         seed: the reset seed (a test seed of the scenario).
         keep_trace: return the per-step trace (for figures), else drop it.
         tag: free labels carried to the outcome (e.g. the track and scenario).
+        episode: how the episode runs (a metric set's ``episode``,
+            :mod:`crowrow_env.study.metric_sets`): ``"row"``, one env episode
+            (:func:`~crowrow_env.study.evaluation.evaluate`); ``"field"``, one field
+            driven with interventions (:func:`crowrow_env.study.field.field_job`).
     """
 
     spec: str
@@ -80,6 +84,7 @@ class EpisodeJob:
     seed: int
     keep_trace: bool = False
     tag: tuple[str, ...] = ()
+    episode: str = "row"
 
 
 @dataclass
@@ -106,7 +111,12 @@ def run_job(job: EpisodeJob) -> EpisodeOutcome:
 
     t0, c0 = time.perf_counter(), time.process_time()
     try:
-        (res,) = evaluate(job.spec, seeds=[job.seed], env_kwargs=job.env_kwargs)
+        if job.episode == "field":
+            from crowrow_env.study.field import field_job
+
+            res = field_job(job.spec, job.env_kwargs, job.seed)
+        else:
+            (res,) = evaluate(job.spec, seeds=[job.seed], env_kwargs=job.env_kwargs)
     except StopRequested:
         raise
     except BaseException as exc:  # noqa: BLE001 - reported in the outputs' "errors"

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from crowrow_env.study.metric_sets import METRIC_SETS
 from crowrow_env.study.runner import MISCALIBRATE_MODES
-from crowrow_env.study.standings import IMPROVEMENT_KEYS, METRIC_KEYS
+from crowrow_env.study.standings import METRIC_KEYS
 
 #: The ``schema`` field of every leaderboard JSON this code writes.
 SCHEMA_ID = "crowrow.leaderboard/2"
@@ -21,7 +22,7 @@ _INTERVAL = {"oneOf": [{"type": "null"},
                        {"type": "array", "items": {"type": "number"},
                         "minItems": 2, "maxItems": 2}]}
 SUMMARY = {"type": "object", "required": ["statistic", "value", "ci95", "n"],
-           "properties": {"statistic": {"enum": ["iqm", "rate", "mean", "mean_difference",
+           "properties": {"statistic": {"enum": ["iqm", "rate", "ratio", "mean", "mean_difference",
                                                  "rate_difference",
                                                  "probability_of_improvement"]},
                           "value": _NUM, "ci95": _INTERVAL,
@@ -32,10 +33,15 @@ _PHASED = {"type": "object", "required": ["whole", "steady"],
            "properties": {"whole": {"oneOf": [{"type": "null"}, SUMMARY]},
                           "steady": {"oneOf": [{"type": "null"}, SUMMARY]}},
            "additionalProperties": False}
-_METRIC_STATS = {"type": "object", "required": list(METRIC_KEYS),
-                 "properties": {k: _PHASED for k in METRIC_KEYS}, "additionalProperties": False}
-_IMPROVEMENT = {"type": "object", "required": list(IMPROVEMENT_KEYS),
-                "properties": {k: _PHASED for k in IMPROVEMENT_KEYS}}
+# one metric set's statistics, whichever set the track names (metric_sets.METRIC_SETS)
+_METRIC_STATS = {"anyOf": [{"type": "object", "required": list(ms.keys),
+                            "properties": {k: _PHASED for k in ms.keys},
+                            "additionalProperties": False} for ms in METRIC_SETS.values()]}
+_IMPROVEMENT = {"anyOf": [{"type": "object", "required": list(ms.improvement),
+                           "properties": {k: _PHASED for k in ms.improvement}}
+                          for ms in METRIC_SETS.values()]}
+_EPISODE_METRICS = {"anyOf": [{"type": "object", "required": list(ms.keys),
+                               "additionalProperties": _NUM} for ms in METRIC_SETS.values()]}
 _VS = {"paired_vs_reference": {"oneOf": [{"type": "null"}, _METRIC_STATS]},
        "improvement_vs_reference": {"oneOf": [{"type": "null"}, _IMPROVEMENT]}}
 _RANK = {"rank": {"type": "integer", "minimum": 1},
@@ -57,8 +63,7 @@ _POLICY = {
             "properties": {"run": {"type": "integer", "minimum": 0},
                            "seed": {"type": "integer"},
                            "cpu_s": {"type": "number", "minimum": 0},
-                           "metrics": {"type": "object", "required": list(METRIC_KEYS),
-                                       "additionalProperties": _NUM}}}}}}
+                           "metrics": _EPISODE_METRICS}}}}}
 _SCENARIO = {
     "type": "object",
     "required": ["seeds", "v_d", "duration", "miscalibration", "n_fields", "ranking",
@@ -137,6 +142,10 @@ LEADERBOARD_SCHEMA: dict[str, Any] = {
             "properties": {
                 "description": {"type": "string"}, "env_kwargs": {"type": "object"},
                 "reference": {"type": "string"},
+                # a track of another metric set than ``row`` names it, its rule and metrics
+                "metric_set": {"enum": list(METRIC_SETS)}, "ranking_rule": {"type": "string"},
+                "metrics": {"type": "array", "items": {
+                    "type": "object", "required": ["key", "label", "unit", "better"]}},
                 "scenarios": {"type": "object", "additionalProperties": _SCENARIO},
                 "aggregate": {"type": "object", "required": ["all", "held_out"],
                               "properties": {

@@ -18,7 +18,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from crowrow_env.study.formatting import clean
-from crowrow_env.study.metrics import STEADY_KEYS
+from crowrow_env.study.metric_sets import ROW, MetricSet, metric_set, pooled_ratio
 from crowrow_env.study.ranking import (
     honest_ranks,
     order,
@@ -27,34 +27,22 @@ from crowrow_env.study.ranking import (
 )
 from crowrow_env.study.stats import Summary, iqm, probability_of_improvement, rate
 
-#: (key, label, unit, better) of every metric the leaderboard reports.
-METRICS: tuple[tuple[str, str, str, str], ...] = (
-    ("is_success", "success", "fraction", "higher"),
-    ("rmse_x_v", "RMSE x_v", "px", "lower"),
-    ("rmse_y_v", "RMSE y_v", "px", "lower"),
-    ("rmse_theta_v", "RMSE θ_v", "rad", "lower"),
-    ("mad_omega", "MAD ω", "rad/s", "lower"),
-    ("mad_omega_wheels", "MAD ω_L, ω_R", "rad/s", "lower"),
-    ("rms_cross_track", "RMS cross-track", "m", "lower"),
-    ("max_abs_cross_track", "max cross-track", "m", "lower"),
-    ("plants_damaged", "plants damaged", "count", "lower"),
-)
+#: (key, label, unit, better) of every metric a row track reports (the ``row`` metric
+#: set, :mod:`crowrow_env.study.metric_sets`; a track of another set reports its own).
+METRICS: tuple[tuple[str, str, str, str], ...] = ROW.metrics
 METRIC_KEYS = tuple(k for k, *_ in METRICS)
 BETTER = {k: b for k, _, _, b in METRICS}
 #: The phases a metric is reported over: the whole run, and the steady second half.
 PHASES = ("whole", "steady")
 #: The metrics of the probability of improvement and the performance profiles.
-IMPROVEMENT_KEYS = ("rmse_x_v", "mad_omega")
+IMPROVEMENT_KEYS = ROW.improvement
 #: Per-episode values kept in the JSON beside :data:`METRICS`.
-EPISODE_EXTRA = ("terminated", "duration", "reach_time") + tuple(f"steady_{k}"
-                                                                 for k in STEADY_KEYS)
+EPISODE_EXTRA = ROW.extra
 
 
-def phase_key(key: str, phase: str) -> str | None:
+def phase_key(key: str, phase: str, ms: MetricSet = ROW) -> str | None:
     """The episode metric holding ``key`` over ``phase`` (None where it has none)."""
-    if phase == "whole":
-        return key
-    return f"steady_{key}" if key in STEADY_KEYS else None
+    return ms.phase_key(key, phase)
 
 
 #: One policy's episodes on a set of scenarios: ``{(scenario, seed, run): metrics}``.
@@ -75,38 +63,46 @@ def _by_stratum(v: Mapping[tuple[str, int, int], float]) -> dict[str, list[float
     return out
 
 
-def _phased(fn: Any) -> dict[str, dict[str, Any]]:
-    return {k: {ph: fn(k, ph) for ph in PHASES} for k in METRIC_KEYS}
+def _phased(fn: Any, ms: MetricSet = ROW) -> dict[str, dict[str, Any]]:
+    return {k: {ph: fn(k, ph) for ph in PHASES} for k in ms.keys}
 
 
-def summarise_policy(eps: Episodes) -> dict[str, dict[str, Summary | None]]:
-    """Every metric and phase of one policy's episodes (strata: scenarios)."""
-    table = {f"{k}/{ph}": _by_stratum(_values(eps, phase_key(k, ph)))
-             for k in METRIC_KEYS if k != "is_success" for ph in PHASES
-             if phase_key(k, ph) is not None}
+def summarise_policy(eps: Episodes, ms: MetricSet = ROW) -> dict[str, dict[str, Summary | None]]:
+    """Every metric and phase of one policy's episodes (strata: scenarios): a rate's
+    fraction (Wilson), a pooled ratio (:func:`~crowrow_env.study.metric_sets.pooled_ratio`),
+    the IQM of the others."""
+    ratios = {k: (a, b) for k, a, b in ms.ratios}
+    table = {f"{k}/{ph}": _by_stratum(_values(eps, ms.phase_key(k, ph)))
+             for k in ms.keys if k not in ms.rates and k not in ratios for ph in PHASES
+             if ms.phase_key(k, ph) is not None}
     stats = iqm(table)
-    flags = list(_values(eps, "is_success").values())
-    return _phased(lambda k, ph: (rate(flags) if ph == "whole" else None)
-                   if k == "is_success" else stats.get(f"{k}/{ph}"))
+    for k, (a, b) in ratios.items():
+        stats[f"{k}/whole"] = pooled_ratio(_by_stratum(_values(eps, a)),
+                                           _by_stratum(_values(eps, b)))
+    flags = {k: list(_values(eps, k).values()) for k in ms.rates}
+    return _phased(lambda k, ph: (rate(flags[k]) if ph == "whole" else None)
+                   if k in ms.rates else stats.get(f"{k}/{ph}"), ms)
 
 
-def versus(eps: Episodes, ref: Episodes) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(paired differences per metric and phase, probability of improvement on
-    :data:`IMPROVEMENT_KEYS` per phase) of ``eps`` against the reference ``ref``."""
-    keys = [(k, ph) for k in METRIC_KEYS for ph in PHASES if phase_key(k, ph)]
-    va = {f"{k}/{ph}": _values(eps, phase_key(k, ph)) for k, ph in keys}
-    vb = {f"{k}/{ph}": _values(ref, phase_key(k, ph)) for k, ph in keys}
-    # the success difference goes through the rate path of paired_vs
-    diffs = paired_vs({"is_success": va.pop("is_success/whole")},
-                      {"is_success": vb.pop("is_success/whole")}, ["is_success"])
-    cont = paired_vs(va, vb, list(va))
-    poi_keys = [f"{k}/{ph}" for k in IMPROVEMENT_KEYS for ph in PHASES]
-    poi = probability_of_improvement({m: _by_stratum(va[m]) for m in poi_keys},
-                                     {m: _by_stratum(vb[m]) for m in poi_keys},
-                                     {m: BETTER[m.split("/")[0]] for m in poi_keys})
-    paired = _phased(lambda k, ph: diffs["is_success"] if (k, ph) == ("is_success", "whole")
-                     else cont.get(f"{k}/{ph}"))
-    improvement = {k: {ph: poi[f"{k}/{ph}"] for ph in PHASES} for k in IMPROVEMENT_KEYS}
+def versus(eps: Episodes, ref: Episodes, ms: MetricSet = ROW
+           ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(paired differences per metric and phase, probability of improvement on the
+    set's ``improvement`` keys per phase) of ``eps`` against the reference ``ref``."""
+    keys = [(k, ph) for k in ms.keys for ph in PHASES if ms.phase_key(k, ph)]
+    va = {f"{k}/{ph}": _values(eps, ms.phase_key(k, ph)) for k, ph in keys}
+    vb = {f"{k}/{ph}": _values(ref, ms.phase_key(k, ph)) for k, ph in keys}
+    # a rate's difference goes through the rate path of paired_vs
+    diffs = paired_vs({k: va.pop(f"{k}/whole") for k in ms.rates},
+                      {k: vb.pop(f"{k}/whole") for k in ms.rates}, list(ms.rates), ms.rates)
+    cont = paired_vs(va, vb, list(va), ms.rates)
+    poi_keys = [f"{k}/{ph}" for k in ms.improvement for ph in PHASES]
+    poi = probability_of_improvement({m: _by_stratum(va[m]) for m in poi_keys if m in va},
+                                     {m: _by_stratum(vb[m]) for m in poi_keys if m in vb},
+                                     {m: ms.better[m.split("/")[0]] for m in poi_keys
+                                      if m in va})
+    paired = _phased(lambda k, ph: diffs[k] if k in ms.rates and ph == "whole"
+                     else cont.get(f"{k}/{ph}"), ms)
+    improvement = {k: {ph: poi.get(f"{k}/{ph}") for ph in PHASES} for k in ms.improvement}
     return paired, improvement
 
 
@@ -118,28 +114,30 @@ def _dicts(tree: Any) -> Any:
     return tree
 
 
-def _rank_values(eps: Episodes) -> dict[str, dict[tuple[str, int, int], float]]:
-    return {k: _values(eps, k) for k in ("is_success", "rmse_x_v", "mad_omega")}
+def _rank_values(eps: Episodes, ms: MetricSet = ROW
+                 ) -> dict[str, dict[tuple[str, int, int], float]]:
+    return {k: _values(eps, k) for k, _ in ms.rank}
 
 
 def rank_cell(summaries: Mapping[str, Mapping[str, Mapping[str, Summary | None]]],
-              episodes: Mapping[str, Episodes]) -> dict[str, Any]:
+              episodes: Mapping[str, Episodes], ms: MetricSet = ROW) -> dict[str, Any]:
     """Honest ranks on one scenario (:mod:`crowrow_env.study.ranking`)."""
-    points = scenario_points({p: {k: s[k]["whole"] for k in s} for p, s in summaries.items()})
-    return honest_ranks(order(points), {p: _rank_values(e) for p, e in episodes.items()},
-                        points)
+    points = scenario_points({p: {k: s[k]["whole"] for k in s} for p, s in summaries.items()},
+                             ms.rank)
+    return honest_ranks(order(points), {p: _rank_values(e, ms) for p, e in episodes.items()},
+                        points, ms.rank, ms.rates)
 
 
 def cell_table(episodes: Mapping[str, Episodes], reference: str,
-               trained_on: Mapping[str, list[str] | None], scenario: str
-               ) -> tuple[dict[str, Any], list[str]]:
+               trained_on: Mapping[str, list[str] | None], scenario: str,
+               ms: MetricSet = ROW) -> tuple[dict[str, Any], list[str]]:
     """The policies of one (track, scenario) cell and their ranking order."""
-    summaries = {p: summarise_policy(e) for p, e in episodes.items()}
-    ranks = rank_cell(summaries, episodes)
+    summaries = {p: summarise_policy(e, ms) for p, e in episodes.items()}
+    ranks = rank_cell(summaries, episodes, ms)
     out: dict[str, Any] = {}
     for p, eps in episodes.items():
         vs = None if p == reference or reference not in episodes else \
-            versus(eps, episodes[reference])
+            versus(eps, episodes[reference], ms)
         tr = trained_on.get(p)
         out[p] = {"in_distribution": None if tr is None else scenario in tr,
                   "n_fields": len({k[1] for k in eps}),
@@ -152,7 +150,7 @@ def cell_table(episodes: Mapping[str, Episodes], reference: str,
 
 
 def track_aggregate(episodes: Mapping[str, Episodes], reference: str,
-                    scenarios: Sequence[str]) -> dict[str, Any]:
+                    scenarios: Sequence[str], ms: MetricSet = ROW) -> dict[str, Any]:
     """Per policy, its metrics over ``scenarios`` pooled (strata: scenarios) and, but
     for the reference, the paired differences and the probability of improvement."""
     out: dict[str, Any] = {}
@@ -162,9 +160,9 @@ def track_aggregate(episodes: Mapping[str, Episodes], reference: str,
         if not sub:
             out[p] = None
             continue
-        vs = None if p == reference or not ref else versus(sub, ref)
+        vs = None if p == reference or not ref else versus(sub, ref, ms)
         out[p] = {"scenarios": sorted({k[0] for k in sub}),
-                  "n_episodes": len(sub), "metrics": _dicts(summarise_policy(sub)),
+                  "n_episodes": len(sub), "metrics": _dicts(summarise_policy(sub, ms)),
                   "paired_vs_reference": None if vs is None else _dicts(vs[0]),
                   "improvement_vs_reference": None if vs is None else _dicts(vs[1])}
     return out
@@ -172,20 +170,28 @@ def track_aggregate(episodes: Mapping[str, Episodes], reference: str,
 
 def overall_ranking(episodes: Mapping[str, Episodes],
                     cell_ranks: Mapping[str, Mapping[str, int]],
-                    aggregate: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """The track's ranking: success rate over all its episodes, then the mean
-    per-scenario rank, with honest shared ranks (pairs over every scenario)."""
+                    aggregate: Mapping[str, Any], ms: MetricSet = ROW) -> list[dict[str, Any]]:
+    """The track's ranking: the set's first rank metric over all its episodes (success
+    rate for ``row``, rows completed for ``field``), then the mean per-scenario rank,
+    with honest shared ranks (pairs over every scenario). ``success`` holds the set's
+    headline rate; a set whose first rank metric is not that rate adds ``primary``."""
     rows = {}
+    first, better = ms.rank[0]
+    prim: dict[str, Any] = {}
     for p in episodes:
         rs = [r[p] for r in cell_ranks.values() if p in r]
-        agg = aggregate.get(p) or {}
-        succ = (agg.get("metrics") or {}).get("is_success", {}).get("whole") or {}
+        m = (aggregate.get(p) or {}).get("metrics") or {}
+        succ = m.get(ms.rate, {}).get("whole") or {}
+        prim[p] = (m.get(first, {}).get("whole") or {}).get("value")
         rows[p] = {"policy": p, "mean_rank": sum(rs) / len(rs) if rs else math.inf,
                    "success": succ.get("value"), "success_ci95": succ.get("ci95")}
-    points = {p: (-(r["success"] if r["success"] is not None else -1.0), r["mean_rank"])
+        if first != ms.rate:
+            rows[p]["primary"] = {"key": first, **(m.get(first, {}).get("whole") or {})}
+    points = {p: ((-(prim[p] if prim[p] is not None else -1.0)) if better == "higher"
+                  else (prim[p] if prim[p] is not None else math.inf), r["mean_rank"])
               for p, r in rows.items()}
-    ranks = honest_ranks(order(points), {p: _rank_values(e) for p, e in episodes.items()},
-                         points)
+    ranks = honest_ranks(order(points), {p: _rank_values(e, ms) for p, e in episodes.items()},
+                         points, ms.rank, ms.rates)
     for p, r in ranks.items():
         rows[p].update(r.as_dict())
     return sorted(rows.values(), key=lambda r: (r["rank"], order(points).index(r["policy"])))
@@ -215,6 +221,7 @@ def build_tracks(tracks: Sequence[Any], cells: Mapping[tuple[str, str], Mapping[
         cost[(track, sc, spec, o.job.seed, int(run))] = o.cpu_s
     out: dict[str, Any] = {}
     for track in tracks:
+        ms = metric_set(getattr(track, "metrics", "row"))
         scen = [sc for (t, sc) in cells if t == track.name]
         eps = {names[s]: per.get((track.name, s), {}) for s in track.policies}
         trained = {names[s]: entries[s]["trained_on"] for s in track.policies}
@@ -223,28 +230,32 @@ def build_tracks(tracks: Sequence[Any], cells: Mapping[tuple[str, str], Mapping[
         cell_ranks: dict[str, dict[str, int]] = {}
         for sc in scen:
             sub = {p: {k: m for k, m in e.items() if k[0] == sc} for p, e in eps.items()}
-            pols, ranking = cell_table(sub, ref, trained, sc)
+            pols, ranking = cell_table(sub, ref, trained, sc, ms)
             for spec in track.policies:
                 p = names[spec]
                 pols[p]["spec"] = spec
                 pols[p]["episodes"] = [
                     {"run": k[2], "seed": k[1], "cpu_s": cost[(track.name, sc, spec, k[1], k[2])],
-                     "metrics": {m: clean(sub[p][k].get(m)) for m in METRIC_KEYS + EPISODE_EXTRA}}
+                     "metrics": {m: clean(sub[p][k].get(m)) for m in ms.keys + ms.extra}}
                     for k in sorted(sub[p])]
             cell_ranks[sc] = {p: pols[p]["rank"] for p in pols}
             c = cells[(track.name, sc)]
             scen_out[sc] = {"seeds": c["seeds"], "v_d": c["v_d"], "duration": c["duration"],
                             "miscalibration": c["miscalibration"],
                             "n_fields": len(c["seeds"]), "ranking": ranking, "policies": pols}
-        everything = track_aggregate(eps, ref, scen)
+        everything = track_aggregate(eps, ref, scen, ms)
         held = {p: (track_aggregate({p: eps[p], ref: eps[ref]}, ref,
-                                    held_out(scen, trained[p])).get(p)
+                                    held_out(scen, trained[p]), ms).get(p)
                     if held_out(scen, trained[p]) else None) for p in eps}
         out[track.name] = {
             "description": track.description,
+            **({} if ms is ROW else {
+                "metric_set": ms.name, "ranking_rule": ms.rule(),
+                "metrics": [{"key": k, "label": lab, "unit": u, "better": b}
+                            for k, lab, u, b in ms.metrics]}),
             "env_kwargs": {k: (list(v) if isinstance(v, tuple) else v)
                            for k, v in track.env.items()},
             "reference": ref, "scenarios": scen_out,
             "aggregate": {"all": everything, "held_out": held},
-            "overall": overall_ranking(eps, cell_ranks, everything) if scen else []}
+            "overall": overall_ranking(eps, cell_ranks, everything, ms) if scen else []}
     return {"tracks": out, "errors": errors}

@@ -84,18 +84,19 @@ def test_quick_json_matches_its_schema_and_the_quick_plan(quick_run: Path) -> No
     cfg = load_config()
     assert table["quick"] and table["n_seeds"] == cfg.quick_seeds == 2
     assert table["miscalibrate"] == "belief" and table["errors"] == []
-    assert set(table["tracks"]) == {"features", "paper", "pixels"}
+    assert set(table["tracks"]) == {"features", "paper", "pixels", "field"}
     n_eps = 0
     for tname, track in table["tracks"].items():
         assert list(track["scenarios"]) == list(cfg.quick_scenarios[tname])
+        key = "rows_completed" if tname == "field" else "rmse_x_v"  # its metric set's
         for cell in track["scenarios"].values():
-            assert cell["duration"] == cfg.quick_duration
+            assert cell["duration"] == cfg.quick_overrides(tname)["duration"]
             assert cell["seeds"] == [1_000_500, 1_000_501]  # the test block
             for name, p in cell["policies"].items():
                 n_eps += p["n_episodes"]
                 runs = table["policies"][name]["n_runs"]  # a run set: every run on every field
                 assert p["n_runs"] == runs and p["n_episodes"] == 2 * runs
-                assert p["metrics"]["rmse_x_v"]["whole"]["n"] == 2 * runs
+                assert p["metrics"][key]["whole"]["n"] == 2 * runs
                 assert (p["paired_vs_reference"] is None) == (name == track["reference"])
                 assert sorted(e["seed"] for e in p["episodes"]) == sorted(cell["seeds"] * runs)
             assert sorted(p["rank"] for p in cell["policies"].values())[0] == 1
@@ -134,7 +135,7 @@ def test_quick_intervals_are_lo_hi_inside_each_metrics_range(quick_run: Path) ->
         elif s["statistic"] == "iqm":
             assert lo >= 0.0, (key, s)  # every continuous metric is >= 0
     assert seen == {"rate", "iqm", "mean_difference", "rate_difference",
-                    "probability_of_improvement"}
+                    "probability_of_improvement", "ratio"}  # ratio: the field track's
     paper = table["tracks"]["paper"]["scenarios"]["paper"]["policies"]
     assert paper["RIBVS"]["metrics"]["is_success"]["whole"]["statistic"] == "rate"
     assert paper["RIBVS"]["metrics"]["is_success"]["steady"] is None  # success: one phase
@@ -234,11 +235,16 @@ def test_each_worker_process_runs_torch_on_one_thread() -> None:
 
 
 # ------------------------------------------------------------------ config and setup
-def test_the_shipped_config_has_the_three_tracks() -> None:
+def test_the_shipped_config_has_the_four_tracks() -> None:
     cfg = load_config(DEFAULT_CONFIG)
     tracks = {t.name: t for t in cfg.tracks}
     assert cfg.seeds >= 10 and cfg.miscalibrate == "camera"
-    assert set(tracks) == {"features", "paper", "pixels"}
+    assert list(tracks) == ["features", "paper", "pixels", "field"]  # field: the last
+    assert tracks["field"].metrics == "field" and tracks["features"].metrics == "row"
+    assert tracks["field"].scenarios == ("field", "field_gaps")
+    assert tracks["field"].env == {"task": "field", "obs_type": "field_features",
+                                   "feature_source": "geometry", "dynamics": "pybullet"}
+    assert tracks["field"].reference == "baselines:RowSwitcher"
     assert set(tracks["features"].scenarios) >= {"paper", "nominal", "curved", "sparse",
                                                  "rough", "weedy", "fast"}
     assert tracks["features"].env == {"obs_type": "features", "feature_source": "geometry",

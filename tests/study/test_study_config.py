@@ -88,7 +88,7 @@ def test_a_huge_image_size_is_a_usage_error(tmp_path: Path,
     (lambda c: c.update(tracks={}), r"'tracks': must be a non-empty mapping"),
     (lambda c: c.pop("seeds"), r"'seeds': required"),
     (lambda c: c["quick"]["scenarios"].update(moon=["paper"]),
-     r"'quick\.scenarios\.moon': unknown key; allowed: \['features', 'paper', 'pixels'\]"),
+     r"'quick\.scenarios\.moon': unknown key; allowed: \['features', 'paper', 'pixels', 'field'\]"),
 ])
 def test_more_bad_configs_name_the_key(edit, expect: str) -> None:  # noqa: ANN001
     cfg = _cfg()
