@@ -19,6 +19,11 @@ Every id takes every :class:`~crowrow_env.env.CropRowEnv` keyword; an id only se
 defaults. The ``-v0`` ids of the previous naming stay registered for one release: each
 makes the env of its v1 id with the v0 defaults (``CropRowRGB-v0`` renders 84x84) and
 emits a ``DeprecationWarning`` naming its v1 id (:data:`V0_IDS`).
+
+Beside them, :func:`register_envs` registers the learnable ids (``CropRowLearn-v1``,
+``CropRowLearn-Fast-v1``, :mod:`crowrow_env.learnable`): the shipped feature agents'
+wrapper stack on the raw env, not in :data:`ENV_IDS` (a config's ``env_id`` names a raw
+env and stacks its own wrappers).
 """
 
 from __future__ import annotations
@@ -134,9 +139,13 @@ for _v0, (_v1, _kw) in V0_IDS.items():  # one entry point per v0 id, importable 
 
 
 def register_envs() -> None:
-    """Register every id in :data:`ENV_IDS` (idempotent)."""
+    """Register every id in :data:`ENV_IDS` and the learnable ids of
+    :mod:`crowrow_env.learnable` (idempotent)."""
+    from crowrow_env.learnable import register_learnable
+
     for name, kwargs in ENV_IDS.items():
         if name in gym.registry:
             continue
         entry = f"{__name__}:{_entry_name(name)}" if name in V0_IDS else ENTRY_POINT
         gym.register(id=name, entry_point=entry, kwargs=dict(kwargs), max_episode_steps=None)
+    register_learnable()
