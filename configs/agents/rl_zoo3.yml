@@ -1,34 +1,29 @@
-# rl-zoo3 hyperparameters for CropRow-v0: configs/agents/ppo_features.yaml's learning
-# problem, as far as rl-zoo3's format can say it (env_wrapper: dotted class paths,
-# innermost first; env keywords on the command line):
-#   python -m rl_zoo3.train --algo ppo --env CropRow-v0 --gym-packages crowrow_env \
-#     --conf-file configs/agents/rl_zoo3.yml \
-#     --env-kwargs scenario:"'paper'" split:"'train'" feature_source:"'geometry'" \
-#       dynamics:"'pybullet'" scenario_overrides:"{'miscalibrate': 'camera'}"
-# The same as ppo_features.yaml: the env keywords above, the wrapper stack (with the
-# training-time detector faults, FeatureGlitches, directly on the raw env), VecNormalize,
-# every PPO hyperparameter and the policy, 100,000 steps.
-# Its differences, which rl-zoo3 cannot express:
-# - one scenario for every env (`paper` above): ppo_features.yaml alternates `paper`
-#   and `fast` over its 4 envs (run a second rl-zoo3 job with scenario:"'fast'" to
-#   cover `fast`);
-# - rl-zoo3 wraps its evaluation env with the same env_wrapper, so its evaluations meet
-#   the FeatureGlitches too (crowrow train's validations do not);
-# - rl-zoo3's resets are seedless: each lands in the scenario's train range, with no
-#   separate validation seeds, and its best model is chosen by evaluation return alone.
-CropRow-v0:
+# rl-zoo3 hyperparameters for the learnable ids (crowrow_env/learnable.py):
+# configs/agents/ppo_features.yaml's learning problem, one scenario per job:
+#   python -m rl_zoo3.train --algo ppo --env CropRowLearn-v1 --gym-packages crowrow_env \
+#     --conf-file configs/agents/rl_zoo3.yml
+# (CropRowLearn-Fast-v1 for `fast`). The ids carry the env keywords and the wrapper stack
+# of configs/agents/base/features.yaml, so this file gives only what ppo_features.yaml
+# adds: the training-time detector faults (FeatureGlitches, on the raw env under the
+# stack, through the id's train_wrappers keyword), VecNormalize, every PPO
+# hyperparameter, the policy and 100,000 steps. rl-zoo3 builds its evaluation env from
+# the command line's env keywords (none), so its evaluations meet no faults, as
+# crowrow train's validations. Passing --env-kwargs replaces env_kwargs below (faults
+# included): add train_wrappers to it then.
+# Its differences from ppo_features.yaml, which rl-zoo3 cannot express:
+# - one scenario for every env of a job: ppo_features.yaml alternates `paper` and `fast`
+#   over its 4 envs (run a second job on CropRowLearn-Fast-v1 to cover `fast`);
+# - its resets are seedless: training and evaluation resets both land in the scenario's
+#   train block (split "train"), with no separate validation fields
+#   (--eval-env-kwargs split:"'validation'" moves the evaluations to the validation
+#   block), and its best model is chosen by evaluation return alone.
+CropRowLearn-v1: &ppo_features
   policy: MlpPolicy
   n_envs: 4
   n_timesteps: 100000
-  env_wrapper:
-    - crowrow_env.wrappers.FeatureGlitches: {p_start: 0.003, mean_steps: 15, px: 250.0, rad: 0.4, p_invalid: 0.3}
-    - crowrow_env.wrappers.ActionRepeat: {repeat: 3}
-    - crowrow_env.wrappers.UnitAction: {low: -1.0, high: 1.0}
-    - crowrow_env.wrappers.ScaledFeatures: {width: 640, height: 480}
-    - crowrow_env.wrappers.TargetSpeed: {scale: 3.0}
-    - crowrow_env.wrappers.PreviousAction
-    - gymnasium.wrappers.FrameStackObservation: {stack_size: 3}
-    - gymnasium.wrappers.FlattenObservation
+  env_kwargs:
+    train_wrappers:
+      - FeatureGlitches: {p_start: 0.003, mean_steps: 15, px: 250.0, rad: 0.4, p_invalid: 0.3}
   normalize: "{'norm_obs': False, 'norm_reward': True, 'clip_reward': 10.0}"
   n_steps: 512
   batch_size: 256
@@ -40,3 +35,4 @@ CropRow-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-1.0)"
+CropRowLearn-Fast-v1: *ppo_features

@@ -267,32 +267,27 @@ def test_shipped_metadata_says_how_it_was_selected_and_from_what(path):
 
 
 def test_rl_zoo3_config_is_ppo_features_problem():
-    """configs/agents/rl_zoo3.yml has ppo_features.yaml's wrappers (its training faults
-    innermost), hyperparameters, normalisation, policy and steps."""
+    """configs/agents/rl_zoo3.yml trains each learnable id (whose keywords and wrapper
+    stack are ppo_features.yaml's, tests/agents/test_learnable.py) with ppo_features.yaml's
+    training faults, hyperparameters, normalisation, policy and steps."""
     import ast
 
-    zoo = yaml.safe_load((CONFIG_DIR / "rl_zoo3.yml").read_text())["CropRow-v0"]
+    from crowrow_env.learnable import LEARN_IDS
+
+    zoo = yaml.safe_load((CONFIG_DIR / "rl_zoo3.yml").read_text())
     ours = load_config("ppo_features")
-
-    def names(specs):
-        return [next(iter(s)) if isinstance(s, dict) else s for s in specs]
-
-    assert [n.rsplit(".", 1)[-1] for n in names(zoo["env_wrapper"])] == \
-        names(ours.train_wrappers) + names(ours.wrappers)
-    for spec in zoo["env_wrapper"]:
-        if isinstance(spec, dict):
-            (name, kw), = spec.items()
-            mine = [s for s in ours.train_wrappers + ours.wrappers
-                    if isinstance(s, dict) and name.endswith("." + next(iter(s)))]
-            assert mine and next(iter(mine[0].values())) == kw, name
-    for k, v in ours.hyperparams.items():
-        assert zoo[k] == v, k
-    assert zoo["n_timesteps"] == ours.n_timesteps and zoo["n_envs"] == ours.n_envs
-    assert ast.literal_eval(zoo["normalize"]) == ours.normalize
-    assert zoo["policy"] == ours.policy
-    pk = zoo["policy_kwargs"]
-    assert "net_arch=dict(pi=[64, 64], vf=[64, 64])" in pk and "log_std_init=-1.0" in pk
-    assert "nn.Tanh" in pk and ours.policy_kwargs["activation_fn"] == "tanh"
+    assert set(zoo) == set(LEARN_IDS)
+    for name, entry in zoo.items():
+        assert "env_wrapper" not in entry, name  # the id is the stack
+        assert entry["env_kwargs"] == {"train_wrappers": ours.train_wrappers}, name
+        for k, v in ours.hyperparams.items():
+            assert entry[k] == v, (name, k)
+        assert entry["n_timesteps"] == ours.n_timesteps and entry["n_envs"] == ours.n_envs
+        assert ast.literal_eval(entry["normalize"]) == ours.normalize
+        assert entry["policy"] == ours.policy
+        pk = entry["policy_kwargs"]
+        assert "net_arch=dict(pi=[64, 64], vf=[64, 64])" in pk and "log_std_init=-1.0" in pk
+        assert "nn.Tanh" in pk and ours.policy_kwargs["activation_fn"] == "tanh"
 
 
 def test_ctrl_c_keeps_the_finished_runs(tmp_path):
