@@ -183,9 +183,11 @@ def last_checkpoint(out: Path) -> tuple[Path, int] | None:
 def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None = None,
           out: str | Path | None = None, progress_bar: bool = True,
           verbose: int = 0, resume: bool = False, label: str = "",
-          tty: bool | None = None) -> TrainResult:
+          tty: bool | None = None, callbacks: list[Any] | None = None) -> TrainResult:
     """Train ``cfg`` (a config or its path) with ``seed``; see the module docstring.
     ``resume``: continue from the run's last checkpoint (if any) up to the steps asked.
+    ``callbacks``: more SB3 callbacks, called after the run's own (its checkpoints and
+    validations) at every step; one returning False ends the run as its last step would.
     Progress (``progress_bar``): a tqdm bar on a terminal, else a line per 5% of the
     run (``label`` before it)."""
     import torch
@@ -267,9 +269,9 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
         deterministic=ev.deterministic, verbose=verbose, final_step=steps)
     ckpt_cb = MetadataCheckpoint(writer, save_freq=max(1, ckpt_freq // per_call),
                                  save_path=str(out / "checkpoints"), name_prefix=cfg.name)
-    callbacks = [ckpt_cb, eval_cb]
+    run_callbacks = [ckpt_cb, eval_cb]
     if progress_bar:
-        callbacks.append(Progress(steps, max(per_call, steps // 20), label, tty=tty))
+        run_callbacks.append(Progress(steps, max(per_call, steps // 20), label, tty=tty))
     algo = algo_class(cfg.algo)
     if previous is not None:
         model = algo.load(str(previous[0]), env=venv, device="cpu",
@@ -281,7 +283,8 @@ def train(cfg: AgentConfig | str | Path, seed: int = 0, n_timesteps: int | None 
                      **_hyperparams(cfg))
     try:
         model.learn(total_timesteps=max(0, steps - int(model.num_timesteps)),
-                    callback=CallbackList(callbacks), tb_log_name=cfg.name,
+                    callback=CallbackList(run_callbacks + list(callbacks or [])),
+                    tb_log_name=cfg.name,
                     reset_num_timesteps=previous is None)
         final = out / "final.zip"
         model.save(str(final))

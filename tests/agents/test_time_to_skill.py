@@ -1,0 +1,62 @@
+"""benchmarks/time_to_skill.py: the paper track's validation fields, the "beats rIBVS"
+rule in both senses, the reference cache, and one line and exit 2 on bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from benchmarks import time_to_skill as tts
+
+REF = {"rmse_x_v": 8.0, "mad_omega": 0.05, "steady_rmse_x_v": 8.0, "successes": 4}
+
+
+def test_the_checks_run_on_the_paper_tracks_validation_fields() -> None:
+    kw, seeds, ref = tts.paper_track(3)
+    assert seeds == [99_000, 99_001, 99_002] and kw["split"] == "validation"
+    assert kw["feature_source"] == "perception" and tuple(kw["image_size"]) == (640, 480)
+    assert kw["scenario"] == "paper" and kw["scenario_overrides"] == {"miscalibrate": "camera"}
+    assert ref == "baselines:RIBVS"
+
+
+@pytest.mark.parametrize(("change", "expect"), [
+    ({}, (True, True)),
+    ({"steady_rmse_x_v": 12.5}, (True, False)),  # over 1.5x the reference's
+    ({"steady_rmse_x_v": 12.0}, (True, True)),  # 1.5x: within
+    ({"rmse_x_v": 8.0}, (False, True)),  # not below
+    ({"mad_omega": 0.06}, (False, True)),
+    ({"successes": 3}, (False, True)),  # fewer successes
+    ({"rmse_x_v": math.nan, "steady_rmse_x_v": math.nan}, (False, False)),
+])
+def test_beats_needs_the_whole_run_and_the_steady_half(change: dict, expect: tuple) -> None:
+    agent = {"rmse_x_v": 7.0, "mad_omega": 0.04, "steady_rmse_x_v": 9.0, "successes": 4,
+             **change}
+    assert tts.beats(agent, REF) == expect
+
+
+def test_the_reference_is_cached_for_the_same_fields_only(tmp_path, monkeypatch) -> None:
+    calls = []
+    monkeypatch.setattr(tts, "evaluate_on", lambda *a: calls.append(a) or dict(REF))
+    kw, seeds, spec = tts.paper_track(2)
+    assert tts.reference(tmp_path, kw, seeds, spec, 1) == REF
+    assert tts.reference(tmp_path, kw, seeds, spec, 1) == {**REF, "cached": True}
+    assert len(calls) == 1
+    tts.reference(tmp_path, kw, seeds[:1], spec, 1)  # other fields: computed again
+    assert len(calls) == 2
+    assert json.loads((tmp_path / "reference.json").read_text())["seeds"] == seeds[:1]
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--fields", "0"], "--fields must be >= 1"),
+    (["--config", "nope"], "unknown agent config 'nope'"),
+    (["--vec-env", "ray"], "invalid choice"),
+    (["--bogus"], "unrecognized arguments"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv: list, message: str, capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        tts.parse(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
