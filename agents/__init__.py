@@ -12,8 +12,8 @@
 
 The shipped agents are policy specs like the baselines' (``crowrow evaluate
 agents:PPOFeatures``): :class:`PPOGeneralist`, :class:`PPOFeatures`, :class:`SACFeatures`,
-:class:`TQCFeatures` (line features) and :class:`PPOPixels` (rgb images, a CNN), each re-trainable by
-``crowrow train configs/agents/<name>.yaml``. A checkpoint is a pickle: load only
+:class:`TQCFeatures` (line features) and :class:`PPOPixels` (rgb images, a CNN), each
+re-trainable by ``crowrow train configs/agents/<name>.yaml``. A checkpoint is a pickle: load only
 trusted ones.
 """
 

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 import crowrow_env  # noqa: F401  (registers the ids)
-from agents import CHECKPOINT_DIR, PPOFeatures, PPOPixels, SACFeatures
+from agents import PPOFeatures, PPOPixels, SACFeatures
 from agents.config import CONFIG_DIR, AgentConfigError, load_config, parse_config
 from agents.policy import LearnedPolicy, load_checkpoint
 from crowrow_env.study.cli import main as cli_main

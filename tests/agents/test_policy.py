@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import crowrow_env  # noqa: F401  (registers the ids)
-from agents import CHECKPOINT_DIR, PPOFeatures
+from agents import PPOFeatures
 from agents.policy import load_checkpoint
 from baselines import RIBVS
 
