@@ -34,14 +34,12 @@ class PPOFeatures(RunSet):
     (``configs/agents/ppo_features.yaml``)."""
 
     run_set = "ppo_features"
-    default_checkpoint = CHECKPOINT_DIR / "ppo_features.zip"
 
 
 class SACFeatures(RunSet):
     """SAC on scaled line features at the camera rate (``configs/agents/sac_features.yaml``)."""
 
     run_set = "sac_features"
-    default_checkpoint = CHECKPOINT_DIR / "sac_features.zip"
 
 
 class TQCFeatures(RunSet):
