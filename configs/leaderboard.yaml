@@ -10,6 +10,9 @@ seeds: 10
 # paper's setup). paper, fast and wide_start have miscalibration 0.2 (±20%); nominal,
 # curved, sparse, rough and weedy have 0: their true camera is the nominal one.
 miscalibrate: camera
+# a learned entry (agents:Name) is a run set: every run is evaluated on every field, and
+# its figures aggregate over runs x fields. agents:PPOFeatures (5 runs, paper and fast)
+# is not listed, to keep the run's time; rank it with --add agents:PPOFeatures.
 
 tracks:
   features:
@@ -17,7 +20,7 @@ tracks:
     env: {obs_type: features, feature_source: geometry, dynamics: pybullet}
     scenarios: [paper, nominal, curved, sparse, rough, weedy, fast, wide_start]
     policies: [baselines:IBVS, baselines:RIBVS, baselines:UVC, baselines:SpeedAwareRIBVS,
-               agents:PPOGeneralist, agents:SACFeatures]
+               agents:PPOGeneralist, agents:SACFeatures, agents:TQCFeatures]
     reference: baselines:RIBVS
   paper:
     description: "Table I's setup: features from the project's perception on 640x480 images, PyBullet, scenario paper"
