@@ -60,3 +60,37 @@ def test_bad_input_is_one_line_and_exit_2(argv: list, message: str, capsys) -> N
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_the_run_stops_at_the_first_checkpoint_that_beats(tmp_path) -> None:
+    """A tiny kinematic run whose second check beats: it stops there, each check saw a
+    checkpoint with its metadata, and the time is split into its parts."""
+    import time as _time
+
+    from agents.callbacks import MetaWriter
+    from agents.config import load_config
+    from agents.training import selection_seeds, train, trained_on
+    from tests.agents.test_runs import _tiny
+
+    cfg = load_config(_tiny(tmp_path))
+    seen: list[str] = []
+
+    def check(spec: str) -> dict:
+        path = spec.removeprefix("ckpt:")
+        assert json.loads(open(path.replace(".zip", ".json")).read())["config_hash"]
+        seen.append(path)
+        good = len(seen) == 2
+        return {"rmse_x_v": 1.0, "mad_omega": 0.1, "steady_rmse_x_v": 1.0, "successes": 1,
+                "whole": good, "steady": good}
+
+    writer = MetaWriter(cfg, {**cfg.raw, "n_timesteps": 512}, 0, "unknown",
+                        selection_seeds(cfg), trained_on(cfg))
+    (tmp_path / "checks").mkdir()
+    cb = tts.SkillCheck(check, writer, tmp_path / "checks", 32, 128,
+                        (_time.perf_counter(), tts.tree_cpu()))
+    res = train(cfg, seed=0, n_timesteps=512, out=tmp_path / "run", progress_bar=False,
+                callbacks=[cb])
+    assert [c["timesteps"] for c in cb.checks] == [64, 128]
+    assert cb.skill == cb.checks[1] and res.timesteps < 512
+    assert cb.spent["rollouts"][0] > 0 and cb.spent["ppo_updates"][0] > 0
+    assert cb.spent["checks"][0] > 0 and tts.tree_cpu() > 0
