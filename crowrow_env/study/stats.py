@@ -179,11 +179,14 @@ def _cube(table: Mapping[str, Mapping[Any, Sequence[float]] | Sequence[float]]) 
 
 
 def _has_gaps(col: np.ndarray) -> bool:
-    """Whether a (rows, strata) column has a missing value above a finite one in some
-    stratum (a metric undefined on some episodes, e.g. a steady half never reached),
-    not only the padding of a shorter stratum."""
+    """Whether a (rows, strata) column needs its own bootstrap over its finite values:
+    it has a missing value above a finite one in some stratum (a metric undefined on
+    some episodes, e.g. a steady half never reached), or no stratum is finite on every
+    row (a metric with fewer values than the others, padded to their length), so that a
+    resample could hold no finite value. The padding of shorter strata beside a full
+    one needs nothing: every resample draws the full stratum's values."""
     fin = np.isfinite(col)
-    return bool(np.any(~fin[:-1] & fin[1:]))
+    return bool(np.any(~fin[:-1] & fin[1:])) or not bool(fin.all(axis=0).any())
 
 
 def _compact(col: np.ndarray) -> np.ndarray:

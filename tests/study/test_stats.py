@@ -160,3 +160,18 @@ def test_a_metric_missing_on_most_episodes_still_gets_a_finite_interval() -> Non
     assert out["whole"] == no_gaps["whole"]  # the joint bootstrap, as without gaps
     strata = iqm({"half": {"a": half, "b": [1.0, 2.0, math.nan, 3.0]}})["half"]
     assert strata.n == 6 and math.isfinite(strata.lo) and math.isfinite(strata.hi)
+
+
+def test_a_paired_difference_over_few_pairs_gets_a_finite_interval() -> None:
+    """A metric finite on 5 pairs beside one finite on 20 (the other 15 episodes have no
+    value for it): its differences are padded to 20 rows in the joint table, and its
+    interval is the bootstrap of its own 5 differences, never NaN."""
+    a = {"many": {k: float(k) for k in range(20)},
+         "few": {k: (float(k) if k < 5 else math.nan) for k in range(20)}}
+    b = {"many": {k: 0.5 * k for k in range(20)}, "few": {k: 0.0 for k in range(20)}}
+    out = paired_difference(a, b)
+    assert out["few"].n == 5 and out["few"].value == pytest.approx(2.0)
+    assert math.isfinite(out["few"].lo) and math.isfinite(out["few"].hi)
+    assert 0.0 <= out["few"].lo <= 2.0 <= out["few"].hi <= 4.0
+    alone = paired_difference({"few": a["few"]}, {"few": b["few"]})["few"]
+    assert out["few"].ci95 == alone.ci95
