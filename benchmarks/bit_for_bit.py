@@ -26,7 +26,7 @@ from typing import Any
 #: Keys that hold timings or the run's bookkeeping: never compared.
 SKIPPED = frozenset({"elapsed_s", "episode_cpu_s", "workers", "backend", "wall_s",
                      "cpu_s", "started", "finished", "commit", "hostname", "python",
-                     "provenance"})
+                     "provenance", "resumed_episodes"})
 #: Keys renamed between the runs: the before name -> the after name.
 RENAMED: dict[str, str] = {}
 

@@ -235,6 +235,7 @@ class JournalBackend:
     def __init__(self, inner: Backend, journal: Journal) -> None:
         self.inner = inner
         self.journal = journal
+        self.resumed = 0  # the episodes yielded from the journal, not run
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
@@ -248,6 +249,7 @@ class JournalBackend:
             if done is None:
                 todo.append(i)
             else:
+                self.resumed += 1
                 yield i, done
         if not todo:
             return

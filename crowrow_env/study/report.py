@@ -161,8 +161,11 @@ def leaderboard_markdown(table: Mapping[str, Any]) -> str:
              f"{table['n_seeds']} test-block seed{'s' if table['n_seeds'] != 1 else ''} "
              "(fields) per policy run and scenario"
              f"{' (--quick: short episodes)' if table['quick'] else ''}; "
-             f"`miscalibrate: {table['miscalibrate']}`; {table['episodes']} episodes run in "
-             f"{table['elapsed_s']:.0f} s on {table['workers']} "
+             f"`miscalibrate: {table['miscalibrate']}`; {table['episodes']} episodes"
+             + (f" ({table['resumed_episodes']} of them read back by `--resume` from the "
+                "journal of an earlier run, their CPU seconds counted here)"
+                if table.get("resumed_episodes") else "")
+             + f" run in {table['elapsed_s']:.0f} s on {table['workers']} "
              f"{'Ray CPU(s)' if table.get('backend') == 'ray' else 'worker process(es)'} "
              f"({table['episode_cpu_s']:.0f} CPU-seconds of episodes).", "",
              f"Commit {prov.get('commit') or 'unknown'}"

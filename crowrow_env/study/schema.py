@@ -107,6 +107,7 @@ LEADERBOARD_SCHEMA: dict[str, Any] = {
         "backend": {"enum": ["local", "ray"]},
         "workers": {"type": "integer", "minimum": 1},
         "episodes": {"type": "integer", "minimum": 0},
+        "resumed_episodes": {"type": "integer", "minimum": 0},
         "elapsed_s": {"type": "number", "minimum": 0},
         "episode_cpu_s": {"type": "number", "minimum": 0},
         "ranking_rule": {"type": "string"},

@@ -248,8 +248,11 @@ def test_a_resumed_leaderboard_writes_the_same_table(tmp_path: Path) -> None:
     path.write_text("\n".join(lines[:1] + lines[2:4]) + "\n")
     assert main([*argv, "--resume"]) == 0
     again = json.loads((tmp_path / "lb" / "leaderboard.json").read_text())
+    assert (full.pop("resumed_episodes"), again.pop("resumed_episodes")) == (0, 2)
     assert _no_timings(again) == _no_timings(full)
     assert len(path.read_text().splitlines()) == 5
+    md = (tmp_path / "lb" / "leaderboard.md").read_text()
+    assert "4 episodes (2 of them read back by `--resume`" in md
 
 
 # ------------------------------------------------------------------ 3. a dead worker
