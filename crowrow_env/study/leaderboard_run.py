@@ -206,7 +206,8 @@ def make_table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quic
         "seed_block": "test", "n_seeds": len(next(iter(cells.values()))["seeds"]),
         "backend": getattr(backend, "name", "local"),
         "workers": int(getattr(backend, "workers", workers)), "episodes": n_jobs,
-        "resumed_episodes": int(getattr(backend, "resumed", 0)), "elapsed_s": elapsed, "episode_cpu_s": sum(getattr(o, "cpu_s", 0.0) for o in outcomes),
+        "resumed_episodes": int(getattr(backend, "resumed", 0)), "elapsed_s": elapsed,
+        "episode_cpu_s": sum(getattr(o, "cpu_s", 0.0) for o in outcomes),
         "ranking_rule": RANKING_RULE, "statistics": STATISTICS,
         "metrics": [{"key": k, "label": lab, "unit": u, "better": b}
                     for k, lab, u, b in METRICS],
