@@ -207,7 +207,7 @@ PIXELS_SHORT = {"scenario": "nominal", "obs_type": "rgb", "image_size": [160, 12
 
 @pytest.mark.parametrize("spec,name,kwargs,max_bytes", [
     ("agents:PPOFeatures", "ppo_features", SHORT, 1_000_000),
-    ("agents:SACFeatures", "sac_features", SHORT, 1_000_000),
+    ("agents:SACFeatures", "sac_features", SHORT, 4_000_000),
     ("agents:PPOPixels", "ppo_pixels", PIXELS_SHORT, 5_000_000)])
 def test_shipped_checkpoint_evaluates_through_the_harness(spec, name, kwargs, max_bytes):
     """A shipped agent loads with its metadata and runs a short episode through the

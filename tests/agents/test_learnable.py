@@ -65,7 +65,7 @@ def test_keywords_deep_merge_over_the_defaults() -> None:
 
 def test_a_config_trained_checkpoint_replayed_on_the_raw_env_sees_the_ids_observations(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    path = CHECKPOINT_DIR / "ppo_features.zip"  # trained by crowrow train ppo_features.yaml
+    path = CHECKPOINT_DIR / "ppo_features" / "run0" / "ppo_features.zip"  # run 0 of the set
     _, meta, _ = load_checkpoint(path)
     assert meta["config"]["wrappers"] == learner_wrappers()
     seed = 7
