@@ -231,13 +231,21 @@ def field_job(spec: str, env_kwargs: dict[str, Any], seed: int) -> Any:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The study's flags (``python -m crowrow_env.study.field`` and ``crowrow field``)."""
-    p.add_argument("--policy", default="baselines:RowSwitcher")
-    p.add_argument("--scenario", default="field")
-    p.add_argument("--seeds", default="validation:3", help="BLOCK:N, e.g. validation:3")
-    p.add_argument("--feature-source", default="geometry")
-    p.add_argument("--dynamics", default="pybullet")
-    p.add_argument("--miscalibrate", default="camera", choices=["belief", "camera"])
-    p.add_argument("--out", type=Path, default=Path("results/field"))
+    p.add_argument("--policy", default="baselines:RowSwitcher",
+                   help="policy spec driving the fields (default: %(default)s)")
+    p.add_argument("--scenario", default="field",
+                   help="a whole-field scenario, field or field_gaps (default: %(default)s)")
+    p.add_argument("--seeds", default="validation:3",
+                   help="BLOCK:N, e.g. validation:3 (default: %(default)s)")
+    p.add_argument("--feature-source", default="geometry",
+                   help="geometry, perception or tracked (default: %(default)s)")
+    p.add_argument("--dynamics", default="pybullet",
+                   help="pybullet or kinematic (default: %(default)s)")
+    p.add_argument("--miscalibrate", default="camera", choices=["belief", "camera"],
+                   help="the true camera: the nominal one (belief) or drawn per episode "
+                        "(camera) (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("results/field"),
+                   help="output folder (default: %(default)s)")
 
 
 def plan(a: argparse.Namespace) -> tuple[dict[str, Any], list[int]]:
