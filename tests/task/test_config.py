@@ -87,9 +87,11 @@ def test_every_shipped_config_loads_to_the_record_it_had_before() -> None:
     for rec in (new, old):
         for track in rec["leaderboard"]["tracks"][1:]:
             track.pop("policies")
+            track.pop("metrics", None)  # the metric set, "row" on the snapshot's tracks
             if track["name"] == "pixels":
                 track.pop("scenarios")
-        rec["leaderboard"].pop("quick", None)
+        for key in [k for k in rec["leaderboard"] if k.startswith("quick_")]:
+            rec["leaderboard"].pop(key)  # the quick subset gained the field track
     assert new == old
 
 
