@@ -94,7 +94,7 @@ TINY = {
         "env": {"obs_type": "features", "feature_source": "geometry",
                 "dynamics": "pybullet"},
         "scenarios": ["paper", "nominal"],
-        "policies": ["baselines:RIBVS", "agents:PPOFeatures"],
+        "policies": ["baselines:RIBVS", "agents:PPOFeatures[0]"],  # one run: tiny
         "reference": "baselines:RIBVS"}},
     "quick": {"seeds": 2, "duration": 1.0, "scenarios": {"features": ["paper", "nominal"]}},
 }
