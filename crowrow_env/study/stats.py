@@ -178,7 +178,7 @@ def _cube(table: Mapping[str, Mapping[Any, Sequence[float]] | Sequence[float]]) 
     return out
 
 
-def _has_gaps(col: np.ndarray) -> bool:
+def _needs_own_bootstrap(col: np.ndarray) -> bool:
     """Whether a (rows, strata) column needs its own bootstrap over its finite values:
     it has a missing value above a finite one in some stratum (a metric undefined on
     some episodes, e.g. a steady half never reached), or no stratum is finite on every
@@ -194,11 +194,7 @@ def _compact(col: np.ndarray) -> np.ndarray:
     values only (NaN-padded to the longest), so that its resamples draw from the values
     that exist: a resample of the whole column can hold no finite value at all, and
     then the percentile interval is NaN."""
-    kept = [c[np.isfinite(c)] for c in col.T]
-    out = np.full((max(c.size for c in kept), len(kept), 1), np.nan)
-    for j, c in enumerate(kept):
-        out[:c.size, j, 0] = c
-    return out
+    return _strata({j: c[np.isfinite(c)] for j, c in enumerate(col.T)})[:, :, None]
 
 
 def _summaries(statistic: str, table: Mapping[str, Any], cube: np.ndarray,
@@ -214,7 +210,7 @@ def _summaries(statistic: str, table: Mapping[str, Any], cube: np.ndarray,
     lo = hi = point
     if any(spread):
         _, lo, hi = _bootstrap(cube, func, n_resamples, seed)
-        for k in (k for k in range(len(keys)) if spread[k] and _has_gaps(cube[:, :, k])):
+        for k in (k for k in range(len(keys)) if spread[k] and _needs_own_bootstrap(cube[:, :, k])):
             _, lk, hk = _bootstrap(_compact(cube[:, :, k]), func, n_resamples, seed)
             lo, hi = lo.copy(), hi.copy()
             lo[k], hi[k] = lk[0], hk[0]
