@@ -1,7 +1,11 @@
 # PPO with a CNN (SB3's NatureCNN) on rgb images: the env renders 160x120 (the pixels
 # track's size), the agent sees it resized to 80x60, one decision per camera frame.
-# Trained on `nominal` on PyBullet, with wider starts than the scenario's so that it
-# also meets recoveries; half the training episodes are mirrored (MirrorEpisodes).
+# Trained on PyBullet on the TRAIN fields of both pixels-track scenarios, two envs each:
+# `nominal` with wider starts than the scenario's (recoveries from either side), and
+# `paper` as defined (+-20% true camera, lag, noise, rough ground, sparse plants, the
+# start outside the row); half the training episodes are mirrored (MirrorEpisodes).
+# The checkpoint is selected on the validation seeds of both scenarios, by "best
+# validation success, then return".
 name: ppo_pixels
 algo: ppo
 policy: CnnPolicy
@@ -9,16 +13,21 @@ n_timesteps: 200000
 n_envs: 4
 vec_env: subproc
 env_id: CropRow-v0
+trained_on: [nominal, paper]
 env_kwargs:
   feature_source: geometry
   dynamics: pybullet
   obs_type: rgb
   image_size: [160, 120]
   action_type: omega
-  scenario: nominal
-  scenario_overrides:
-    miscalibrate: camera
-    start: {y: 0.0, theta: 0.0, jitter_y: 0.4, jitter_theta: 0.15}
+  scenario_overrides: {miscalibrate: camera}
+env_variants:  # one per env of the VecEnv
+  - {scenario: nominal,
+     scenario_overrides: {start: {y: 0.0, theta: 0.0, jitter_y: 0.4, jitter_theta: 0.15}}}
+  - {scenario: paper}
+  - {scenario: nominal,
+     scenario_overrides: {start: {y: 0.0, theta: 0.0, jitter_y: 0.4, jitter_theta: 0.15}}}
+  - {scenario: paper}
 train_wrappers:  # training envs only: every other episode seen in the mirror
   - MirrorEpisodes: {p: 0.5}
 wrappers:
@@ -42,5 +51,8 @@ policy_kwargs:
 seeds: {train: [0, 99000], validation: [99000, 99010]}
 eval:
   freq: 20000
-  n_episodes: 6
+  n_episodes: 3
+  env_variants:  # both training scenarios as defined (validation fields)
+    - {scenario: nominal}
+    - {scenario: paper}
 checkpoint: {freq: 50000}
