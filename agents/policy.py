@@ -85,6 +85,26 @@ def _split_repeat(wrappers: list[Any], path: Path) -> tuple[int, list[Any]]:
     return repeat, rest
 
 
+def greedy_action(policy: Any, observation: Any) -> NDArray[Any]:
+    """SB3's ``policy.predict(observation, deterministic=True)[0]``, step for step
+    (``obs_to_tensor``, ``_predict`` under ``no_grad``, the Box action unscaled or
+    clipped), less its switch of every module to eval mode on each call, which
+    :class:`LearnedPolicy` does once: a third of the call's cost at one observation
+    per decision. ``tests/agents/test_policy.py`` checks that the actions are
+    the same, bit for bit, for every shipped algorithm."""
+    import torch as th
+
+    obs, vectorized = policy.obs_to_tensor(observation)
+    with th.no_grad():
+        actions = policy._predict(obs, deterministic=True)
+    space = policy.action_space
+    out = actions.cpu().numpy().reshape((-1, *space.shape))
+    if isinstance(space, gym.spaces.Box):
+        out = policy.unscale_action(out) if policy.squash_output \
+            else np.clip(out, space.low, space.high)
+    return out if vectorized else out.squeeze(axis=0)
+
+
 def load_checkpoint(path: str | Path) -> tuple[Any, dict[str, Any], Any]:
     """``(model, metadata, vecnormalize or None)`` of a ``crowrow train`` checkpoint,
     loaded once per file version. ValueError naming the path if the checkpoint, its
@@ -258,6 +278,7 @@ class LearnedPolicy(Predictor[_Replay]):
                              f"{self.model.action_space} does not match this env's "
                              f"{probe.env.action_space} (after the checkpoint's wrappers)")
         self.deterministic = bool(deterministic)
+        self.model.policy.set_training_mode(False)  # what SB3's predict sets on each call
 
     @classmethod
     def from_env(cls, env: object, checkpoint: str | Path | None = None,
@@ -311,7 +332,8 @@ class LearnedPolicy(Predictor[_Replay]):
             agent_obs = rep.observe(observation, rep.steps == 0 or rep.prev_action is None)
             if self.vecnorm is not None and getattr(self.vecnorm, "norm_obs", False):
                 agent_obs = self.vecnorm.normalize_obs(agent_obs)
-            action, _ = self.model.predict(agent_obs, deterministic=det)
+            action = greedy_action(self.model.policy, agent_obs) if det \
+                else self.model.predict(agent_obs, deterministic=False)[0]
             rep.prev_action = np.asarray(action)
             rep.raw_action = rep.to_raw(rep.prev_action).reshape(self.action_space.shape)
         rep.steps += 1

@@ -26,10 +26,23 @@ def open_backend(args: argparse.Namespace) -> Iterator[Any]:
 
     journal = Journal(journal_path(args.out, args.command), args.command,
                       command_config(args), resume=args.resume)
+    cache = None
+    if getattr(args, "reference_cache", None) is not None:
+        from crowrow_env.study.episode_cache import ReferenceCache
+
+        cache = ReferenceCache(args.reference_cache)
+
+    def wrapped(inner: Any) -> Any:
+        if cache is not None:
+            from crowrow_env.study.episode_cache import CacheBackend
+
+            inner = CacheBackend(inner, cache)
+        return JournalBackend(inner, journal)
+
     if args.backend == "local":
         if args.address is not None:
             raise StudySetupError("--address needs --backend ray")
-        yield JournalBackend(LocalBackend(args.workers, args.episode_timeout), journal)
+        yield wrapped(LocalBackend(args.workers, args.episode_timeout))
         return
     from crowrow_env.study.ray_backend import RayBackend
 
@@ -37,6 +50,6 @@ def open_backend(args: argparse.Namespace) -> Iterator[Any]:
                          num_cpus=args.workers if args.address is None else None,
                          episode_timeout=args.episode_timeout)
     try:
-        yield JournalBackend(backend, journal)
+        yield wrapped(backend)
     finally:
         backend.close()

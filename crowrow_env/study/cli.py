@@ -252,6 +252,11 @@ def _leaderboard_parser(p: argparse.ArgumentParser) -> None:
     from crowrow_env.study.leaderboard_add import add_options
 
     add_options(p)  # --add SPEC, --track, --against
+    p.add_argument("--reference-cache", type=Path, default=None, metavar="DIR",
+                   help="keep the analytic entries' episodes in DIR/episodes.jsonl and "
+                        "read them back on a later run while the code, the libraries, "
+                        "the env kwargs and the seed are the same (learned entries always "
+                        "run); see docs/leaderboard.md")
     _run_options(p, "results/leaderboard", episode_timeout=LEADERBOARD_EPISODE_TIMEOUT)
 
 

@@ -49,7 +49,8 @@ SCHEMA = "crowrow.journal/1"
 
 #: Options that say where and how the episodes run, not which: left out of the config.
 RUNTIME_OPTIONS = frozenset({"workers", "backend", "address", "out", "no_progress",
-                             "resume", "episode_timeout", "command", "_run"})
+                             "resume", "episode_timeout", "reference_cache", "command",
+                             "_run"})
 
 
 class JournalError(StudySetupError):

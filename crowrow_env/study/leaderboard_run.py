@@ -172,14 +172,14 @@ def inputs_of(config: Any, cells: Mapping[tuple[str, str], Mapping[str, Any]],
 
 def summarise(config: Any, cells: Mapping[tuple[str, str], Mapping[str, Any]],
               outcomes: Sequence[Any], entries: Mapping[str, Mapping[str, Any]] | None = None,
-              tracks: Sequence[str] | None = None) -> dict[str, Any]:
+              tracks: Sequence[str] | None = None, workers: int = 1) -> dict[str, Any]:
     """The leaderboard's ``tracks``, ``errors`` and ``policies`` from the outcomes
     (:func:`~crowrow_env.study.standings.build_tracks`)."""
     chosen = [t for t in config.tracks if tracks is None or t.name in tracks]
     specs = tuple(dict.fromkeys(s for t in chosen for s in t.policies))
     entries = entries if entries is not None else {s: entry_facts(s) for s in specs}
     names = _names(specs)
-    out = build_tracks(chosen, cells, outcomes, entries, names)
+    out = build_tracks(chosen, cells, outcomes, entries, names, workers)
     out["policies"] = {names[s]: dict(entries[s]) for s in specs}
     return out
 
@@ -206,14 +206,16 @@ def make_table(cfg: Any, cells: Any, entries: Any, outcomes: Sequence[Any], quic
         "seed_block": "test", "n_seeds": len(next(iter(cells.values()))["seeds"]),
         "backend": getattr(backend, "name", "local"),
         "workers": int(getattr(backend, "workers", workers)), "episodes": n_jobs,
-        "resumed_episodes": int(getattr(backend, "resumed", 0)), "elapsed_s": elapsed,
+        "resumed_episodes": int(getattr(backend, "resumed", 0)),
+        "reference_cache": getattr(backend, "reference_cache", None), "elapsed_s": elapsed,
         "episode_cpu_s": sum(getattr(o, "cpu_s", 0.0) for o in outcomes),
         "ranking_rule": RANKING_RULE, "statistics": STATISTICS,
         "metrics": [{"key": k, "label": lab, "unit": u, "better": b}
                     for k, lab, u, b in METRICS],
         "provenance": {**software(), "inputs": inputs_of(cfg, cells, quick, mis, entries)}}
     table["provenance"]["config_hash"] = table["provenance"]["inputs"]["config_hash"]
-    table.update(summarise(cfg, cells, outcomes, entries, tracks))
+    table.update(summarise(cfg, cells, outcomes, entries, tracks,
+                           int(getattr(backend, "workers", workers) or 1)))
     table["incomplete"], table["missing"] = bool(missing), missing
     return table
 

@@ -165,6 +165,9 @@ def leaderboard_markdown(table: Mapping[str, Any]) -> str:
              + (f" ({table['resumed_episodes']} of them read back by `--resume` from the "
                 "journal of an earlier run, their CPU seconds counted here)"
                 if table.get("resumed_episodes") else "")
+             + (f" ({cache['hits']} analytic episodes read from the reference cache "
+                f"`{cache['dir']}`, not run, their CPU seconds counted here)"
+                if (cache := table.get("reference_cache") or {}).get("hits") else "")
              + f" run in {table['elapsed_s']:.0f} s on {table['workers']} "
              f"{'Ray CPU(s)' if table.get('backend') == 'ray' else 'worker process(es)'} "
              f"({table['episode_cpu_s']:.0f} CPU-seconds of episodes).", "",

@@ -108,6 +108,12 @@ LEADERBOARD_SCHEMA: dict[str, Any] = {
         "workers": {"type": "integer", "minimum": 1},
         "episodes": {"type": "integer", "minimum": 0},
         "resumed_episodes": {"type": "integer", "minimum": 0},
+        "reference_cache": {"oneOf": [{"type": "null"}, {
+            "type": "object", "required": ["dir", "code_fingerprint", "hits", "stored"],
+            "properties": {"dir": {"type": "string"},
+                           "code_fingerprint": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
+                           "hits": {"type": "integer", "minimum": 0},
+                           "stored": {"type": "integer", "minimum": 0}}}]},
         "elapsed_s": {"type": "number", "minimum": 0},
         "episode_cpu_s": {"type": "number", "minimum": 0},
         "ranking_rule": {"type": "string"},

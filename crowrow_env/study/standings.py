@@ -202,12 +202,46 @@ def held_out(scenarios: Iterable[str], trained_on: list[str] | None) -> list[str
     return [s for s in scenarios if not trained_on or s not in trained_on]
 
 
+#: Fewer episodes than this: the statistics run in this process (a pool's start-up
+#: would cost more than it saves).
+POOL_FROM_EPISODES = 500
+
+
+def _task(args: tuple[Any, ...]) -> Any:
+    """One independent piece of the statistics (a cell's table or a track aggregate),
+    by name, with its metric set by name: what a worker process runs."""
+    kind, *rest, ms_name = args
+    ms = metric_set(ms_name)
+    return cell_table(*rest, ms) if kind == "cell" else track_aggregate(*rest, ms)
+
+
+def _map_tasks(tasks: list[tuple[Any, ...]], workers: int) -> list[Any]:
+    """:func:`_task` of each task, in order: over ``workers`` spawned processes where
+    there is more than one, else here. Each bootstrap is seeded on its own
+    (:mod:`crowrow_env.study.stats`), so the numbers do not depend on which process or
+    in which order a task runs."""
+    if workers <= 1 or len(tasks) <= 1:
+        return [_task(t) for t in tasks]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    # the heaviest first (the most episodes), so that the pool ends together
+    weight = [sum(len(e) for e in t[1].values()) for t in tasks]
+    todo = sorted(range(len(tasks)), key=lambda i: -weight[i])
+    with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=mp.get_context("spawn")) \
+            as pool:
+        done = dict(zip(todo, pool.map(_task, [tasks[i] for i in todo])))
+    return [done[i] for i in range(len(tasks))]
+
+
 def build_tracks(tracks: Sequence[Any], cells: Mapping[tuple[str, str], Mapping[str, Any]],
                  outcomes: Sequence[Any], entries: Mapping[str, Mapping[str, Any]],
-                 names: Mapping[str, str]) -> dict[str, Any]:
+                 names: Mapping[str, str], workers: int = 1) -> dict[str, Any]:
     """``leaderboard.json``'s ``tracks`` and ``errors`` from the outcomes of the jobs
     tagged ``(track, scenario, entry spec, run index)``; ``entries``: per entry spec
-    its ``trained_on`` (None if not trained); ``names``: per spec its display name."""
+    its ``trained_on`` (None if not trained); ``names``: per spec its display name.
+    The cells and aggregates are computed over ``workers`` processes from
+    :data:`POOL_FROM_EPISODES` episodes on (the same numbers as in one)."""
     per: dict[tuple[str, str], dict[tuple[str, int, int], dict[str, float]]] = {}
     cost: dict[tuple[str, str, str, int, int], float] = {}
     errors = []
@@ -219,18 +253,35 @@ def build_tracks(tracks: Sequence[Any], cells: Mapping[tuple[str, str], Mapping[
             continue
         per.setdefault((track, spec), {})[(sc, o.job.seed, int(run))] = o.result.metrics
         cost[(track, sc, spec, o.job.seed, int(run))] = o.cpu_s
-    out: dict[str, Any] = {}
+    plans = []
+    tasks: list[tuple[Any, ...]] = []
     for track in tracks:
         ms = metric_set(getattr(track, "metrics", "row"))
         scen = [sc for (t, sc) in cells if t == track.name]
         eps = {names[s]: per.get((track.name, s), {}) for s in track.policies}
         trained = {names[s]: entries[s]["trained_on"] for s in track.policies}
         ref = names[track.reference]
+        subs = {sc: {p: {k: m for k, m in e.items() if k[0] == sc} for p, e in eps.items()}
+                for sc in scen}
+        first = len(tasks)
+        tasks += [("cell", subs[sc], ref, trained, sc, ms.name) for sc in scen]
+        tasks.append(("agg", eps, ref, scen, ms.name))
+        held_tasks = {}
+        for p in eps:
+            if held_out(scen, trained[p]):
+                held_tasks[p] = len(tasks)
+                tasks.append(("agg", {p: eps[p], ref: eps[ref]}, ref,
+                              held_out(scen, trained[p]), ms.name))
+        plans.append((track, ms, scen, eps, ref, subs, first, held_tasks))
+    pool = workers if len(outcomes) >= POOL_FROM_EPISODES else 1
+    results = _map_tasks(tasks, pool)
+    out: dict[str, Any] = {}
+    for track, ms, scen, eps, ref, subs, first, held_tasks in plans:
         scen_out: dict[str, Any] = {}
         cell_ranks: dict[str, dict[str, int]] = {}
-        for sc in scen:
-            sub = {p: {k: m for k, m in e.items() if k[0] == sc} for p, e in eps.items()}
-            pols, ranking = cell_table(sub, ref, trained, sc, ms)
+        for i, sc in enumerate(scen):
+            sub = subs[sc]
+            pols, ranking = results[first + i]
             for spec in track.policies:
                 p = names[spec]
                 pols[p]["spec"] = spec
@@ -243,10 +294,8 @@ def build_tracks(tracks: Sequence[Any], cells: Mapping[tuple[str, str], Mapping[
             scen_out[sc] = {"seeds": c["seeds"], "v_d": c["v_d"], "duration": c["duration"],
                             "miscalibration": c["miscalibration"],
                             "n_fields": len(c["seeds"]), "ranking": ranking, "policies": pols}
-        everything = track_aggregate(eps, ref, scen, ms)
-        held = {p: (track_aggregate({p: eps[p], ref: eps[ref]}, ref,
-                                    held_out(scen, trained[p]), ms).get(p)
-                    if held_out(scen, trained[p]) else None) for p in eps}
+        everything = results[first + len(scen)]
+        held = {p: (results[held_tasks[p]].get(p) if p in held_tasks else None) for p in eps}
         out[track.name] = {
             "description": track.description,
             **({} if ms is ROW else {

@@ -108,3 +108,24 @@ def test_a_learned_policy_from_env_pickles_like_the_baselines() -> None:
             np.testing.assert_array_equal(a, b)
             obs, *_ = env.step(a)
     env.close()
+
+
+@pytest.mark.parametrize("name", ["PPOFeatures", "PPOGeneralist", "SACFeatures",
+                                  "TQCFeatures", "PPOPixels"])
+def test_the_greedy_action_is_sb3s_deterministic_predict_bit_for_bit(name: str) -> None:
+    import agents
+    from agents.policy import greedy_action
+
+    cls = getattr(agents, name)
+    model, _, _ = load_checkpoint(cls.checkpoints()[0])
+    space = model.observation_space
+    space.seed(0)
+    for _ in range(20):
+        obs = space.sample()
+        want, _ = model.predict(obs, deterministic=True)
+        got = greedy_action(model.policy, obs)
+        assert got.dtype == want.dtype and got.shape == want.shape
+        assert np.array_equal(got, want)
+        batch = np.stack([obs, space.sample()])
+        assert np.array_equal(greedy_action(model.policy, batch),
+                              model.predict(batch, deterministic=True)[0])

@@ -155,3 +155,25 @@ def test_a_checkpoint_selected_on_test_seeds_is_refused(
     assert len(err) == 1 and "test block 1000500-1000999" in err[0]
     assert "select on validation seeds" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_statistics_over_two_processes_are_the_ones_of_one(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from crowrow_env.study import standings
+    from crowrow_env.study.leaderboard import summarise
+
+    cfg = parse_config({"seeds": 3, "tracks": {"t": {
+        "env": {"dynamics": "kinematic"}, "scenarios": ["nominal"],
+        "policies": ["baselines:RIBVS", "baselines:UVC"], "reference": "baselines:RIBVS"}}})
+    outcomes = [_outcome(spec, spec, 0, s, _metrics(10.0 + 3 * i + j, float(j != 1)))
+                for i, spec in enumerate(["baselines:RIBVS", "baselines:UVC"])
+                for j, s in enumerate(SEEDS)]
+    one = summarise(cfg, CELLS, outcomes, workers=1)
+    ran = []
+    real = standings._map_tasks
+    monkeypatch.setattr(standings, "_map_tasks",
+                        lambda tasks, workers: ran.append(workers) or real(tasks, workers))
+    monkeypatch.setattr(standings, "POOL_FROM_EPISODES", 0)
+    two = summarise(cfg, CELLS, outcomes, workers=2)
+    assert ran == [2]
+    assert json.dumps(two, sort_keys=True) == json.dumps(one, sort_keys=True)
