@@ -51,11 +51,11 @@ class TQCFeatures(RunSet):
 
 class PPOPixels(RunSet):
     """PPO with a CNN (SB3's NatureCNN) on the rgb image, resized to 80x60 inside the
-    predictor, at the camera rate (``configs/agents/ppo_pixels.yaml``). Built for the
-    pixels track's 160x120 rgb env; it sees only the image."""
+    predictor, at the camera rate (``configs/agents/ppo_pixels.yaml``: trained on
+    ``nominal`` and ``paper``). Built for the pixels track's 160x120 rgb env; it sees
+    only the image."""
 
     run_set = "ppo_pixels"
-    default_checkpoint = CHECKPOINT_DIR / "ppo_pixels.zip"
 
 
 __all__ = ["LearnedPolicy", "RunSet", "PPOGeneralist", "PPOFeatures", "SACFeatures",
