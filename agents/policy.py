@@ -85,18 +85,46 @@ def _split_repeat(wrappers: list[Any], path: Path) -> tuple[int, list[Any]]:
     return repeat, rest
 
 
+def _mode(policy: Any, obs: Any) -> Any:
+    """The deterministic action tensor SB3's ``policy._predict(obs, True)`` returns, by
+    the same modules and ops but without building the action distribution: the Gaussian
+    mean of an actor-critic policy (PPO, A2C: ``get_distribution(obs).mode()`` is that
+    mean), the tanh of the squashed Gaussian's mean of an actor (SAC, TD3's kin, TQC;
+    gSDE alike: its mode is its bijector's tanh of the mean). Other policies go through
+    ``_predict`` itself."""
+    import torch as th
+    from stable_baselines3.common.distributions import (
+        DiagGaussianDistribution,
+        SquashedDiagGaussianDistribution,
+        StateDependentNoiseDistribution,
+    )
+    from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+
+    if isinstance(policy, ActorCriticPolicy) and type(policy.action_dist) is DiagGaussianDistribution:
+        features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
+        return policy.action_net(policy.mlp_extractor.forward_actor(features))
+    actor = getattr(policy, "actor", None)
+    dist = getattr(actor, "action_dist", None)
+    if type(dist) is SquashedDiagGaussianDistribution or (
+            type(dist) is StateDependentNoiseDistribution and dist.bijector is not None):
+        mean, _, _ = actor.get_action_dist_params(obs)
+        return th.tanh(mean)
+    return policy._predict(obs, deterministic=True)
+
+
 def greedy_action(policy: Any, observation: Any) -> NDArray[Any]:
     """SB3's ``policy.predict(observation, deterministic=True)[0]``, step for step
-    (``obs_to_tensor``, ``_predict`` under ``no_grad``, the Box action unscaled or
-    clipped), less its switch of every module to eval mode on each call, which
-    :class:`LearnedPolicy` does once: a third of the call's cost at one observation
-    per decision. ``tests/agents/test_policy.py`` checks that the actions are
-    the same, bit for bit, for every shipped algorithm."""
+    (``obs_to_tensor``, the deterministic action under ``no_grad``, the Box action
+    unscaled or clipped), less two costs of one observation per decision: the switch of
+    every module to eval mode on each call (:class:`LearnedPolicy` does it once) and the
+    action distribution built around the mode (:func:`_mode`). Less than half the
+    call's CPU time; ``tests/agents/test_policy.py`` checks that the actions are SB3's,
+    bit for bit, for every shipped algorithm."""
     import torch as th
 
     obs, vectorized = policy.obs_to_tensor(observation)
     with th.no_grad():
-        actions = policy._predict(obs, deterministic=True)
+        actions = _mode(policy, obs)
     space = policy.action_space
     out = actions.cpu().numpy().reshape((-1, *space.shape))
     if isinstance(space, gym.spaces.Box):

@@ -75,7 +75,15 @@ def test_quick_md_carries_the_facts_phases_marks_and_provenance(quick_run: Path)
     assert f"| SACFeatures † | {n} | 2 | in † |" in md  # trained on paper
     assert f"| SACFeatures | {n} | 2 | out |" in md  # not trained on nominal
     assert "| RIBVS | 1 | 2 | — |" in md  # an analytic policy is neither
-    assert "(one run: n_runs = 1)" in md  # an agent of one checkpoint, visibly (PPOPixels)
+    # an agent of one checkpoint is shown so, visibly
+    from crowrow_env.study.leaderboard import leaderboard_markdown
+
+    one = json.loads(json.dumps(table))
+    pixels = one["policies"]["PPOPixels"]
+    assert "(one run: n_runs = 1)" not in md and pixels["n_runs"] >= 3
+    pixels["n_runs"], pixels["runs"] = 1, pixels["runs"][:1]
+    assert "| PPOPixels | `agents:PPOPixels` | 1 (one run: n_runs = 1) |" \
+        in leaderboard_markdown(one)
     assert "### Held-out scenarios only" in md
     assert "Wilson" in md and "rliable" in md and "Newcombe" in md
 
