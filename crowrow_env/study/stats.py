@@ -279,6 +279,23 @@ def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.nanmean(per, axis=0)
 
 
+def _aligned(x: Mapping[str, Any], y: Mapping[str, Any]
+             ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``x`` and ``y`` over the same strata in the same columns: x's strata in its
+    order, then those only y has; a stratum one side lacks is empty there (its column
+    NaN, so it has no pair and drops out of the mean over strata). Plain sequences are
+    one stratum. Where both sides have the same strata nothing moves."""
+    def strata(v: Any) -> dict[Any, Any]:
+        return dict(v) if isinstance(v, Mapping) else {0: v}
+
+    keys: list[Any] = []
+    for side in (x, y):
+        for v in side.values():
+            keys += [k for k in strata(v) if k not in keys]
+    return ({m: {k: strata(v).get(k, []) for k in keys} for m, v in x.items()},
+            {m: {k: strata(v).get(k, []) for k in keys} for m, v in y.items()})
+
+
 def probability_of_improvement(
         x: Mapping[str, Mapping[Any, Sequence[float]] | Sequence[float]],
         y: Mapping[str, Mapping[Any, Sequence[float]] | Sequence[float]],
@@ -292,7 +309,8 @@ def probability_of_improvement(
             raise ValueError(f"better[{m!r}] must be 'higher' or 'lower', got "
                              f"{better.get(m)!r}")
     sign = np.array([1.0 if better[m] == "higher" else -1.0 for m in x])
-    xs, ys = _cube(x) * sign, _cube({m: y[m] for m in x}) * sign
+    xa, ya = _aligned(x, {m: y[m] for m in x})
+    xs, ys = _cube(xa) * sign, _cube(ya) * sign
     keys = list(x)
     point = _poi(xs, ys) if xs.size and ys.size else np.full(len(keys), np.nan)
     n = [int(np.isfinite(xs[:, :, k]).sum()) for k in range(len(keys))]

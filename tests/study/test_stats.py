@@ -175,3 +175,20 @@ def test_a_paired_difference_over_few_pairs_gets_a_finite_interval() -> None:
     assert 0.0 <= out["few"].lo <= 2.0 <= out["few"].hi <= 4.0
     alone = paired_difference({"few": a["few"]}, {"few": b["few"]})["few"]
     assert out["few"].ci95 == alone.ci95
+
+
+def test_the_probability_of_improvement_over_strata_one_side_lacks() -> None:
+    """An interrupted run's aggregate: the policy has a scenario the reference has not
+    (and the other way round). The PoI is over the strata both have."""
+    from crowrow_env.study.stats import probability_of_improvement
+
+    rng = np.random.default_rng(3)
+    a, b, c = (rng.normal(size=10) for _ in range(3))
+    ra, rb, rd = (rng.normal(size=10) + 0.5 for _ in range(3))
+    both = probability_of_improvement({"m": {"a": a, "b": b}}, {"m": {"a": ra, "b": rb}},
+                                      {"m": "higher"}, n_resamples=200)["m"]
+    uneven = probability_of_improvement({"m": {"a": a, "b": b, "c": c}},
+                                        {"m": {"a": ra, "b": rb, "d": rd}},
+                                        {"m": "higher"}, n_resamples=200)["m"]
+    assert uneven.value == pytest.approx(both.value)
+    assert 0.0 <= uneven.lo <= uneven.value <= uneven.hi <= 1.0
