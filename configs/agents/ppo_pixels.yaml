@@ -5,7 +5,9 @@
 # `paper` as defined (+-20% true camera, lag, noise, rough ground, sparse plants, the
 # start outside the row); half the training episodes are mirrored (MirrorEpisodes).
 # The checkpoint is selected on the validation seeds of both scenarios, by "best
-# validation success, then return".
+# validation success, then return". The shipped run set (agents/checkpoints/ppo_pixels/)
+# was trained by `crowrow train ppo_pixels --runs 3 --seed 0 --n-timesteps 120000` (the
+# validation and checkpoint frequencies scale with it: every 12,000 and 30,000 steps).
 name: ppo_pixels
 algo: ppo
 policy: CnnPolicy
