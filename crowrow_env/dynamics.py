@@ -65,8 +65,11 @@ class Dynamics(Protocol):
 
     def state(self) -> State: ...
 
-    def camera_pose(self, camera: CameraModel, as_arrays: bool = True) -> tuple[Any, Any]:
-        """(centre (3,), R_cw (3, 3)) of ``camera`` on the robot as it is now."""
+    def camera_pose(self, camera: CameraModel, as_arrays: bool = True,
+                    facing_back: bool = False) -> tuple[Any, Any]:
+        """(centre (3,), R_cw (3, 3)) of ``camera`` on the robot as it is now;
+        ``facing_back``: mounted the other way round (on the base turned by pi about its
+        vertical axis: ``camera.t_x`` behind the drive axle, looking back)."""
         ...
 
     @property
@@ -163,11 +166,16 @@ class PyBulletDynamics:
         """(pose, wheel speeds, tipped over) as read after the last step."""
         return self._state
 
-    def camera_pose(self, camera: CameraModel, as_arrays: bool = True) -> tuple[Any, Any]:
+    def camera_pose(self, camera: CameraModel, as_arrays: bool = True,
+                    facing_back: bool = False) -> tuple[Any, Any]:
         """(centre (3,), R_cw (3, 3)) of the camera on the full 3-D base pose read after
         the last step; ``as_arrays=False`` gives plain float lists (the env's per-frame
-        path)."""
-        centre, R_cw = self._camera_pose_from_base(self._pos, self._q, camera)
+        path); ``facing_back``: on the base turned by pi about its own z axis
+        (q * (0, 0, 1, 0) = (q_y, -q_x, q_w, -q_z))."""
+        q = self._q
+        if facing_back:
+            q = (q[1], -q[0], q[3], -q[2])
+        centre, R_cw = self._camera_pose_from_base(self._pos, q, camera)
         return (np.array(centre), np.array(R_cw)) if as_arrays else (centre, R_cw)
 
     @property
@@ -225,10 +233,12 @@ class KinematicDynamics:
         """(pose, wheel speeds, tipped over): never tipped on flat ground."""
         return self.robot.xyth, self.robot.wheels, False
 
-    def camera_pose(self, camera: CameraModel, as_arrays: bool = True) -> tuple[Any, Any]:
+    def camera_pose(self, camera: CameraModel, as_arrays: bool = True,
+                    facing_back: bool = False) -> tuple[Any, Any]:
         """(centre (3,), R_cw (3, 3)) of the camera on the flat robot pose (arrays either
-        way)."""
-        return camera.flat_pose(self.robot.xyth)
+        way); ``facing_back``: on the pose turned by pi."""
+        x, y, th = self.robot.xyth
+        return camera.flat_pose((x, y, th + math.pi) if facing_back else (x, y, th))
 
     @property
     def plants_damaged(self) -> int:

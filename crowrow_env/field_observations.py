@@ -14,6 +14,21 @@ real robot has besides the camera, registered in
   like the features it changes only at camera frames.
 * ``field_rgb``: Dict ``{"rgb": image, "odometry": (odo_distance, odo_heading)}``: a
   learned policy infers the row end from the image.
+* ``field_features_rear``: ``field_features`` and then the line features of a second,
+  rear camera (x_v, y_v, theta_v, valid; 11 entries), as in Ahmadi et al. 2020's front
+  and back cameras: the front camera's model mounted the other way round, ``t_x``
+  behind the drive axle at the same height and tilt, looking back
+  (:meth:`~crowrow_env.dynamics.PyBulletDynamics.camera_pose` with ``facing_back``). It
+  sees the target row's line (:meth:`~crowrow_env.field_task.FieldTask.row_line` from
+  the pose turned by pi) and is measured by a second instance of the env's feature
+  source at the same camera frames: for ``geometry`` the true features plus the
+  scenario's noise from its own stream (seeded by the episode's seed, so the front
+  camera's episode is the one ``field_features`` gives); for ``perception`` and
+  ``tracked`` its own detector on its own rendered image, seeded with the first frame in
+  which the rear camera sees the row (for ``tracked`` predicted by the odometry as the
+  rear camera moves: -v, omega). The rear camera is a copy of the front one, its
+  miscalibration included: the episode's true camera model, mounted the other way
+  round, believed to be the nominal one.
 """
 
 from __future__ import annotations
@@ -98,5 +113,68 @@ class FieldRGBObservation(_Odometry):
         return {"rgb": image.copy(), "odometry": np.array(self.odometry(), np.float32)}
 
 
+class RearFieldFeaturesObservation(FieldFeaturesObservation):
+    name = "field_features_rear"
+
+    #: The salt of the rear camera's noise stream (beside the episode's seed).
+    NOISE_SALT = 0x2EA2
+
+    def __init__(self, env: Any) -> None:
+        super().__init__(env)
+        from crowrow_env.vision.sensing import FEATURE_SOURCES
+
+        self.rear_sensor = FEATURE_SOURCES[env.feature_source](env.scenario, env.image_size)
+        self._rear_frame: NDArray[np.float32] | None = None
+        self._rear = np.zeros(4, np.float32)
+        self._rear_started = False
+
+    def space(self) -> spaces.Box:
+        base, f = super().space(), self._features_space()
+        return spaces.Box(np.concatenate([base.low, f.low]).astype(np.float32),
+                          np.concatenate([base.high, f.high]).astype(np.float32))
+
+    def rear_features(self, features: NDArray[np.float32]) -> NDArray[np.float32]:
+        """The rear camera's measured features of the current frame (recomputed when a
+        new frame came, like the front camera's)."""
+        from crowrow_env.vision.camera import INVALID
+
+        env = self.env
+        if features is self._rear_frame:
+            return self._rear
+        self._rear_frame = features
+        first = env.t == 0.0
+        cam = env.camera  # the true front camera's model, mounted the other way round
+        if first:
+            seed = int(getattr(env, "episode_seed", 0) or 0)
+            self.rear_sensor.new_episode(cam, env.nominal_camera, np.random.default_rng(
+                [seed, self.NOISE_SALT]))
+        x, y, th = env.plant.pose()
+        line = env.task.row_line((x, y, th + math.pi), cam.t_x)
+        centre, R_cw = env.plant.camera_pose(cam, as_arrays=False, facing_back=True)
+        true = INVALID if line is None else cam.line_features_3d(centre, R_cw, *line)
+        image = None
+        if self.rear_sensor.needs_image:
+            image = env._renderer.render(centre, R_cw)
+            if not self._rear_started and not true.valid:
+                self._rear = INVALID.as_observation()  # no row behind yet to seed on
+                return self._rear
+        meas = self.rear_sensor.measure(true, image, first or not self._rear_started)
+        self._rear_started = True
+        self._rear = meas.as_observation()
+        return self._rear
+
+    def observe(self, features: NDArray[np.float32], image: NDArray[np.uint8]) -> Any:
+        env = self.env
+        if env.t == 0.0:
+            self._rear_started = False
+            self._rear_frame = None
+        elif self.rear_sensor.uses_odometry and self._rear_started:
+            v, omega = env.odometry  # the rear camera moves back as the robot drives on
+            self.rear_sensor.odometry(-v, omega, env.dt)
+        front = super().observe(features, image)
+        return np.concatenate([front, self.rear_features(features)]).astype(np.float32)
+
+
 FIELD_OBS_TYPES: dict[str, type[ObservationType]] = {
-    c.name: c for c in (FieldFeaturesObservation, FieldRGBObservation)}
+    c.name: c for c in (FieldFeaturesObservation, FieldRGBObservation,
+                        RearFieldFeaturesObservation)}

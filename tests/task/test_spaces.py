@@ -22,7 +22,8 @@ SPEC = RobotSpec()
 
 def test_registries_are_keyed_by_the_keyword_values() -> None:
     assert list(ACTION_TYPES) == ["omega", "unicycle", "wheels"]
-    assert list(OBS_TYPES) == ["features", "rgb", "dict", "field_features", "field_rgb"]
+    assert list(OBS_TYPES) == ["features", "rgb", "dict", "field_features", "field_rgb",
+                               "field_features_rear"]
     assert list(FEATURE_SOURCES) == ["geometry", "perception", "tracked"]
     assert list(DYNAMICS) == ["pybullet", "kinematic"]
     for registry in (ACTION_TYPES, OBS_TYPES, FEATURE_SOURCES):
@@ -31,7 +32,7 @@ def test_registries_are_keyed_by_the_keyword_values() -> None:
         "geometry": False, "perception": True, "tracked": True}
     assert {k: c.needs_image for k, c in OBS_TYPES.items()} == {
         "features": False, "rgb": True, "dict": True, "field_features": False,
-        "field_rgb": True}
+        "field_rgb": True, "field_features_rear": False}
     assert [k for k, c in FEATURE_SOURCES.items() if c.uses_odometry] == ["tracked"]
     members = [m for m in dir(Dynamics) if not m.startswith("_")]
     assert {"new_episode", "step", "state", "camera_pose", "plants_damaged", "close"} <= set(
