@@ -100,10 +100,11 @@ def _mode(policy: Any, obs: Any) -> Any:
     )
     from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
-    if isinstance(policy, ActorCriticPolicy) and type(policy.action_dist) is DiagGaussianDistribution:
+    if isinstance(policy, ActorCriticPolicy) \
+            and type(policy.action_dist) is DiagGaussianDistribution:
         features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
         return policy.action_net(policy.mlp_extractor.forward_actor(features))
-    actor = getattr(policy, "actor", None)
+    actor: Any = getattr(policy, "actor", None)
     dist = getattr(actor, "action_dist", None)
     if type(dist) is SquashedDiagGaussianDistribution or (
             type(dist) is StateDependentNoiseDistribution and dist.bijector is not None):
@@ -126,10 +127,10 @@ def greedy_action(policy: Any, observation: Any) -> NDArray[Any]:
     with th.no_grad():
         actions = _mode(policy, obs)
     space = policy.action_space
-    out = actions.cpu().numpy().reshape((-1, *space.shape))
+    out: NDArray[Any] = np.asarray(actions.cpu().numpy()).reshape((-1, *space.shape))
     if isinstance(space, gym.spaces.Box):
-        out = policy.unscale_action(out) if policy.squash_output \
-            else np.clip(out, space.low, space.high)
+        out = np.asarray(policy.unscale_action(out) if policy.squash_output
+                         else np.clip(out, space.low, space.high))
     return out if vectorized else out.squeeze(axis=0)
 
 

@@ -125,7 +125,7 @@ def cache_key(job: EpisodeJob, fingerprint: str, versions: dict[str, str | None]
         "keep_trace": bool(job.keep_trace)}).encode()).hexdigest()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def is_reference(spec: str) -> bool:
     """Whether ``spec``'s episodes may be cached: an analytic policy (no checkpoint)
     defined in one of :data:`PACKAGES`, whose code the fingerprint covers."""

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import agents.policy as policy_module
 import crowrow_env  # noqa: F401  (registers the ids)
 from agents.config import load_config
 from agents.policy import CHECKPOINT_DIR, LearnedPolicy, load_checkpoint
@@ -74,12 +75,13 @@ def test_a_config_trained_checkpoint_replayed_on_the_raw_env_sees_the_ids_observ
     pol = LearnedPolicy(path, raw)
     seen: list[np.ndarray] = []
     predict = pol.model.predict
+    greedy = policy_module.greedy_action
 
-    def recording(obs, *args, **kwargs):  # type: ignore[no-untyped-def]
+    def recording(policy, obs):  # type: ignore[no-untyped-def]
         seen.append(np.array(obs))
-        return predict(obs, *args, **kwargs)
+        return greedy(policy, obs)
 
-    monkeypatch.setattr(pol.model, "predict", recording)
+    monkeypatch.setattr(policy_module, "greedy_action", recording)
     obs, _ = learn.reset(seed=seed)
     raw_obs, _ = raw.reset(seed=seed)
     start = True

@@ -121,5 +121,6 @@ def test_a_cache_that_is_a_file_is_one_line_and_exit_2(tmp_path: Path,
               "--no-progress", "--out", str(tmp_path / "out"),
               "--reference-cache", str(tmp_path / "file")])
     err = capsys.readouterr().err.strip().splitlines()
-    assert stop.value.code == 2 and len(err) == 1 and "--reference-cache" in err[0] and "not a folder" in err[0]
+    assert stop.value.code == 2 and len(err) == 1
+    assert "--reference-cache" in err[0] and "not a folder" in err[0]
     assert not (tmp_path / "out" / "leaderboard.journal.jsonl").exists()

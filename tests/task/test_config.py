@@ -71,9 +71,10 @@ def test_every_shipped_config_loads_to_the_record_it_had_before() -> None:
         assert old["scenarios"][name].pop("seeds") == {
             "train": ("tuple", 0, 99_999), "test": ("tuple", 1_000_000, 1_000_999)}
     # agent configs changed on purpose after the snapshot (docs/agents.md): the generalist
-    # and TQC are new, SAC is re-tuned, and ppo_features names what it trained on
+    # and TQC are new, SAC is re-tuned, ppo_pixels trains on nominal and paper, and
+    # ppo_features names what it trained on
     assert set(new["agents"]) - set(old["agents"]) == {"ppo_generalist", "tqc_features"}
-    for name in ("ppo_generalist", "tqc_features", "sac_features"):
+    for name in ("ppo_generalist", "tqc_features", "sac_features", "ppo_pixels"):
         new["agents"].pop(name)
         old["agents"].pop(name, None)
     assert new["agents"]["ppo_features"]["raw"].pop("trained_on") == ["paper", "fast"]
