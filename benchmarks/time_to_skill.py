@@ -29,7 +29,6 @@ paper-track checks.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import shutil
@@ -243,6 +242,16 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     return a
 
 
+def with_vec_env(cfg: Any, vec_env: str | None) -> Any:
+    """``cfg`` with ``vec_env`` (None: as it is), re-validated from its raw mapping, so
+    that its hash records the change."""
+    if vec_env is None or vec_env == cfg.vec_env:
+        return cfg
+    from agents.config import parse_config
+
+    return parse_config({**cfg.raw, "vec_env": vec_env}, name=cfg.name)
+
+
 def main(argv: list[str] | None = None) -> int:
     a = parse(argv)
     from agents.callbacks import MetaWriter
@@ -254,9 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         trained_on,
     )
 
-    cfg = a.cfg
-    if a.vec_env is not None and a.vec_env != cfg.vec_env:
-        cfg = dataclasses.replace(cfg, vec_env=a.vec_env, raw={**cfg.raw, "vec_env": a.vec_env})
+    cfg = with_vec_env(a.cfg, a.vec_env)
     a.out.mkdir(parents=True, exist_ok=True)
     env_kwargs, seeds, ref_spec = paper_track(a.fields)
     t = time.perf_counter()

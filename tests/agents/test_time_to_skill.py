@@ -94,3 +94,17 @@ def test_the_run_stops_at_the_first_checkpoint_that_beats(tmp_path) -> None:
     assert cb.skill == cb.checks[1] and res.timesteps < 512
     assert cb.spent["rollouts"][0] > 0 and cb.spent["ppo_updates"][0] > 0
     assert cb.spent["checks"][0] > 0 and tts.tree_cpu() > 0
+
+
+def test_vec_env_subproc_gives_the_same_config_with_subproc_and_its_own_hash() -> None:
+    from agents.callbacks import config_hash
+    from agents.config import load_config
+
+    cfg = load_config("ppo_features")
+    assert tts.with_vec_env(cfg, None) is cfg and tts.with_vec_env(cfg, cfg.vec_env) is cfg
+    sub = tts.with_vec_env(cfg, "subproc")
+    assert sub.vec_env == "subproc" and sub.raw["vec_env"] == "subproc"
+    assert {k: v for k, v in sub.raw.items() if k != "vec_env"} == \
+        {k: v for k, v in cfg.raw.items() if k != "vec_env"}
+    assert sub.n_timesteps == cfg.n_timesteps and sub.name == cfg.name
+    assert config_hash(sub.raw) != config_hash(cfg.raw)
