@@ -48,8 +48,9 @@ _TICK = os.sysconf("SC_CLK_TCK")
 
 
 def tree_cpu() -> float:
-    """CPU seconds of this process, its live descendants (read from /proc) and its
-    children that have exited."""
+    """CPU seconds of this process, its live descendants (read from /proc) with the
+    children each of them has reaped (a ``SubprocVecEnv``'s env workers are children of
+    the forkserver, which reaps them), and its own children that have exited."""
     t = os.times()
     total = time.process_time() + t.children_user + t.children_system
     todo, seen = [os.getpid()], set()
@@ -67,7 +68,8 @@ def tree_cpu() -> float:
             todo.append(k)
             try:
                 fields = open(f"/proc/{k}/stat").read().rsplit(")", 1)[1].split()
-                total += (int(fields[11]) + int(fields[12])) / _TICK
+                # utime, stime, and cutime, cstime: its own and its reaped children's
+                total += sum(int(f) for f in fields[11:15]) / _TICK
             except (OSError, IndexError, ValueError):
                 pass
     return total
@@ -194,8 +196,12 @@ class SkillCheck(BaseCallback):
         self._last = self._add("checks", start)
         wall = time.perf_counter() - self.t0[0]
         cpu = tree_cpu() - self.t0[1]
-        row = {"timesteps": int(self.num_timesteps), "wall_s": round(wall, 1),
-               "cpu_s": round(cpu, 1), **res}
+        # wall_s and cpu_s: from the start of the run (the check's own are check_*)
+        row = {**{k: v for k, v in res.items() if k not in ("wall_s", "episode_cpu_s")},
+               "check_wall_s": res.get("wall_s"),
+               "check_episode_cpu_s": res.get("episode_cpu_s"),
+               "timesteps": int(self.num_timesteps), "wall_s": round(wall, 1),
+               "cpu_s": round(cpu, 1)}
         self.checks.append(row)
         print(f"check at {row['timesteps']} decisions ({wall:.0f} s, {cpu:.0f} CPU-s): "
               f"RMSE x_v {res['rmse_x_v']:.2f} px, MAD omega {res['mad_omega']:.4f} rad/s, "

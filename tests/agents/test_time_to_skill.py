@@ -108,3 +108,30 @@ def test_vec_env_subproc_gives_the_same_config_with_subproc_and_its_own_hash() -
         {k: v for k, v in cfg.raw.items() if k != "vec_env"}
     assert sub.n_timesteps == cfg.n_timesteps and sub.name == cfg.name
     assert config_hash(sub.raw) != config_hash(cfg.raw)
+
+
+def test_tree_cpu_counts_a_grandchild_its_live_parent_reaped(tmp_path) -> None:  # noqa: ANN001
+    """As a SubprocVecEnv's workers under the forkserver: the child starts a grandchild
+    that burns CPU and is reaped by the child, which then waits to be read."""
+    import subprocess
+    import sys
+    import time
+
+    flag = tmp_path / "reaped"
+    code = ("import subprocess, sys, time, pathlib\n"
+            "subprocess.run([sys.executable, '-c', "
+            "'import time\\nt = time.process_time()\\n"
+            "while time.process_time() - t < 0.6: pass'])\n"
+            f"pathlib.Path({str(flag)!r}).write_text('1')\n"
+            "time.sleep(30)\n")
+    before = tts.tree_cpu()
+    child = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        t0 = time.monotonic()
+        while not flag.exists() and time.monotonic() - t0 < 20:
+            time.sleep(0.05)
+        assert flag.exists()
+        assert tts.tree_cpu() - before >= 0.6  # the grandchild's 0.6 s, through the child
+    finally:
+        child.kill()
+        child.wait()
