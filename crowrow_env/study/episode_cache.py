@@ -30,13 +30,10 @@ created, is a usage error (exit 2, before any episode).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import hashlib
-import importlib.metadata
 import json
 import os
-import platform
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -44,8 +41,14 @@ from typing import Any
 from tqdm import tqdm
 
 from crowrow_env.study.errors import StudySetupError
-from crowrow_env.study.evaluation import EpisodeResult
-from crowrow_env.study.journal import _arrays, _canonical
+from crowrow_env.study.journal import (
+    StoredBackend,
+    _arrays,
+    _canonical,
+    outcome_record,
+    stored_outcome,
+)
+from crowrow_env.study.provenance import package_versions
 from crowrow_env.study.runner import Backend, EpisodeJob, EpisodeOutcome
 
 SCHEMA = "crowrow.reference_cache/1"
@@ -106,16 +109,6 @@ def code_fingerprint() -> str:
     return fingerprint_of([*roots, ("scenarios", Path(SCENARIO_DIR))], _skipped)
 
 
-def library_versions() -> dict[str, str | None]:
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for lib in LIBRARIES:
-        try:
-            out[lib] = importlib.metadata.version(lib)
-        except importlib.metadata.PackageNotFoundError:
-            out[lib] = None
-    return out
-
-
 def cache_key(job: EpisodeJob, fingerprint: str, versions: dict[str, str | None]) -> str:
     """The job's cache key (module docstring); the job's ``tag`` is not part of it, so
     the same episode is found from any track or config."""
@@ -156,7 +149,7 @@ class ReferenceCache:
             raise StudySetupError(f"--reference-cache {self.folder}: cannot be created "
                                   f"({exc.strerror or exc})") from exc
         self.fingerprint = code_fingerprint()
-        self.versions = library_versions()
+        self.versions = package_versions(LIBRARIES)
         self.entries: dict[str, dict[str, Any]] = {}
         self.broken: str | None = None
         if self.path.is_file():
@@ -173,28 +166,17 @@ class ReferenceCache:
 
     def get(self, job: EpisodeJob) -> EpisodeOutcome | None:
         """The cached outcome of ``job`` (as ``job``'s, with its tag), or None."""
-        entry = self.entries.get(self.key(job))
-        if entry is None:
-            return None
-        try:
-            result = EpisodeResult(**entry["result"])
-        except TypeError:  # a record of another version of the code
-            return None
-        return EpisodeOutcome(job, result, None, float(entry.get("wall_s") or 0.0),
-                              float(entry.get("cpu_s") or 0.0))
+        return stored_outcome(job, self.entries.get(self.key(job)))
 
     def put(self, outcome: EpisodeOutcome) -> None:
         """Append ``outcome`` (a finished episode with a result)."""
         if outcome.result is None or self.broken is not None:
             return
-        job, res = outcome.job, outcome.result
-        key = self.key(job)
-        record = {"key": key, "spec": job.spec, "seed": int(job.seed),
-                  "result": {f.name: getattr(res, f.name) for f in dataclasses.fields(res)},
-                  "wall_s": outcome.wall_s, "cpu_s": outcome.cpu_s}
+        key = self.key(outcome.job)
+        text = _canonical({"key": key, **outcome_record(outcome)})
         try:
             with self.path.open("a", encoding="utf-8") as fh:
-                fh.write(_canonical(record) + "\n")
+                fh.write(text + "\n")
                 fh.flush()
                 os.fsync(fh.fileno())
         except OSError as exc:
@@ -202,46 +184,34 @@ class ReferenceCache:
             tqdm.write(f"reference cache {self.path}: cannot be written ({self.broken}); "
                        f"the run goes on without storing its episodes")
             return
-        self.entries[key] = json.loads(_canonical(record), object_hook=_arrays)
+        self.entries[key] = json.loads(text, object_hook=_arrays)
 
     def facts(self, hits: int, stored: int) -> dict[str, Any]:
         return {"dir": str(self.folder), "code_fingerprint": self.fingerprint,
                 "hits": int(hits), "stored": int(stored)}
 
 
-class CacheBackend:
+class CacheBackend(StoredBackend):
     """A :class:`~crowrow_env.study.runner.Backend` that yields the cached episodes of
     the reference policies (:func:`is_reference`) without running them, runs the rest
-    on ``inner`` and stores the reference episodes it ran. Its other attributes are
-    ``inner``'s."""
+    on ``inner`` and stores the reference episodes it ran."""
 
     def __init__(self, inner: Backend, cache: ReferenceCache) -> None:
-        self.inner = inner
+        super().__init__(inner)
         self.cache = cache
         self.hits = 0
-        self.stored = 0
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
+        self.stored_count = 0
 
     @property
     def reference_cache(self) -> dict[str, Any]:
-        return self.cache.facts(self.hits, self.stored)
+        return self.cache.facts(self.hits, self.stored_count)
 
-    def imap_unordered(self, fn: Callable[[EpisodeJob], EpisodeOutcome],
-                       items: Sequence[EpisodeJob]) -> Iterator[tuple[int, EpisodeOutcome]]:
-        todo = []
-        for i, item in enumerate(items):
-            done = self.cache.get(item) if is_reference(item.spec) else None
-            if done is None:
-                todo.append(i)
-            else:
-                self.hits += 1
-                yield i, done
-        if not todo:
-            return
-        for j, outcome in self.inner.imap_unordered(fn, [items[i] for i in todo]):
-            if outcome.ok and is_reference(outcome.job.spec):
-                self.cache.put(outcome)
-                self.stored += 1
-            yield todo[j], outcome
+    def stored(self, job: EpisodeJob) -> EpisodeOutcome | None:
+        done = self.cache.get(job) if is_reference(job.spec) else None
+        self.hits += done is not None
+        return done
+
+    def finished(self, outcome: EpisodeOutcome) -> None:
+        if outcome.ok and is_reference(outcome.job.spec):
+            self.cache.put(outcome)
+            self.stored_count += 1

@@ -207,53 +207,89 @@ class Journal:
     def record(self, outcome: EpisodeOutcome) -> None:
         """Append ``outcome``'s episode."""
         job = outcome.job
-        res = outcome.result
-        self._write(_canonical({
-            "job": job_key(job), "spec": job.spec, "seed": int(job.seed),
-            "tag": list(job.tag),
-            "result": None if res is None else {f.name: getattr(res, f.name)
-                                                for f in dataclasses.fields(res)},
-            "error": outcome.error, "wall_s": outcome.wall_s, "cpu_s": outcome.cpu_s}) + "\n")
+        self._write(_canonical({"job": job_key(job), "tag": list(job.tag),
+                                **outcome_record(outcome)}) + "\n")
 
     def outcome(self, job: EpisodeJob) -> EpisodeOutcome | None:
         """The journalled outcome of ``job`` (with a result), or None."""
-        entry = self.done.get(job_key(job))
-        if entry is None:
-            return None
-        try:
-            result = EpisodeResult(**entry["result"])
-        except TypeError:  # a result record of another version of the code: run it again
-            return None
-        return EpisodeOutcome(job, result, None, float(entry.get("wall_s") or 0.0),
-                              float(entry.get("cpu_s") or 0.0))
+        return stored_outcome(job, self.done.get(job_key(job)))
 
 
-class JournalBackend:
-    """A :class:`~crowrow_env.study.runner.Backend` that journals every finished episode
-    of ``inner`` and, resuming, yields the journalled ones without running them. Its
-    other attributes (``name``, ``workers``, ...) are ``inner``'s."""
+def outcome_record(outcome: EpisodeOutcome) -> dict[str, Any]:
+    """An outcome as the JSON record the journal and the reference cache store: spec,
+    seed, result (every field of the EpisodeResult), error, wall_s, cpu_s."""
+    job, res = outcome.job, outcome.result
+    return {"spec": job.spec, "seed": int(job.seed),
+            "result": None if res is None else {f.name: getattr(res, f.name)
+                                                for f in dataclasses.fields(res)},
+            "error": outcome.error, "wall_s": outcome.wall_s, "cpu_s": outcome.cpu_s}
 
-    def __init__(self, inner: Backend, journal: Journal) -> None:
+
+def stored_outcome(job: EpisodeJob, entry: Mapping[str, Any] | None) -> EpisodeOutcome | None:
+    """``job``'s outcome from a stored record with a result (None: no record, or one
+    this version of the code does not read, so the episode runs again)."""
+    if entry is None:
+        return None
+    try:
+        result = EpisodeResult(**entry["result"])
+    except TypeError:  # a result record of another version of the code: run it again
+        return None
+    return EpisodeOutcome(job, result, None, float(entry.get("wall_s") or 0.0),
+                          float(entry.get("cpu_s") or 0.0))
+
+
+class StoredBackend:
+    """The base of the backends that yield some episodes from a store without running
+    them (:meth:`stored`) and run the others on ``inner``, handing each finished one to
+    :meth:`finished`. Their other attributes (``name``, ``workers``, ...) are
+    ``inner``'s."""
+
+    def __init__(self, inner: Backend) -> None:
         self.inner = inner
-        self.journal = journal
-        self.resumed = 0  # the episodes yielded from the journal, not run
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
 
+    def stored(self, job: EpisodeJob) -> EpisodeOutcome | None:
+        raise NotImplementedError
+
+    def finished(self, outcome: EpisodeOutcome) -> None:
+        """An episode ``inner`` ran (nothing by default)."""
+
     def imap_unordered(self, fn: Callable[[EpisodeJob], EpisodeOutcome],
                        items: Sequence[EpisodeJob]) -> Iterator[tuple[int, EpisodeOutcome]]:
-        self.journal.open()
         todo = []
         for i, item in enumerate(items):
-            done = self.journal.outcome(item)
+            done = self.stored(item)
             if done is None:
                 todo.append(i)
             else:
-                self.resumed += 1
                 yield i, done
         if not todo:
             return
         for j, outcome in self.inner.imap_unordered(fn, [items[i] for i in todo]):
-            self.journal.record(outcome)
+            self.finished(outcome)
             yield todo[j], outcome
+
+
+class JournalBackend(StoredBackend):
+    """A :class:`~crowrow_env.study.runner.Backend` that journals every finished episode
+    of ``inner`` and, resuming, yields the journalled ones without running them."""
+
+    def __init__(self, inner: Backend, journal: Journal) -> None:
+        super().__init__(inner)
+        self.journal = journal
+        self.resumed = 0  # the episodes yielded from the journal, not run
+
+    def imap_unordered(self, fn: Callable[[EpisodeJob], EpisodeOutcome],
+                       items: Sequence[EpisodeJob]) -> Iterator[tuple[int, EpisodeOutcome]]:
+        self.journal.open()
+        yield from super().imap_unordered(fn, items)
+
+    def stored(self, job: EpisodeJob) -> EpisodeOutcome | None:
+        done = self.journal.outcome(job)
+        self.resumed += done is not None
+        return done
+
+    def finished(self, outcome: EpisodeOutcome) -> None:
+        self.journal.record(outcome)

@@ -59,16 +59,22 @@ def software() -> dict[str, Any]:
             return None
         return out.stdout.strip()
 
-    versions: dict[str, str | None] = {"python": platform.python_version()}
-    for pkg in PACKAGES:
-        try:
-            versions[pkg] = importlib.metadata.version(pkg)
-        except importlib.metadata.PackageNotFoundError:
-            versions[pkg] = None
+    versions = package_versions(PACKAGES)
     commit = git("rev-parse", "HEAD")
     status = git("status", "--porcelain", "--untracked-files=no") if commit else None
     return {"commit": commit, "dirty": None if status is None else bool(status),
             "versions": versions}
+
+
+def package_versions(packages: Iterable[str]) -> dict[str, str | None]:
+    """The versions of Python and of ``packages`` (None for one not installed)."""
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for pkg in packages:
+        try:
+            versions[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            versions[pkg] = None
+    return versions
 
 
 def run_specs(spec: str) -> list[str]:

@@ -14,14 +14,7 @@ import yaml
 from crowrow_env.study import episode_cache
 from crowrow_env.study.cli import main
 from crowrow_env.study.episode_cache import _skipped, fingerprint_of, is_reference
-
-BOARD = {"seeds": 2, "miscalibrate": "camera", "tracks": {
-    "mine": {"description": "kinematic", "scenarios": ["nominal"],
-             "env": {"obs_type": "features", "feature_source": "geometry",
-                     "dynamics": "kinematic"},
-             "policies": ["baselines:RIBVS", "baselines:UVC"],
-             "reference": "baselines:RIBVS"}},
-    "quick": {"seeds": 2, "duration": 1.0, "scenarios": {"mine": ["nominal"]}}}
+from tests.study.test_leaderboard_add import BOARD  # a kinematic board of 2 baselines
 
 
 def _run(cfg: Path, out: Path, cache: Path) -> dict:
