@@ -16,8 +16,11 @@ It gives, as read-only properties:
 * ``field_plan``: for a whole-field scenario (:mod:`crowrow_env.coverage`), what the
   robot knows of the field it covers: ``n_rows``, ``rows`` (K), ``pattern``,
   ``row_spacing`` (m), ``followed``, ``turn_omega`` (rad/s), ``clearance`` (m the axle
-  drives past a row's end before the castors clear it) and ``dynamics`` (the plant,
-  whose odometry calibration a robot knows); None for a row scenario.
+  drives past a row's end before the castors clear it), ``dynamics`` (the plant,
+  whose odometry calibration a robot knows) and ``start`` (the position, in the
+  coverage order, of the row the episode starts on: 0 from the scenario's start, the
+  row an intervention put the robot back on, as the person who did it would say, at
+  the handle's making); None for a row scenario.
 
 It gives no path to the true camera, the field, the pose or the env: the handle has
 ``__slots__`` (no ``__dict__``), holds only copies of the static values, and reaches
@@ -112,7 +115,8 @@ class PolicyHandle:
                     "pattern": cov.pattern, "row_spacing": fc.row_spacing,
                     "followed": fc.followed, "turn_omega": cov.turn_omega,
                     "clearance": abs(spec.castor_x) + spec.castor_radius,
-                    "dynamics": raw.dynamics}
+                    "dynamics": raw.dynamics,
+                    "start": int(getattr(getattr(raw, "task", None), "start_k", 0))}
         return cls(raw.nominal_camera, raw.dt, sc.v_d, raw.observation_space,
                    raw.action_space, sc.name, sc.field.plant_height, raw.image_size,
                    source=raw, field_plan=plan)

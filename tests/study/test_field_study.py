@@ -77,3 +77,34 @@ def test_the_start_pose_reset_option() -> None:
     with pytest.raises(ValueError, match="heading the way that row is driven"):
         env.reset(seed=1, options={"start_pose": (12.0, 0.75, 0.0)})  # row 1 runs -x
     env.close()
+
+
+def test_after_an_intervention_the_switcher_goes_on_with_the_switches_left() -> None:
+    """The handle tells where the robot was put back (``field_plan["start"]``), as the
+    person who did it would: the switcher's plan starts at that row's switch, so it
+    turns the way the next row lies, not the way the first switch did."""
+    from baselines.row_switch import RowSwitcher, plan_switches
+
+    env = _env()
+    env.reset(seed=3)
+    full = plan_switches(6, "next_row", 0.75, "right")
+    assert env.policy_handle().field_plan["start"] == 0
+    assert RowSwitcher.from_env(env).plan == full
+    order = env.task.order
+    y = float(env.field.row_offsets[order[3]])
+    env.reset(seed=3, options={"start_pose": (31.0, y, math.pi)})  # row 3, heading -x
+    assert env.policy_handle().field_plan["start"] == 3
+    pol = RowSwitcher.from_env(env)
+    assert pol.plan == full[3:]
+    # and it covers the three rows left from there, on the kinematic plant
+    start = True
+    obs = env.reset(seed=3, options={"start_pose": (31.0, y, math.pi)})[0]
+    while True:
+        action, _ = pol.predict(obs, None, np.array([start]), True)
+        start = False
+        obs, _, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    assert info["is_success"] and info["failure"] is None
+    assert info["rows_completed"] == 3
+    env.close()
