@@ -6,9 +6,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.row_switch import RowSwitcher, plan_switches, serpentine
+from baselines.approach import ground_line
+from baselines.row_switch import (
+    BODY_LAG,
+    YAW_SCALE,
+    RowSwitcher,
+    Switch,
+    plan_switches,
+    serpentine,
+)
 from crowrow_env.coverage import row_order
 from crowrow_env.env import CropRowEnv
+from crowrow_env.vision.camera import CameraModel
 
 
 def test_the_switchers_plan_is_the_tasks_order() -> None:
@@ -36,9 +45,6 @@ def test_the_switcher_rejects_a_row_scenario_and_bad_observations() -> None:
 # ------------------------------------------------------------------ the state machine's
 # odometry and its row tracking, on line features made by the camera model
 
-from baselines.approach import ground_line  # noqa: E402
-from baselines.row_switch import BODY_LAG, YAW_SCALE, Switch  # noqa: E402
-from crowrow_env.vision.camera import CameraModel  # noqa: E402
 
 
 def _obs(cam: CameraModel, pose: tuple[float, float, float], row_y: float | None,
