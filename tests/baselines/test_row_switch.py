@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.approach import ground_line
 from baselines.row_switch import (
     BODY_LAG,
     YAW_SCALE,
