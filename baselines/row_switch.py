@@ -264,8 +264,8 @@ class RowSwitcher(Predictor[Switch]):
                 m.y = m.ry if fixed else 0.0
                 m.th = m.thb = m.rth if fixed else 0.0
             elif row_ok or not (m.seen_end or valid):
-                seen = m.virtual if row_ok and m.virtual is not None else feats
-                return self.follower.step(seen, m.ctrl)
+                shown = m.virtual if row_ok and m.virtual is not None else feats
+                return self.follower.step(shown, m.ctrl)
             else:  # a gap after the row-end flag, or another row in view: straight on
                 return self._clip(-self.k_hold * m.rth)
         if m.state == "drive_out":

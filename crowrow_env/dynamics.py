@@ -156,8 +156,10 @@ class PyBulletDynamics:
 
     def _read(self) -> tuple[tuple[float, float, float], tuple[float, float], bool]:
         """Read the state once (:meth:`World.base_state`); returns :meth:`state`."""
-        self._pos, self._q, self._state = self.world.base_state(self.tilt_limit)
-        return self._state
+        pos, q, state = self.world.base_state(self.tilt_limit)
+        read: tuple[tuple[float, float, float], tuple[float, float], bool] = state
+        self._pos, self._q, self._state = pos, q, read
+        return read
 
     def pose(self) -> tuple[float, float, float]:
         return self._state[0]
