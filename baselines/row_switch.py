@@ -36,7 +36,9 @@ States (``Switch.state``), in order, for every switch:
 
 The plan (the side and width of each switch) comes from the scenario the controller is
 bound to: ``field.n_rows``, ``field.followed``, ``field.row_spacing`` and
-``coverage.pattern`` (``from_env``), as a robot knows its field's layout.
+``coverage.pattern`` (``from_env``), as a robot knows its field's layout, from the row
+the episode starts on (the handle's ``field_plan["start"]``: after an intervention, the
+row the robot was put back on).
 """
 
 from __future__ import annotations
@@ -61,13 +63,6 @@ Plan = list[tuple[float, float]]
 #: seeds 99,001-99,003: its tyres' contact patches lie inside the wheel track); the
 #: kinematic model turns exactly as they say.
 YAW_SCALE = {"pybullet": 1.1, "kinematic": 1.0}
-#: The body's heading lag behind the wheels' (s) per plant: in the PyBullet SoyBot's
-#: headland turn the body's yaw follows the wheels' with a first-order lag (tyre slip),
-#: so integrating the position along the wheels' heading put the robot 0.35 m (rms;
-#: 0.47 m at most) short of its lateral progress at the end of the turn on validation
-#: seeds 99,000, 99,003, 99,004 and 99,007; along the lagged heading, 0.04 m (0.08 m at
-#: most). The kinematic model has none.
-BODY_LAG = {"pybullet": 0.35, "kinematic": 0.0}
 
 
 def serpentine(n_rows: int, pattern: str) -> list[int]:
@@ -101,21 +96,11 @@ class Switch:
     lost_dist: float = 0.0  # distance driven with the features lost
     x: float = 0.0  # odometry pose in the frame where the drive out began
     y: float = 0.0
-    th: float = 0.0  # the wheels' heading
-    thb: float = 0.0  # the body's heading, lagging the wheels' by ``body_lag``
+    th: float = 0.0
     out_distance: float = 0.0
     arc: int = 0
     arc_done: float = 0.0  # heading turned (or distance driven) in the current arc
     valid_frames: int = 0
-    acquired: bool = False  # in approach: a row has been seen where the plan puts it
-    ae: float = 0.0  # ... and the robot's lateral (m) and heading (rad) to that row
-    apsi: float = 0.0
-    ry: float = 0.0  # in follow: the robot's lateral to the row (m, + left) ...
-    rth: float = 0.0  # ... and heading to it (rad), odometry corrected by the camera
-    row_fixes: int = 0  # camera corrections of (ry, rth) in this row
-    fix_dist: float = 0.0  # distance since the last camera frame
-    row_ok: bool = False  # the camera sees the followed row (at the last frame) ...
-    virtual: NDArray[np.float64] | None = None  # ... through a neighbour: its features
     last_obs: tuple[float, ...] = ()
 
 
@@ -139,26 +124,6 @@ class RowSwitcher(Predictor[Switch]):
         yaw_scale: the odometry's heading calibration: the heading change is this times
             the wheels' (v_R - v_L) h / d (:data:`YAW_SCALE`; ``from_env`` takes the
             env's plant's).
-        body_lag: the time constant (s) of the body's heading behind the wheels'
-            (:data:`BODY_LAG`; ``from_env`` takes the env's plant's): the odometry
-            integrates the position along the lagged heading; 0: the wheels' heading.
-        row_filter, row_fixes: in ``follow`` the robot's lateral offset and heading to
-            the row are the odometry's, pulled toward the camera's ground line at each
-            frame with the weight 1 - exp(-ds / row_filter) (ds, m, driven since the
-            last frame); the drive out starts from them (rather than on the row, aligned)
-            once the camera has corrected them ``row_fixes`` times in that row.
-        track_gate: in ``approach``, once a row has been seen where the odometry puts
-            the planned one (within ``consistent``), that row is tracked: its lateral
-            and heading are predicted by odometry from the last sighting, and a row
-            seen within ``track_gate`` (m) of the prediction is the same row and pulls
-            them toward the camera's with the weight ``track_weight``.
-        follow_gate, row_spacing: in ``follow``, a line whose lateral lies within
-            ``follow_gate`` (m) of the tracked row's is the row, one within it of a
-            neighbour's (``row_spacing`` beside it) shows the row through that
-            neighbour; any other line is not the row, and the robot holds its heading
-            to the row by odometry (:meth:`_track_row`).
-        gap_bridge: after the row-end flag, the row has ended once it has been out of
-            view for this many metres (a gap ends sooner, and clears the flag).
     """
 
     def __init__(self, camera: CameraModel | None = None, dt: float = 0.01, v_d: float = 1.5,
@@ -166,22 +131,11 @@ class RowSwitcher(Predictor[Switch]):
                  omega_max: float = 1.0, margin: float = 0.3, ignore_end: float = 4.0,
                  lost_end: float = 2.5, k_hold: float = 1.5, k_e: float = 1.0,
                  k_psi: float = 2.0, handover: int = 3, psi_handover: float = 0.2,
-                 consistent: float = 0.5, yaw_scale: float = 1.1,
-                 body_lag: float = 0.35, row_filter: float = 1.0,
-                 row_fixes: int = 10, track_gate: float = 0.25,
-                 track_weight: float = 0.5, follow_gate: float = 0.3,
-                 gap_bridge: float = 2.0, row_spacing: float = 0.75) -> None:
+                 consistent: float = 0.5, yaw_scale: float = 1.1) -> None:
         for name, value in (("dt", dt), ("v_d", v_d), ("turn_omega", turn_omega),
                             ("omega_max", omega_max)):
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-        if not (body_lag >= 0 and math.isfinite(body_lag)):
-            raise ValueError(f"body_lag must be finite and >= 0, got {body_lag!r}")
-        self.body_lag = float(body_lag)
-        self.row_filter, self.row_fixes = float(row_filter), int(row_fixes)
-        self.track_gate, self.track_weight = float(track_gate), float(track_weight)
-        self.follow_gate, self.gap_bridge = float(follow_gate), float(gap_bridge)
-        self.row_spacing = float(row_spacing)
         self.camera = camera or CameraModel()
         self.dt, self.v_d = float(dt), float(v_d)
         self.plan = list(plan or [])
@@ -235,42 +189,29 @@ class RowSwitcher(Predictor[Switch]):
         d, dth = float(obs[4]), self.yaw_scale * float(obs[5])
         row_end = float(obs[6]) >= 0.5
         valid = float(obs[3]) >= 0.5 and bool(np.all(np.isfinite(feats)))
+        mid = m.th + 0.5 * dth
+        m.x += d * math.cos(mid)
+        m.y += d * math.sin(mid)
         m.th += dth
-        if self.body_lag > 0.0:
-            m.thb += (m.th - m.thb) * -math.expm1(-self.dt / self.body_lag)
-        else:
-            m.thb = m.th
-        m.x += d * math.cos(m.thb)
-        m.y += d * math.sin(m.thb)
         new_frame = tuple(obs[:4].tolist()) != m.last_obs
         m.last_obs = tuple(obs[:4].tolist())
         if m.state == "follow":
-            row_ok = self._track_row(obs, d, dth, valid, new_frame, row_end, m)
             m.row_dist += d
-            m.lost_dist = 0.0 if row_ok else m.lost_dist + d
+            m.lost_dist = 0.0 if valid else m.lost_dist + d
             if m.row_dist > self.ignore_end and row_end:
                 m.seen_end = True
-            elif row_ok and not row_end:
-                m.seen_end = False  # the row goes on: that was a gap
-            ended = m.row_dist > self.ignore_end and not row_ok and (
-                (m.seen_end and m.lost_dist > self.gap_bridge) or m.lost_dist > self.lost_end)
+            ended = m.row_dist > self.ignore_end and not valid and (
+                m.seen_end or m.lost_dist > self.lost_end)
             if ended and m.k < len(self.plan):
                 near = ground_point(0.0, self.camera.H / 2.0, self.camera)
                 m.out_distance = max(0.0, (near[0] if near else 0.0) + self.clearance
                                      + self.margin - m.lost_dist)
-                m.state, m.x = "drive_out", 0.0
-                # the drive out's frame is the row's: start from the robot's pose to it
-                fixed = m.row_fixes >= self.row_fixes
-                m.y = m.ry if fixed else 0.0
-                m.th = m.thb = m.rth if fixed else 0.0
-            elif row_ok or not (m.seen_end or valid):
-                shown = m.virtual if row_ok and m.virtual is not None else feats
-                return self.follower.step(shown, m.ctrl)
-            else:  # a gap after the row-end flag, or another row in view: straight on
-                return self._clip(-self.k_hold * m.rth)
+                m.state, m.x, m.y, m.th = "drive_out", 0.0, 0.0, 0.0
+            else:
+                return self.follower.step(feats, m.ctrl)
         if m.state == "drive_out":
             if m.x < m.out_distance:
-                return self._clip(-self.k_hold * m.thb)
+                return self._clip(-self.k_hold * m.th)
             m.state, m.arc, m.arc_done = "turn", 0, 0.0
         side, w = self.plan[m.k]
         if m.state == "turn":
@@ -281,81 +222,24 @@ class RowSwitcher(Predictor[Switch]):
                 if m.arc_done < amount:
                     return omega
                 m.arc, m.arc_done = m.arc + 1, 0.0
-            m.state, m.valid_frames, m.acquired = "approach", 0, False
-        # approach: toward the planned line y = side w, heading pi, by odometry, until
-        # the camera sees a row where the odometry puts the planned one (within
-        # ``consistent``); from then on that row is tracked: its lateral e and heading
-        # psi are the odometry's prediction from the last sighting, and a row seen within
-        # ``track_gate`` of that prediction is the same row and corrects them
+            m.state, m.valid_frames = "approach", 0
+        # approach: along the planned line y = side w, heading pi, by odometry, or by
+        # the row's ground line where the camera sees a row where the plan puts it
+        e = -(m.y - side * w)  # + when the robot is left of the line (travel -x)
+        psi = math.atan2(math.sin(m.th - math.pi), math.cos(m.th - math.pi))
         g = ground_line(float(obs[0]), float(obs[1]), float(obs[2]), self.camera) \
             if valid else None
-        if m.acquired:
-            m.ae += d * math.sin(m.apsi + 0.5 * dth)
-            m.apsi += dth
-            e, psi, gate = m.ae, m.apsi, self.track_gate
-        else:
-            e = -(m.y - side * w)  # + when the robot is left of the line (travel -x)
-            psi = math.atan2(math.sin(m.thb - math.pi), math.cos(m.thb - math.pi))
-            gate = self.consistent
-        seen = g is not None and abs(-g[1] - e) < gate
+        seen = g is not None and abs(-g[1] - e) < self.consistent
         if seen:
             assert g is not None
-            a = self.track_weight if m.acquired else 1.0
-            m.ae, m.apsi = e + a * (-g[1] - e), psi + a * (-g[0] - psi)
-            m.acquired, e, psi = True, m.ae, m.apsi
+            e, psi = -g[1], -g[0]
         if new_frame:
             m.valid_frames = m.valid_frames + 1 if seen else 0
         if m.valid_frames >= self.handover and abs(psi) < self.psi_handover:
             m.state, m.ctrl, m.k = "follow", Memory(), m.k + 1
             m.row_dist, m.seen_end, m.lost_dist = 0.0, False, 0.0
-            m.ry, m.rth, m.row_fixes, m.fix_dist, m.row_ok = 0.0, 0.0, 0, 0.0, False
             return self.follower.step(feats, m.ctrl)
         return self._clip(-self.k_e * e - self.k_psi * psi)
-
-    def _track_row(self, obs: NDArray[np.float64], d: float, dth: float, valid: bool,
-                   new_frame: bool, row_end: bool, m: Switch) -> bool:
-        """The robot's pose to the row it follows, and whether the camera sees that row.
-
-        The pose is the odometry's prediction, pulled toward the row's ground line on
-        the nominal camera at each camera frame with the weight 1 - exp(-ds /
-        ``row_filter``) for ds driven since the last frame, until the row-end flag is
-        seen (the line fitted to the row's last plants is not the row's). A line whose
-        lateral lies within ``follow_gate`` of the prediction is the row; one within it
-        of the prediction one ``row_spacing`` to either side is that neighbour (the
-        detector's band slid onto it through a gap), which shows the followed row as
-        well: the row's line, that far beside it, corrects the pose and is drawn into the
-        image on the nominal camera (``m.virtual``) for the follower. Any other line is
-        not the row (and no correction). Until the pose has ``row_fixes`` corrections,
-        and after ``lost_end`` metres without the row, every line is the row."""
-        m.ry += d * math.sin(m.rth + 0.5 * dth)
-        m.rth += dth
-        m.fix_dist += d
-        if not new_frame:
-            return m.row_ok
-        g = ground_line(float(obs[0]), float(obs[1]), float(obs[2]), self.camera) \
-            if valid else None
-        m.row_ok, m.virtual = False, None
-        if g is None:
-            return False
-        # which row: the followed one (k = 0) or a neighbour, k spacings to the left
-        free = m.row_fixes < self.row_fixes or m.lost_dist > self.lost_end
-        k = 0 if free else round((m.ry + g[1]) / self.row_spacing)
-        if abs(-g[1] + k * self.row_spacing - m.ry) >= self.follow_gate or abs(k) > 1:
-            return False
-        lateral = g[1] - k * self.row_spacing  # the followed row's, + left
-        if k != 0:  # the followed row through its neighbour: its line in the image
-            f = self.camera.line_features((0.0, 0.0, 0.0), (0.0, lateral),
-                                          (math.cos(g[0]), math.sin(g[0])))
-            if not f.valid:
-                return False
-            m.virtual = f.as_observation().astype(float)
-        m.row_ok = True
-        if not (m.seen_end or row_end):
-            a = 1.0 if m.row_fixes == 0 else -math.expm1(-m.fix_dist / self.row_filter)
-            m.ry += a * (-lateral - m.ry)
-            m.rth += a * (-g[0] - m.rth)
-            m.row_fixes, m.fix_dist = m.row_fixes + 1, 0.0
-        return True
 
     def _arcs(self, side: float, w: float) -> list[tuple[float, float]]:
         """(omega rad/s, heading to turn rad; or omega 0 and metres) of each arc."""
@@ -384,6 +268,5 @@ def _settings(handle: EnvHandle) -> dict[str, Any]:
             "plan": plan_switches(plan["n_rows"], plan["pattern"], plan["row_spacing"],
                                   plan["followed"])[:max(0, plan["rows"] - 1)]
                     [int(plan.get("start", 0)):],
-            "clearance": plan["clearance"], "row_spacing": plan["row_spacing"],
-            "yaw_scale": YAW_SCALE.get(plan["dynamics"], 1.0),
-            "body_lag": BODY_LAG.get(plan["dynamics"], 0.0)}
+            "clearance": plan["clearance"],
+            "yaw_scale": YAW_SCALE.get(plan["dynamics"], 1.0)}

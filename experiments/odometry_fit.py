@@ -2,12 +2,12 @@
 
 ``baselines:RowSwitcher`` integrates the wheel odometry from the start of each drive out:
 the heading is the wheels' (v_R - v_L) h / d times ``YAW_SCALE``, and the position is
-integrated along that heading lagged by ``BODY_LAG`` (the body's yaw follows the wheels'
-with tyre slip on PyBullet). This drives the switcher over the first rows of each field,
-records every step of each drive out, turn and approach with the true pose, and prints,
-for a grid of (yaw scale, lag) and for the shipped values, the lateral error of the
-odometry integrated from the true pose at the drive out's start, at the end of the turn
-and at every step of the approach: rms and largest (m).
+integrated along it. This drives the switcher over the first rows of each field, records
+every step of each drive out, turn and approach with the true pose, and prints the
+lateral error of that odometry integrated from the true pose at the drive out's start,
+at the end of the turn and at every step of the approach (rms and largest, m), and the
+same for a model in which the body's yaw follows the wheels' with a first-order lag
+(tyre slip), over a grid of (yaw scale, lag).
 
     python experiments/odometry_fit.py --seeds 99000 99003 99004 99007
 """
@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 import crowrow_env  # noqa: F401
-from baselines.row_switch import BODY_LAG, YAW_SCALE, RowSwitcher
+from baselines.row_switch import YAW_SCALE, RowSwitcher
 
 STATES = ["follow", "drive_out", "turn", "approach"]
 
@@ -83,8 +83,7 @@ def main() -> None:
         return (f"yaw scale {scale:.2f}  lag {lag:.2f} s: rms {np.sqrt(np.mean(e ** 2)):.3f} m,"
                 f" largest {np.abs(e).max():.3f} m ({len(e)} steps)")
 
-    print("wheels' heading:", line(YAW_SCALE["pybullet"], 0.0))
-    print("shipped:        ", line(YAW_SCALE["pybullet"], BODY_LAG["pybullet"]))
+    print("shipped (the wheels' heading):", line(YAW_SCALE["pybullet"], 0.0))
     for scale in (1.05, 1.10, 1.15):
         for lag in (0.2, 0.3, 0.4, 0.5):
             print("  ", line(scale, lag))
