@@ -94,6 +94,7 @@ class FieldTask:
         self.layout = scenario.layout
         self.cov: Coverage = scenario.coverage
         self.dt = float(dt)
+        self.start_k = 0  # the order index of the row the episode starts on (reset)
         self.weights = weights or RewardWeights()
         self.omega_max = float(omega_max)
         self.v_d = scenario.v_d
@@ -190,7 +191,7 @@ class FieldTask:
         e = self._edge
         self._outer = Boundary(e.x0 - m, e.x1 + m, e.y0 - m, e.y1 + m)
         self.k = self._start_index(field, pose)
-        self.start_k = self.k  # the order index of the row the episode starts on
+        self.start_k = self.k
         self._dir = 1.0 if self.k % 2 == 0 else -1.0
         self.phase = "entering" if self._along(pose[0]) < self.cov.entry_length else "in_row"
         self.rows_completed = 0

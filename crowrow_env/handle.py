@@ -19,8 +19,8 @@ It gives, as read-only properties:
   drives past a row's end before the castors clear it), ``dynamics`` (the plant,
   whose odometry calibration a robot knows) and ``start`` (the position, in the
   coverage order, of the row the episode starts on: 0 from the scenario's start, the
-  row an intervention put the robot back on, as the person who did it would say, at
-  the handle's making); None for a row scenario.
+  row an intervention put the robot back on, as the person who did it would say; read
+  live, like the nominal camera); None for a row scenario.
 
 It gives no path to the true camera, the field, the pose or the env: the handle has
 ``__slots__`` (no ``__dict__``), holds only copies of the static values, and reaches
@@ -58,6 +58,12 @@ class _Source(Protocol):
 #: handle -> a weak reference to its env (the one live link; not reachable from a handle)
 _SOURCES: weakref.WeakKeyDictionary[PolicyHandle, weakref.ReferenceType[_Source]] = (
     weakref.WeakKeyDictionary())
+
+
+def _start_row(env: Any) -> int:
+    """The coverage-order place of the row the env's current episode starts on (0
+    before any reset, and for a task without one)."""
+    return int(getattr(getattr(env, "task", None), "start_k", 0))
 
 
 class PolicyHandle:
@@ -115,8 +121,7 @@ class PolicyHandle:
                     "pattern": cov.pattern, "row_spacing": fc.row_spacing,
                     "followed": fc.followed, "turn_omega": cov.turn_omega,
                     "clearance": abs(spec.castor_x) + spec.castor_radius,
-                    "dynamics": raw.dynamics,
-                    "start": int(getattr(getattr(raw, "task", None), "start_k", 0))}
+                    "dynamics": raw.dynamics, "start": _start_row(raw)}
         return cls(raw.nominal_camera, raw.dt, sc.v_d, raw.observation_space,
                    raw.action_space, sc.name, sc.field.plant_height, raw.image_size,
                    source=raw, field_plan=plan)
@@ -168,8 +173,16 @@ class PolicyHandle:
 
     @property
     def field_plan(self) -> dict[str, Any] | None:
-        """The whole field's plan (a copy; module docstring), or None."""
-        return None if self._field_plan is None else dict(self._field_plan)
+        """The whole field's plan (a copy; module docstring), or None; its ``start`` is
+        the current episode's, read live like the nominal camera."""
+        if self._field_plan is None:
+            return None
+        ref = _SOURCES.get(self)
+        env = ref() if ref is not None else None
+        if env is not None:
+            object.__setattr__(self, "_field_plan",
+                               {**self._field_plan, "start": _start_row(env)})
+        return dict(self._field_plan)
 
     # ------------------------------------------------------------------ protocol
     def __setattr__(self, name: str, value: object) -> None:

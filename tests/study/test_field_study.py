@@ -88,19 +88,24 @@ def test_after_an_intervention_the_switcher_goes_on_with_the_switches_left() -> 
     env = _env()
     env.reset(seed=3)
     full = plan_switches(6, "next_row", 0.75, "right")
-    assert env.policy_handle().field_plan["start"] == 0
-    assert RowSwitcher.from_env(env).plan == full
+    handle = env.policy_handle()
+    assert handle.field_plan["start"] == 0
+    pol = RowSwitcher.from_env(env)
+    assert pol.plan == full
     order = env.task.order
     y = float(env.field.row_offsets[order[3]])
     env.reset(seed=3, options={"start_pose": (31.0, y, math.pi)})  # row 3, heading -x
     assert env.policy_handle().field_plan["start"] == 3
-    pol = RowSwitcher.from_env(env)
-    assert pol.plan == full[3:]
-    # and it covers the three rows left from there, on the kinematic plant
+    assert handle.field_plan["start"] == 3  # read live, like the nominal camera
+    assert RowSwitcher.from_env(env).plan == full[3:]
+    # the same policy, re-synced at the episode's start, covers the three rows left from
+    # there, on the kinematic plant
     start = True
     obs = env.reset(seed=3, options={"start_pose": (31.0, y, math.pi)})[0]
     while True:
         action, _ = pol.predict(obs, None, np.array([start]), True)
+        if start:
+            assert pol.plan == full[3:]
         start = False
         obs, _, term, trunc, info = env.step(action)
         if term or trunc:
